@@ -1,0 +1,6 @@
+"""`goal train` sub-command (being written)."""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser('train', help='(not implemented yet)')
+    p.set_defaults(func=lambda args: (_ for _ in ()).throw(SystemExit('not implemented yet')))

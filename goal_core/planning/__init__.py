@@ -1,0 +1,1 @@
+"""Planning: geodesic distance fields (FMM), local steps, actions and waypoint policies."""

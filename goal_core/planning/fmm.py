@@ -1,0 +1,58 @@
+"""Geodesic distance fields by the fast marching method (scikit-fmm).
+
+The one place that calls scikit-fmm. Inputs are plain boolean grids in the map
+convention (row 0 = lowest y); distances are returned in metres, ``inf`` where the goal
+cannot be reached through traversible cells.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from goal_core.maps import CELL_SIZE_M
+
+
+def geodesic_distance(traversible: np.ndarray, goal_mask: np.ndarray,
+                      cell_size_m: float = CELL_SIZE_M) -> np.ndarray:
+    """Distance in metres from every cell to the nearest goal cell, moving through
+    ``traversible`` cells.
+
+    Args:
+        traversible: (H, W) bool, True where the agent may be.
+        goal_mask: (H, W) bool, True on goal cells (goal cells count as traversible).
+        cell_size_m: metres per cell.
+
+    Returns:
+        (H, W) float64 metres; ``inf`` on non-traversible or unreachable cells, and
+        everywhere when ``goal_mask`` is empty.
+    """
+    import skfmm
+    traversible = np.asarray(traversible, dtype=bool)
+    goal_mask = np.asarray(goal_mask, dtype=bool)
+    if traversible.shape != goal_mask.shape or traversible.ndim != 2:
+        raise ValueError(f'traversible {traversible.shape} and goal {goal_mask.shape} '
+                         'must be the same 2-D shape')
+    out = np.full(traversible.shape, np.inf)
+    if not goal_mask.any():
+        return out
+    free = traversible | goal_mask
+    # skfmm measures from the zero level set; a goal cell's centre has phi < 0.
+    phi = np.ma.MaskedArray(np.where(goal_mask, -0.5, 0.5), mask=~free)
+    dist = skfmm.distance(phi, dx=1.0)
+    d = np.ma.filled(dist, np.inf).astype(np.float64)
+    d = np.where(goal_mask, 0.0, np.maximum(d + 0.5, 0.0))
+    # Regions disconnected from every goal come back unmasked with garbage or masked; clear them.
+    d[~free] = np.inf
+    d = _drop_unreachable(d, free, goal_mask)
+    return d * cell_size_m
+
+
+def _drop_unreachable(d: np.ndarray, free: np.ndarray, goal_mask: np.ndarray) -> np.ndarray:
+    """Set ``inf`` on free cells not 8-connected to a goal (skfmm leaves them finite)."""
+    from scipy import ndimage
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
+    good = np.unique(labels[goal_mask])
+    good = good[good > 0]
+    d = d.copy()
+    d[~np.isin(labels, good)] = np.inf
+    return d

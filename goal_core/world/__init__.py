@@ -1,0 +1,1 @@
+"""Procedural indoor worlds: houses, maps, rendering, agent motion and datasets."""

@@ -1,0 +1,5 @@
+"""bringup (being written)."""
+
+
+def main(args=None):
+    raise SystemExit('bringup is not implemented yet')
