@@ -45,10 +45,16 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
             return None
         inner = [a for a in args if a is not type(None)]
         return _coerce(value, inner[0], where)
+    if tp in (tuple, list):
+        origin = tp
     if origin in (tuple, list):
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f'{where}: expected a list, got {value!r}')
         item = args[0] if args else Any
+        if origin is tuple and len(args) > 1 and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(f'{where}: expected {len(args)} values, got {len(value)}')
+            return tuple(_coerce(v, a, f'{where}[{i}]') for i, (v, a) in enumerate(zip(value, args)))
         return (tuple if origin is tuple else list)(
             _coerce(v, item, f'{where}[{i}]') for i, v in enumerate(value))
     if tp is bool:

@@ -1,0 +1,213 @@
+"""Triangle mesh of a scene with a category label and an instance id on every triangle.
+
+The mesh is what the renderer ray-casts. It holds, in the world frame (metres, z up):
+
+* one floor quad per room at z = 0 (facing up), label ``FLOOR_LABEL_ID``;
+* every wall segment of ``Scene.wall_boxes()`` as a closed box, label ``WALL_LABEL_ID``;
+* every object of ``Scene.object_boxes()`` as a closed yawed box, label = its index in the
+  scene's category set (mp3d21: 0..20), instance = the object's id;
+* optionally one ceiling quad per room at the wall height (facing down), label
+  ``CEILING_LABEL_ID``, so that every view is closed.
+
+Labels (int16):
+
+====================  =====  =====================================================
+constant              value  meaning
+====================  =====  =====================================================
+(category index)      0..20  ``get_category_set(scene.category_set).index(name)``
+``WALL_LABEL_ID``     21     wall
+``FLOOR_LABEL_ID``    22     floor
+``CEILING_LABEL_ID``  23     ceiling
+``NO_LABEL``          -1     nothing (a ray that hits no triangle)
+====================  =====  =====================================================
+
+The three structural ids follow the category count, so they are 21, 22, 23 for mp3d21
+(``structural_label_ids(n_categories)`` gives them for another set). Instance ids are the
+object ids, ``NO_INSTANCE`` (-1) for walls, floors and ceilings. ``surface_ids`` are an
+extra per-triangle key for colour variation only (object id, or room id for floors,
+ceilings and wall faces, so that a room's walls share one paint).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import List, Tuple
+
+import numpy as np
+
+from goal_core.categories import MP3D21, get_category_set
+from goal_core.world.scene import FLOOR_LABEL, WALL_LABEL, Box, Scene
+
+logger = logging.getLogger(__name__)
+
+NO_LABEL = -1
+NO_INSTANCE = -1
+WALL_LABEL_ID = len(MP3D21)          # 21
+FLOOR_LABEL_ID = len(MP3D21) + 1     # 22
+CEILING_LABEL_ID = len(MP3D21) + 2   # 23
+CEILING_LABEL = 'ceiling'
+
+# Box corner order: bit 0 -> +x, bit 1 -> +y, bit 2 -> +z (local frame, before yaw).
+_CORNER_SIGNS = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)],
+                         dtype=np.float64) * 2.0 - 1.0
+# 12 triangles, counter-clockwise seen from outside (outward normals by the right-hand rule).
+_BOX_TRIANGLES = np.array([
+    [0, 2, 3], [0, 3, 1],   # -z (bottom)
+    [4, 5, 7], [4, 7, 6],   # +z (top)
+    [0, 1, 5], [0, 5, 4],   # -y
+    [2, 6, 7], [2, 7, 3],   # +y
+    [0, 4, 6], [0, 6, 2],   # -x
+    [1, 3, 7], [1, 7, 5],   # +x
+], dtype=np.int32)
+
+
+class MeshError(ValueError):
+    """A scene that cannot be turned into a mesh (unknown label, degenerate box)."""
+
+
+def structural_label_ids(n_categories: int) -> Tuple[int, int, int]:
+    """(wall, floor, ceiling) label ids for a category set of ``n_categories`` names."""
+    return n_categories, n_categories + 1, n_categories + 2
+
+
+@dataclass
+class SceneMesh:
+    """A triangle soup with per-triangle metadata.
+
+    Attributes:
+        vertices: (V, 3) float32 world metres.
+        triangles: (T, 3) int32 vertex indices, counter-clockwise seen from outside.
+        labels: (T,) int16 label ids (see module docstring).
+        instances: (T,) int32 object ids, -1 for walls, floors and ceilings.
+        surface_ids: (T,) int32 key for per-surface colour variation (object id for objects,
+            room id for floors, ceilings and the wall faces that look into a room).
+        normals: (T, 3) float32 unit outward face normals.
+        label_names: name of every label id, index = label id.
+    """
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    labels: np.ndarray
+    instances: np.ndarray
+    surface_ids: np.ndarray
+    normals: np.ndarray
+    label_names: Tuple[str, ...]
+
+    @property
+    def n_triangles(self) -> int:
+        return int(self.triangles.shape[0])
+
+    def triangle_centroids(self) -> np.ndarray:
+        """(T, 3) float64 centroid of every triangle."""
+        return self.vertices[self.triangles].astype(np.float64).mean(axis=1)
+
+
+def box_vertices(box: Box) -> np.ndarray:
+    """(8, 3) world corners of a yawed box, ordered as ``_CORNER_SIGNS``."""
+    half = np.asarray(box.size, dtype=np.float64) / 2.0
+    local = _CORNER_SIGNS * half
+    c, s = math.cos(box.yaw), math.sin(box.yaw)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return local @ rot.T + np.asarray(box.center, dtype=np.float64)
+
+
+def _quad(x0: float, y0: float, x1: float, y1: float, z: float, up: bool):
+    """Two triangles of an axis-aligned horizontal rectangle, normal +z if ``up`` else -z."""
+    v = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], dtype=np.float64)
+    tri = np.array([[0, 1, 2], [0, 2, 3]] if up else [[0, 2, 1], [0, 3, 2]], dtype=np.int32)
+    return v, tri
+
+
+class _MeshBuilder:
+    def __init__(self):
+        self.vertices: List[np.ndarray] = []
+        self.triangles: List[np.ndarray] = []
+        self.surfaces: List[np.ndarray] = []
+        self.meta: List[Tuple[int, int, int]] = []  # (label, instance, n_triangles)
+        self.n_vertices = 0
+
+    def add(self, vertices: np.ndarray, triangles: np.ndarray, label: int, instance: int,
+            surface) -> None:
+        """``surface`` is one id for all of ``triangles`` or a (len(triangles),) array."""
+        self.vertices.append(vertices)
+        self.triangles.append(triangles + self.n_vertices)
+        self.surfaces.append(np.broadcast_to(np.asarray(surface, np.int32), len(triangles)))
+        self.meta.append((label, instance, len(triangles)))
+        self.n_vertices += len(vertices)
+
+    def build(self, label_names: Tuple[str, ...]) -> SceneMesh:
+        if not self.triangles:
+            raise MeshError('scene has no rooms, walls or objects to mesh')
+        vertices = np.concatenate(self.vertices).astype(np.float32)
+        triangles = np.concatenate(self.triangles).astype(np.int32)
+        counts = [m[2] for m in self.meta]
+        labels = np.repeat([m[0] for m in self.meta], counts).astype(np.int16)
+        instances = np.repeat([m[1] for m in self.meta], counts).astype(np.int32)
+        surfaces = np.concatenate(self.surfaces).astype(np.int32)
+        return SceneMesh(vertices, triangles, labels, instances, surfaces,
+                         face_normals(vertices, triangles), label_names)
+
+
+def face_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(T, 3) float32 unit normals by the right-hand rule (zero for degenerate triangles)."""
+    v = vertices.astype(np.float64)[triangles]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return (n / np.maximum(length, 1e-12)).astype(np.float32)
+
+
+def build_scene_mesh(scene: Scene, ceiling: bool = True) -> SceneMesh:
+    """Triangle mesh of ``scene``: room floors, walls, objects and (optionally) ceilings.
+
+    Raises:
+        MeshError: an object whose category is not in the scene's category set, or a box
+            with a non-positive size.
+    """
+    categories = get_category_set(scene.category_set)
+    wall_id, floor_id, ceiling_id = structural_label_ids(len(categories))
+    label_names = tuple(categories.names) + (WALL_LABEL, FLOOR_LABEL, CEILING_LABEL)
+    builder = _MeshBuilder()
+    for room in scene.rooms:
+        v, t = _quad(room.x0, room.y0, room.x1, room.y1, 0.0, up=True)
+        builder.add(v, t, floor_id, NO_INSTANCE, room.id)
+        if ceiling:
+            v, t = _quad(room.x0, room.y0, room.x1, room.y1, scene.wall_height_m, up=False)
+            builder.add(v, t, ceiling_id, NO_INSTANCE, room.id)
+    for k, box in enumerate(scene.wall_boxes()):
+        v = _checked_box_vertices(box)
+        builder.add(v, _BOX_TRIANGLES, wall_id, NO_INSTANCE, _wall_face_rooms(scene, v, k))
+    for box in scene.object_boxes():
+        try:
+            label = categories.index(box.label)
+        except KeyError as err:
+            raise MeshError(f'object {box.instance}: {err}') from None
+        builder.add(_checked_box_vertices(box), _BOX_TRIANGLES, label, box.instance,
+                    box.instance)
+    mesh = builder.build(label_names)
+    logger.debug('scene mesh: %d triangles, %d vertices', mesh.n_triangles,
+                 len(mesh.vertices))
+    return mesh
+
+
+def _wall_face_rooms(scene: Scene, vertices: np.ndarray, wall_index: int) -> np.ndarray:
+    """(12,) surface id per wall triangle: the id of the room that the face looks into (so
+    a room's walls share one paint), or ``-1 - wall_index`` where it looks into no room."""
+    tris = vertices[_BOX_TRIANGLES]
+    normal = face_normals(vertices, _BOX_TRIANGLES).astype(np.float64)
+    probe = tris.mean(axis=1) + 0.05 * normal
+    out = np.full(len(_BOX_TRIANGLES), -1 - wall_index, np.int32)
+    for room in scene.rooms:
+        inside = ((probe[:, 0] > room.x0) & (probe[:, 0] < room.x1)
+                  & (probe[:, 1] > room.y0) & (probe[:, 1] < room.y1)
+                  & (np.abs(normal[:, 2]) < 0.5))
+        out[inside] = room.id
+    return out
+
+
+def _checked_box_vertices(box: Box) -> np.ndarray:
+    if not all(s > 0 and math.isfinite(s) for s in box.size):
+        raise MeshError(f'box {box.label!r} (instance {box.instance}) has size {box.size}; '
+                        'every extent must be positive and finite')
+    return box_vertices(box)
