@@ -69,6 +69,7 @@ class MaskConfig:
     view_range_m: float = CameraConfig().max_depth_m
     ray_step_cells: float = 0.5
     ray_spacing_deg: float = 0.5
+    occluder_min_top_m: float = CameraConfig().height_m   # lower obstacles do not block the view
 
 
 MASK_KINDS = ('square', 'egocentric')

@@ -9,6 +9,7 @@ room) and places doors on a spanning tree so that every room is reachable.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
@@ -169,17 +170,27 @@ def _edges(rects: List[Rect], cfg: HouseConfig) -> List[_Edge]:
 
 def _connected(n: int, edges: List[_Edge], nodes: set) -> bool:
     """Whether ``nodes`` are connected using only edges inside ``nodes``."""
+    return _connected_nbrs(_neighbours(n, edges), nodes)
+
+
+def _neighbours(n: int, edges: List[_Edge]) -> Dict[int, set]:
+    nbrs: Dict[int, set] = {i: set() for i in range(n)}
+    for e in edges:
+        nbrs[e.a].add(e.b)
+        nbrs[e.b].add(e.a)
+    return nbrs
+
+
+def _connected_nbrs(nbrs: Dict[int, set], nodes: set) -> bool:
     if not nodes:
         return True
     start = next(iter(nodes))
     seen, stack = {start}, [start]
     while stack:
-        u = stack.pop()
-        for e in edges:
-            for p, q in ((e.a, e.b), (e.b, e.a)):
-                if p == u and q in nodes and q not in seen:
-                    seen.add(q)
-                    stack.append(q)
+        for q in nbrs[stack.pop()]:
+            if q in nodes and q not in seen:
+                seen.add(q)
+                stack.append(q)
     return seen == nodes
 
 
@@ -210,15 +221,16 @@ def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge]):
     mean_area = {k: np.mean(_AREA_M2[k]) for k in ROOM_KINDS}
     for i, k in zip(order, sorted(program, key=lambda k: -mean_area[k])):
         kinds[i] = k
-    cost = _kind_cost(kinds, rects, edges)
-    for _ in range(60 * len(free)):
+    nbrs = _neighbours(len(rects), edges)
+    cost = _kind_cost(kinds, rects, nbrs)
+    for _ in range(40 * len(free)):
         if len(free) < 2:
             break
         a, b = rng.choice(free, size=2, replace=False)
         if kinds[a] == kinds[b]:
             continue
         kinds[a], kinds[b] = kinds[b], kinds[a]
-        c = _kind_cost(kinds, rects, edges)
+        c = _kind_cost(kinds, rects, nbrs)
         if c <= cost:
             cost = c
         else:
@@ -226,22 +238,18 @@ def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge]):
     return kinds if cost < 100.0 else None
 
 
-def _kind_cost(kinds: List[str], rects: List[Rect], edges: List[_Edge]) -> float:
-    nbrs: Dict[int, set] = {i: set() for i in range(len(kinds))}
-    for e in edges:
-        nbrs[e.a].add(e.b)
-        nbrs[e.b].add(e.a)
+def _kind_cost(kinds: List[str], rects: List[Rect], nbrs: Dict[int, set]) -> float:
     cost = 0.0
     for i, k in enumerate(kinds):
         lo, hi = _AREA_M2[k]
         area = (rects[i][2] - rects[i][0]) * (rects[i][3] - rects[i][1])
-        cost += abs(np.log(area / lo)) if area < lo else abs(np.log(area / hi)) if area > hi else 0
+        cost += abs(math.log(area / lo)) if area < lo else abs(math.log(area / hi)) if area > hi else 0
         if k in LEAF_KINDS and not any(kinds[j] in LEAF_HOSTS for j in nbrs[i]):
             cost += 100.0
         if k == 'kitchen' and not any(kinds[j] in KITCHEN_NEIGHBOURS for j in nbrs[i]):
             cost += 100.0
     core = {i for i, k in enumerate(kinds) if k not in LEAF_KINDS}
-    if not _connected(len(kinds), edges, core):
+    if not _connected_nbrs(nbrs, core):
         cost += 100.0
     return cost
 

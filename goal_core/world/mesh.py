@@ -24,8 +24,8 @@ constant              value  meaning
 The three structural ids follow the category count, so they are 21, 22, 23 for mp3d21
 (``structural_label_ids(n_categories)`` gives them for another set). Instance ids are the
 object ids, ``NO_INSTANCE`` (-1) for walls, floors and ceilings. ``surface_ids`` are an
-extra per-triangle key for colour variation only (object id, or room id for floors,
-ceilings and wall faces, so that a room's walls share one paint).
+extra per-triangle key for colour variation only (object id, room id for floors and
+ceilings, wall segment index for walls; the renderer paints walls per room itself).
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ class SceneMesh:
         labels: (T,) int16 label ids (see module docstring).
         instances: (T,) int32 object ids, -1 for walls, floors and ceilings.
         surface_ids: (T,) int32 key for per-surface colour variation (object id for objects,
-            room id for floors, ceilings and the wall faces that look into a room).
+            room id for floors and ceilings, wall segment index for walls).
         normals: (T, 3) float32 unit outward face normals.
         label_names: name of every label id, index = label id.
     """
@@ -176,8 +176,7 @@ def build_scene_mesh(scene: Scene, ceiling: bool = True) -> SceneMesh:
             v, t = _quad(room.x0, room.y0, room.x1, room.y1, scene.wall_height_m, up=False)
             builder.add(v, t, ceiling_id, NO_INSTANCE, room.id)
     for k, box in enumerate(scene.wall_boxes()):
-        v = _checked_box_vertices(box)
-        builder.add(v, _BOX_TRIANGLES, wall_id, NO_INSTANCE, _wall_face_rooms(scene, v, k))
+        builder.add(_checked_box_vertices(box), _BOX_TRIANGLES, wall_id, NO_INSTANCE, k)
     for box in scene.object_boxes():
         try:
             label = categories.index(box.label)
@@ -189,21 +188,6 @@ def build_scene_mesh(scene: Scene, ceiling: bool = True) -> SceneMesh:
     logger.debug('scene mesh: %d triangles, %d vertices', mesh.n_triangles,
                  len(mesh.vertices))
     return mesh
-
-
-def _wall_face_rooms(scene: Scene, vertices: np.ndarray, wall_index: int) -> np.ndarray:
-    """(12,) surface id per wall triangle: the id of the room that the face looks into (so
-    a room's walls share one paint), or ``-1 - wall_index`` where it looks into no room."""
-    tris = vertices[_BOX_TRIANGLES]
-    normal = face_normals(vertices, _BOX_TRIANGLES).astype(np.float64)
-    probe = tris.mean(axis=1) + 0.05 * normal
-    out = np.full(len(_BOX_TRIANGLES), -1 - wall_index, np.int32)
-    for room in scene.rooms:
-        inside = ((probe[:, 0] > room.x0) & (probe[:, 0] < room.x1)
-                  & (probe[:, 1] > room.y0) & (probe[:, 1] < room.y1)
-                  & (np.abs(normal[:, 2]) < 0.5))
-        out[inside] = room.id
-    return out
 
 
 def _checked_box_vertices(box: Box) -> np.ndarray:

@@ -118,6 +118,10 @@ class Scene:
             for axis, fixed, lo, hi in (('x', r.y0, r.x0, r.x1), ('x', r.y1, r.x0, r.x1),
                                         ('y', r.x0, r.y0, r.y1), ('y', r.x1, r.y0, r.y1)):
                 for a, b in _cut_doors(axis, fixed, lo, hi, self.doors):
+                    # Pad by half the thickness only at room corners, so walls meet there
+                    # while door openings keep their full width.
+                    a -= t / 2.0 if abs(a - lo) < 1e-9 else 0.0
+                    b += t / 2.0 if abs(b - hi) < 1e-9 else 0.0
                     segments.add((axis, round(fixed, 4), round(a, 4), round(b, 4)))
         boxes = []
         for axis, fixed, a, b in sorted(segments):
@@ -126,9 +130,9 @@ class Scene:
                 continue
             mid = (a + b) / 2.0
             if axis == 'x':
-                boxes.append(Box((mid, fixed, h / 2), (length + t, t, h), 0.0, WALL_LABEL))
+                boxes.append(Box((mid, fixed, h / 2), (length, t, h), 0.0, WALL_LABEL))
             else:
-                boxes.append(Box((fixed, mid, h / 2), (t, length + t, h), 0.0, WALL_LABEL))
+                boxes.append(Box((fixed, mid, h / 2), (t, length, h), 0.0, WALL_LABEL))
         return boxes
 
     def object_boxes(self) -> List[Box]:
