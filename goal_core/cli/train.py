@@ -1,6 +1,110 @@
-"""`goal train` sub-command (being written)."""
+"""`goal train imagination|segmentation`: train the flow model (here) or the segmenter.
+
+``goal train imagination --config config/models/imagination_goal.yaml`` trains (resuming
+from ``<out_dir>/checkpoint.pt`` when it exists), logs ``metrics.jsonl``, checkpoints
+atomically every ``train.ckpt_every`` steps and, with ``--export``, writes the EMA
+weights (fp16) as a shipped-model file. Under ``torchrun`` it trains with DDP.
+The ``segmentation`` sub-parser belongs to ``goal_core.perception.cli.register_train``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+logger = logging.getLogger(__name__)
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser('train', help='(not implemented yet)')
-    p.set_defaults(func=lambda args: (_ for _ in ()).throw(SystemExit('not implemented yet')))
+    p = subparsers.add_parser('train', help='train the imagination model or the segmenter')
+    sub = p.add_subparsers(dest='train_command', metavar='MODEL')
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+    _register_imagination(sub)
+    try:
+        from goal_core.perception.cli import register_train
+    except ImportError:
+        seg = sub.add_parser('segmentation', help='(perception is not installed)')
+        seg.set_defaults(func=lambda args: (_ for _ in ()).throw(
+            SystemExit('goal train segmentation: goal_core.perception.cli is not available')))
+    else:
+        register_train(sub)
+
+
+def _register_imagination(sub) -> None:
+    p = sub.add_parser('imagination', help='train the GOAL flow model (or an ablation)',
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument('--config', help='YAML (config/models/imagination_*.yaml)')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override a config field, e.g. train.steps=500 (YAML value syntax)')
+    p.add_argument('--data', help='dataset dir, poni:<dir> or synthetic:<n> (overrides config)')
+    p.add_argument('--out', help='run directory (overrides train.out_dir)')
+    p.add_argument('--steps', type=int, help='stop at this step (the schedule keeps train.steps)')
+    p.add_argument('--fresh', action='store_true',
+                   help='ignore an existing checkpoint in the run directory (it is overwritten)')
+    p.add_argument('--export', metavar='PT', help='after training write EMA weights (fp16) here')
+    p.add_argument('--export-only', action='store_true',
+                   help='do not train: export the EMA weights of the run\'s checkpoint')
+    p.add_argument('--name', default='', help='model name stored in the exported file')
+    p.add_argument('--waypoint-threshold', type=float, default=None,
+                   help='store this (val-calibrated) confidence threshold in the exported file')
+    p.add_argument('--no-progress', action='store_true')
+    p.set_defaults(func=run_imagination)
+
+
+def _overrides(items):
+    import yaml
+    out = {}
+    for item in items:
+        if '=' not in item:
+            raise SystemExit(f'--set expects KEY=VALUE, got {item!r}')
+        k, v = item.split('=', 1)
+        out[k] = yaml.safe_load(v)
+    return out
+
+
+def run_imagination(args) -> int:
+    from pathlib import Path
+
+    from goal_core.cli.common import progress
+    from goal_core.config import ConfigError, load_config, to_dict
+    from goal_core.imagination.checkpoint import CheckpointError, save_weights
+    from goal_core.imagination.config import ImaginationTrainConfig
+    from goal_core.imagination.data import open_training_data
+    from goal_core.imagination.train import CKPT_NAME, Trainer
+
+    over = _overrides(args.set)
+    if args.data:
+        over['train.data'] = args.data
+    if args.out:
+        over['train.out_dir'] = args.out
+    try:
+        cfg = load_config(ImaginationTrainConfig, args.config, over)
+    except ConfigError as exc:
+        raise SystemExit(f'goal train imagination: {exc}')
+    dataset = open_training_data(cfg.train.data)
+    trainer = Trainer(cfg, dataset)
+    ckpt = Path(cfg.train.out_dir) / CKPT_NAME
+    if ckpt.exists() and not args.fresh:
+        try:
+            trainer.load(ckpt)
+        except CheckpointError as exc:
+            raise SystemExit(f'goal train imagination: {exc} (use --fresh to start over)')
+        print(f'resumed from {ckpt} at step {trainer.step}')
+    if not args.export_only:
+        print(f'training {cfg.model.name} ({cfg.coupling.kind}, lambda={cfg.coupling.prior_lambda}) '
+              f'on {len(dataset)} samples -> {cfg.train.out_dir}')
+    if args.export_only and not args.export:
+        raise SystemExit('goal train imagination: --export-only needs --export PT')
+    hist = [] if args.export_only else trainer.run(
+        args.steps, progress=None if args.no_progress else progress)
+    if hist:
+        print(f'step {trainer.step}: loss {hist[-1].loss:.5f} ({trainer.elapsed_s:.0f} s total)')
+    if args.export and trainer.rank == 0:
+        meta = {'name': args.name or Path(args.export).stem, 'step': trainer.step,
+                'wall_time_s': round(trainer.elapsed_s, 1), 'data': cfg.train.data,
+                'n_samples': len(dataset)}
+        if args.waypoint_threshold is not None:
+            meta['waypoint_threshold'] = args.waypoint_threshold
+        save_weights(args.export, trainer.ema.model.state_dict(), to_dict(cfg), meta)
+        print(f'wrote {args.export}')
+    return 0

@@ -70,22 +70,26 @@ def cluster_objects(objects: np.ndarray, radius_cells: int = 5,
         mask = objects[k] > threshold
         if not mask.any():
             continue
-        grown = ndimage.binary_dilation(mask, structure=link) if size > 1 else mask
+        rr, cc = np.nonzero(mask)
+        r0, c0 = max(rr.min() - size, 0), max(cc.min() - size, 0)   # work on the bbox only
+        sub = mask[r0:rr.max() + size + 1, c0:cc.max() + size + 1]
+        grown = ndimage.binary_dilation(sub, structure=link) if size > 1 else sub
         labels, n = ndimage.label(grown, structure=np.ones((3, 3), bool))
-        lab = np.where(mask, labels, 0)
+        lab = labels[sub]
+        rows, cols = np.nonzero(sub)
         for comp in range(1, n + 1):
-            rows, cols = np.nonzero(lab == comp)
-            if rows.size:
-                out.append(ObservedObject(k, (float(rows.mean()), float(cols.mean())),
-                                          int(rows.size)))
+            sel = lab == comp
+            if sel.any():
+                out.append(ObservedObject(k, (float(rows[sel].mean() + r0),
+                                              float(cols[sel].mean() + c0)), int(sel.sum())))
     return out
 
 
 def frontier_mask(data: np.ndarray, threshold: float = 0.5) -> np.ndarray:
-    """(H, W) bool: free cells (channel 0 > threshold) with an unknown 4-neighbour."""
+    """(H, W) bool: free cells (channel 0 > threshold) with an unknown 4-neighbour in the map."""
     free = data[FREE_CHANNEL] > threshold
     unknown = data.max(axis=0) <= threshold
-    pad = np.pad(unknown, 1, constant_values=True)
+    pad = np.pad(unknown, 1, constant_values=False)   # off the map is not a frontier
     near_unknown = pad[:-2, 1:-1] | pad[2:, 1:-1] | pad[1:-1, :-2] | pad[1:-1, 2:]
     return free & near_unknown
 
@@ -125,10 +129,10 @@ def _choose_related(objs: List[ObservedObject], sets: List[np.ndarray], k: int,
 
 def gaussian_2d(shape, centre_rc, sigma_cells: float) -> np.ndarray:
     """Normalised isotropic Gaussian (mass 1 over the infinite plane) on an (H, W) grid."""
-    rows = np.arange(shape[0], dtype=np.float64)[:, None] - centre_rc[0]
-    cols = np.arange(shape[1], dtype=np.float64)[None, :] - centre_rc[1]
     s2 = sigma_cells * sigma_cells
-    return np.exp(-(rows * rows + cols * cols) / (2.0 * s2)) / (2.0 * np.pi * s2)
+    gr = np.exp(-(np.arange(shape[0]) - centre_rc[0]) ** 2 / (2.0 * s2))
+    gc = np.exp(-(np.arange(shape[1]) - centre_rc[1]) ** 2 / (2.0 * s2))
+    return np.outer(gr / (2.0 * np.pi * s2), gc)   # separable: exp on H + W values only
 
 
 def prior_field(data: np.ndarray, prior: PriorMatrices, cfg: PriorFieldConfig = None,
@@ -158,11 +162,11 @@ def prior_field(data: np.ndarray, prior: PriorMatrices, cfg: PriorFieldConfig = 
         raise ValueError(f'map has {data.shape[0]} channels, prior has {k} categories '
                          f'(expected {FIRST_CATEGORY_CHANNEL + k} channels)')
     shape = data.shape[1:]
-    field = np.zeros(data.shape, np.float64)
+    field = np.zeros(data.shape, np.float32)
     objs = cluster_objects(data[FIRST_CATEGORY_CHANNEL:], cfg.cluster_radius_cells, cfg.threshold)
     front = frontier_mask(data, cfg.threshold)
     if not objs or not front.any():
-        return field.astype(np.float32)
+        return field
     _, (fr, fc) = ndimage.distance_transform_edt(~front, return_indices=True)
     if mode == 'sample':
         rng = rng if rng is not None else np.random.default_rng()
@@ -188,4 +192,4 @@ def prior_field(data: np.ndarray, prior: PriorMatrices, cfg: PriorFieldConfig = 
         conf = prior.confidence[o.category, j]
         sigma = cfg.sigma_min_cells * conf + cfg.sigma_max_cells * (1.0 - conf)
         field[FIRST_CATEGORY_CHANNEL + j] += gaussian_2d(shape, mu, sigma)
-    return field.astype(np.float32)
+    return field

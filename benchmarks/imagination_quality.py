@@ -1,0 +1,234 @@
+"""Imagination quality on held-out houses (TEST seeds, never used for training or tuning).
+
+For every partial map and every category that is present in the house but has no
+observed cell, each method proposes a waypoint (argmax of its target channel; no
+waypoint when not confident) and scores the unobserved cells. Reported per category and
+overall: the median distance from the waypoint to the nearest true cell of the target
+(over confident proposals), hit rates within 1 m and 2 m (over all pairs; no waypoint
+counts as a miss), the confident rate, the same for the plain argmax whatever its
+value ("argmax", i.e. without the confidence threshold) and the AUROC of the target channel over the
+unobserved cells of the house. Methods: GOAL, GOAL w/o LLM, independent coupling (the
+shipped checkpoints that exist) and the prior field alone.
+
+    .venv/bin/python benchmarks/imagination_quality.py --houses 20 --n-steps 32
+    .venv/bin/python benchmarks/imagination_quality.py --steps-sweep 1,2,4,8,16,32,96 --methods goal
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from goal_core.maps import FIRST_CATEGORY_CHANNEL, SemanticMap  # noqa: E402
+
+MODELS = {'goal': 'models/imagination_goal.pt',
+          'goal_no_llm': 'models/imagination_goal_no_llm.pt',
+          'independent_coupling': 'models/imagination_independent.pt'}
+
+
+def build_test_set(out_dir: str, houses: int, samples: int):
+    from goal_core.seeds import split_seeds
+    from goal_core.world.dataset import build_dataset, open_dataset
+    build_dataset(out_dir, split_seeds('test', houses), samples, ['square', 'egocentric'],
+                  split='test')
+    return open_dataset(out_dir)
+
+
+def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Area under the ROC curve (ties count half); nan when one class is absent."""
+    from scipy.stats import rankdata
+    pos = labels.sum()
+    neg = labels.size - pos
+    if pos == 0 or neg == 0:
+        return float('nan')
+    ranks = rankdata(scores)
+    return float((ranks[labels].sum() - pos * (pos + 1) / 2) / (pos * neg))
+
+
+def nearest_distance_m(cell, target_mask: np.ndarray, res: float) -> float:
+    rows, cols = np.nonzero(target_mask)
+    return float(np.sqrt(((rows - cell[0]) ** 2 + (cols - cell[1]) ** 2).min()) * res)
+
+
+def load_methods(names, n_steps: int):
+    from goal_core.imagination.imagine import Imaginer, PriorOnlyImaginer
+    from goal_core.assets import find_asset
+    out = {}
+    for name in names:
+        if name == 'prior_only':
+            out[name] = PriorOnlyImaginer()
+            continue
+        try:
+            path = find_asset(MODELS[name])
+        except FileNotFoundError:
+            print(f'(skipping {name}: {MODELS[name]} not found)', file=sys.stderr)
+            continue
+        out[name] = Imaginer.from_checkpoint(path)    # keeps the file's calibrated threshold
+        out[name].cfg.n_steps = n_steps
+    return out
+
+
+def evaluate(dataset, methods, n_steps: int, max_samples: int = None):
+    """rows: dicts(method, category, dist_m or None, hit1, hit2, auroc)."""
+    rows, timing = [], defaultdict(list)
+    cats = dataset.categories
+    n = len(dataset) if max_samples is None else min(max_samples, len(dataset))
+    for i in range(n):
+        pair = dataset[i]
+        partial = SemanticMap(pair.partial.astype(np.float32), pair.geometry, cats)
+        full = pair.full
+        unknown = ~pair.partial.any(axis=0)
+        house = full.any(axis=0) & unknown
+        res = pair.geometry.resolution_m
+        targets = [k for k in range(len(cats))
+                   if full[FIRST_CATEGORY_CHANNEL + k].any()
+                   and not pair.partial[FIRST_CATEGORY_CHANNEL + k].any()]
+        if not targets or not pair.partial.any():
+            continue
+        for name, m in methods.items():
+            imagined = None
+            for k in targets:
+                ch = FIRST_CATEGORY_CHANNEL + k
+                t0 = time.monotonic()
+                if name == 'prior_only' or imagined is None:
+                    r = m.imagine(partial, cats.names[k], n_steps=n_steps)
+                    timing[name].append(time.monotonic() - t0)
+                    if name != 'prior_only':
+                        imagined = r
+                        base_thr = m.cfg.waypoint_threshold
+                if name != 'prior_only':
+                    prob = np.clip(imagined.imagined.data[ch], 0, 1)
+                    thr = base_thr
+                else:
+                    prob, thr = r.target_prob, m.threshold
+                cell = divmod(int(np.argmax(prob)), prob.shape[1])
+                top = float(prob[cell])
+                ok = top >= thr and top > 0
+                d_forced = nearest_distance_m(cell, full[ch], res) if top > 0 else None
+                d = d_forced if ok else None
+                rows.append({'method': name, 'category': cats.names[k], 'dist_m': d,
+                             'top': top,
+                             'dist_forced_m': d_forced,
+                             'hit1': bool(ok and d <= 1.0), 'hit2': bool(ok and d <= 2.0),
+                             'auroc': auroc(prob[house], full[ch][house])})
+    return rows, {k: float(np.mean(v)) for k, v in timing.items()}
+
+
+def summarise(rows, key=None):
+    groups = defaultdict(list)
+    for r in rows:
+        groups[(r['method'], r[key] if key else 'all')].append(r)
+    out = {}
+    for g, rs in groups.items():
+        ds = [r['dist_m'] for r in rs if r['dist_m'] is not None]
+        au = [r['auroc'] for r in rs if not np.isnan(r['auroc'])]
+        df = [r['dist_forced_m'] for r in rs if r['dist_forced_m'] is not None]
+        out[g] = {'n': len(rs), 'median_dist_m': float(np.median(ds)) if ds else float('nan'),
+                  'median_forced_m': float(np.median(df)) if df else float('nan'),
+                  'hit2_forced': float(np.mean([(r['dist_forced_m'] is not None
+                                                 and r['dist_forced_m'] <= 2.0) for r in rs])),
+                  'hit1': float(np.mean([r['hit1'] for r in rs])),
+                  'hit2': float(np.mean([r['hit2'] for r in rs])),
+                  'confident': len(ds) / len(rs),
+                  'auroc': float(np.mean(au)) if au else float('nan')}
+    return out
+
+
+def calibration(rows, thresholds=(0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)):
+    """Per method and threshold: share of pairs that would be confident, and hit@2m
+    among those (tune on VAL seeds only)."""
+    lines = ['| method | threshold | confident | hit@2m among confident |', '|---|---|---|---|']
+    for m in sorted({r['method'] for r in rows}):
+        rs = [r for r in rows if r['method'] == m and r['dist_forced_m'] is not None]
+        for t in thresholds:
+            conf = [r for r in rs if r['top'] >= t]
+            prec = np.mean([r['dist_forced_m'] <= 2.0 for r in conf]) if conf else float('nan')
+            lines.append(f'| {m} | {t} | {len(conf) / max(1, len(rs)):.2f} | {prec:.3f} |')
+    return '\n'.join(lines)
+
+
+def markdown(summary, title):
+    lines = [f'### {title}', '',
+             '| method | group | pairs | median dist (m) | hit@1m | hit@2m | confident | '
+             'AUROC | argmax median (m) | argmax hit@2m |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    for (m, g), s in sorted(summary.items(), key=lambda kv: (kv[0][1] != 'all', kv[0][1], kv[0][0])):
+        lines.append(f"| {m} | {g} | {s['n']} | {s['median_dist_m']:.2f} | {s['hit1']:.3f} | "
+                     f"{s['hit2']:.3f} | {s['confident']:.2f} | {s['auroc']:.3f} | "
+                     f"{s['median_forced_m']:.2f} | {s['hit2_forced']:.3f} |")
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--data', default='data/imagination/test_bench',
+                    help='test-split dataset dir (built from TEST seeds if missing)')
+    ap.add_argument('--houses', type=int, default=20)
+    ap.add_argument('--samples-per-house', type=int, default=2)
+    ap.add_argument('--max-samples', type=int, default=None)
+    ap.add_argument('--methods', default='goal,goal_no_llm,independent_coupling,prior_only')
+    ap.add_argument('--n-steps', type=int, default=32)
+    ap.add_argument('--steps-sweep', default='', help='e.g. 1,2,4,8,16,32,96 (overall only)')
+    ap.add_argument('--json', help='write all numbers here')
+    ap.add_argument('--calibrate', action='store_true',
+                    help='also print confident share / precision per threshold (use --data on val)')
+    ap.add_argument('--threads', type=int, default=1)
+    args = ap.parse_args(argv)
+    import torch
+    torch.set_num_threads(args.threads)
+    if Path(args.data, 'manifest.json').exists():
+        from goal_core.world.dataset import open_dataset
+        ds = open_dataset(args.data)
+        if ds.manifest.get('split') not in ('test', 'val'):
+            raise SystemExit(f'{args.data} is neither a test- nor a val-split dataset '
+                             f'(training houses must not be benchmarked)')
+    else:
+        ds = build_test_set(args.data, args.houses, args.samples_per_house)
+    names = [m for m in args.methods.split(',') if m]
+    result = {'machine': 'CPU (2 cores, shared)', 'samples': len(ds)}
+    if args.steps_sweep:
+        print('| method | n steps | pairs | argmax median (m) | argmax hit@2m | confident | '
+              'hit@2m (thresholded) | AUROC | s / imagination |')
+        print('|---|---|---|---|---|---|---|---|---|')
+        for n in [int(x) for x in args.steps_sweep.split(',')]:
+            rows, timing = evaluate(ds, load_methods(names, n), n, args.max_samples)
+            for (m, _), s in summarise(rows).items():
+                print(f"| {m} | {n} | {s['n']} | {s['median_forced_m']:.2f} | {s['hit2_forced']:.3f} | "
+                      f"{s['confident']:.2f} | {s['hit2']:.3f} | {s['auroc']:.3f} | "
+                      f"{timing.get(m, float('nan')):.2f} |")
+                result[f'{m}@{n}'] = {**s, 's_per_imagination': timing.get(m)}
+            sys.stdout.flush()
+    else:
+        rows, timing = evaluate(ds, load_methods(names, args.n_steps), args.n_steps,
+                                args.max_samples)
+        overall, per_cat = summarise(rows), summarise(rows, 'category')
+        split = getattr(ds, 'manifest', {}).get('split', 'test')
+        print(f'Imagination quality: {len(ds)} {split}-seed partial maps, n_steps={args.n_steps}, '
+              f'CPU (2 cores, shared)\n')
+        print(markdown(overall, 'overall'))
+        print()
+        print(markdown(per_cat, 'per category'))
+        if args.calibrate:
+            print('\n### threshold calibration\n')
+            print(calibration(rows))
+        print('\nmean seconds per imagination: ' +
+              ', '.join(f'{k} {v:.2f}' for k, v in timing.items()))
+        result.update({'n_steps': args.n_steps, 'overall': {k[0]: v for k, v in overall.items()},
+                       'per_category': {f'{k[0]}/{k[1]}': v for k, v in per_cat.items()},
+                       'timing_s': timing})
+    if args.json:
+        from goal_core.atomic import atomic_write_json
+        atomic_write_json(args.json, result)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

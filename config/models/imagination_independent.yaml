@@ -1,0 +1,30 @@
+# Ablation "independent coupling": Gaussian source N(0, 1), the partial map through a conv encoder + cross-attention in every block.
+# Differences from the paper recipe, all because of the CPU budget: a small DiT on 64x64
+# crops, batch 8, lr 3e-4, a few thousand steps, EMA with warm-up.
+# goal train imagination --config config/models/imagination_independent.yaml --export models/imagination_independent.pt
+model:
+  name: DiT-XS/8-64
+coupling:
+  kind: independent
+  prior_lambda: 1500.0
+  noise_std: 0.01
+  crop_expand: 1.4
+  prior_file: chatgpt
+  time_sampling: uniform
+train:
+  data: data/imagination/train
+  out_dir: runs/imagination_independent
+  steps: 600
+  batch_size: 8
+  lr: 3.0e-4
+  final_lr: 1.0e-5
+  weight_decay: 0.01
+  warmup_frac: 0.05
+  plateau_frac: 0.05
+  grad_clip: 1.0
+  ema_decay: 0.999
+  ema_warmup: true
+  device: cpu
+  num_threads: 1
+  log_every: 10
+  ckpt_every: 25

@@ -1,0 +1,166 @@
+"""Imagine the unobserved part of a semantic map and propose a target waypoint (the contract).
+
+``Imaginer.imagine(partial, target)``: crop a square of side epsilon x (bbox side) about
+the observed area, resize it to L, integrate the flow with Euler from the cropped
+partial map (only unknown cells move), resize back, write the result into the unknown
+cells of the map, then take the argmax of the target channel as the waypoint when it
+is at least ``waypoint_threshold`` (else ``confident=False``; the planner falls back).
+``n_samples > 1`` integrates several imaginations in one batch (different noise);
+``imagined``/``target_prob`` are then their mean and ``samples`` holds each.
+``PriorOnlyImaginer`` is the non-learned baseline: the LLM prior field alone.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+import numpy as np
+import torch
+
+from goal_core.config import from_dict
+from goal_core.imagination.checkpoint import (extract_state_dict, check_compatible,
+                                              infer_dit_config, read_checkpoint)
+from goal_core.imagination.config import ImaginationConfig, ImaginationTrainConfig
+from goal_core.imagination.crop import crop_window, extract, paste, resize
+from goal_core.imagination.dit import build_model
+from goal_core.imagination.sampler import sample
+from goal_core.maps import SemanticMap
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_MODEL = 'models/imagination_goal.pt'
+
+
+@dataclass
+class ImaginationResult:
+    imagined: SemanticMap            # (C, H, W); observed cells exactly as in the input
+    target_prob: np.ndarray          # (H, W) float32 in [0, 1]
+    waypoint_cell: Optional[Tuple[int, int]]
+    confident: bool
+    elapsed_s: float
+    samples: Tuple[np.ndarray, ...] = field(default=())   # each (C, H, W) when n_samples > 1
+
+
+def _waypoint(prob: np.ndarray, threshold: float):
+    flat = int(np.argmax(prob))
+    r, c = divmod(flat, prob.shape[1])
+    ok = bool(prob[r, c] >= threshold and prob[r, c] > 0)
+    return ((int(r), int(c)) if ok else None), ok
+
+
+def _empty_result(partial: SemanticMap, t0: float) -> ImaginationResult:
+    return ImaginationResult(partial.copy(), np.zeros(partial.geometry.shape, np.float32), None,
+                             False, time.monotonic() - t0)
+
+
+class Imaginer:
+    """A trained flow model wrapped for map-in, map-out imagination."""
+
+    def __init__(self, model: torch.nn.Module, cfg: ImaginationConfig = None,
+                 coupling_kind: str = 'dependent', source_std: float = 1.0, name: str = 'goal'):
+        self.cfg = cfg or ImaginationConfig()
+        self.device = torch.device(self.cfg.device)
+        self.model = model.to(self.device).eval()
+        self.size = model.cfg.input_size
+        self.channels = model.cfg.in_channels
+        self.coupling_kind, self.source_std, self.name = coupling_kind, source_std, name
+        self._gen = torch.Generator().manual_seed(self.cfg.seed or 0)
+
+    @classmethod
+    def from_checkpoint(cls, path=None, cfg: ImaginationConfig = None) -> 'Imaginer':
+        """Load our weights file, a training checkpoint or an official GOAL checkpoint."""
+        if path is None:
+            from goal_core.assets import find_asset
+            path = find_asset(DEFAULT_MODEL)
+        w = extract_state_dict(read_checkpoint(path), path)
+        kind, src_std = 'dependent', 1.0
+        if w.config:
+            tcfg = from_dict(ImaginationTrainConfig, w.config)
+            kind, src_std = tcfg.coupling.kind, tcfg.coupling.source_std
+            dit_cfg = tcfg.model.dit_config(kind)
+        else:
+            dit_cfg = infer_dit_config(w.state_dict)
+            kind = 'independent' if dit_cfg.conditioning != 'none' else 'dependent'
+        model = build_model(dit_cfg)
+        check_compatible(model, w.state_dict, path)
+        model.load_state_dict({k: v.float() for k, v in w.state_dict.items()})
+        if cfg is None and 'waypoint_threshold' in w.meta:   # calibrated on val seeds
+            cfg = ImaginationConfig(waypoint_threshold=float(w.meta['waypoint_threshold']))
+        return cls(model, cfg, kind, src_std, name=w.meta.get('name', str(path)))
+
+    def _velocity(self, cond):
+        def fn(x, t):
+            with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.cfg.bf16):
+                return self.model(x, t, cond).float()
+        return fn
+
+    @torch.no_grad()
+    def imagine_crops(self, crops: torch.Tensor, n_steps: int) -> torch.Tensor:
+        """Integrate the flow on (N, C, L, L) cropped partial maps; unknown cells change."""
+        known = (crops.abs().amax(dim=1, keepdim=True) > 0).float()
+        unknown = (1.0 - known).expand_as(crops)
+        noise = torch.randn(crops.shape, generator=self._gen).to(self.device)
+        if self.coupling_kind == 'independent':
+            x0, cond, mask = self.source_std * noise, crops, None
+        else:
+            x0, cond, mask = crops + self.cfg.noise_std * noise * unknown, None, unknown
+        return sample(self._velocity(cond), x0, n_steps, mask)
+
+    def imagine(self, partial: SemanticMap, target: str, n_steps: int = None,
+                n_samples: int = 1) -> ImaginationResult:
+        t0 = time.monotonic()
+        data = partial.data
+        if data.shape[0] != self.channels:
+            raise ValueError(f'the model imagines {self.channels} channels but the map has '
+                             f'{data.shape[0]} ({partial.categories.name})')
+        ch = partial.categories.channel(target)
+        observed = data.max(axis=0) > 0
+        if not observed.any():
+            return _empty_result(partial, t0)
+        win = crop_window(observed, self.cfg.crop_expand)
+        crop = torch.from_numpy(np.ascontiguousarray(resize(extract(data, win), self.size)))
+        out = self.imagine_crops(crop[None].to(self.device).repeat(max(1, n_samples), 1, 1, 1),
+                                 n_steps or self.cfg.n_steps)
+        back = resize(out.float().cpu().numpy(), win.side)
+        maps = [paste(data, b, win, ~observed) for b in back]
+        mean = np.mean(maps, axis=0).astype(np.float32)
+        prob = np.clip(mean[ch], 0.0, 1.0).astype(np.float32)
+        wp, ok = _waypoint(prob, self.cfg.waypoint_threshold)
+        return ImaginationResult(SemanticMap(mean, partial.geometry, partial.categories), prob,
+                                 wp, ok, time.monotonic() - t0,
+                                 tuple(maps) if n_samples > 1 else ())
+
+
+class PriorOnlyImaginer:
+    """Non-learned baseline: the target channel is lambda x the LLM prior field (mode 'all')."""
+
+    def __init__(self, prior=None, prior_lambda: float = 1500.0, waypoint_threshold: float = 0.02,
+                 field_cfg=None, name: str = 'prior_only'):
+        from goal_core.priors.field import PriorFieldConfig
+        from goal_core.priors.matrices import load_prior
+        self.prior = prior if prior is not None else load_prior('chatgpt')
+        self.prior_lambda, self.threshold = prior_lambda, waypoint_threshold
+        self.field_cfg = field_cfg or PriorFieldConfig()
+        self.name = name
+
+    def imagine(self, partial: SemanticMap, target: str, n_steps: int = None,
+                n_samples: int = 1) -> ImaginationResult:
+        from goal_core.priors.field import prior_field
+        t0 = time.monotonic()
+        prior = self.prior
+        if prior.categories != partial.categories.names:
+            prior = prior.subset(partial.categories.names)
+        ch = partial.categories.channel(target)
+        k = partial.categories.index(target)
+        fieldmap = prior_field(partial.data, prior, self.field_cfg, None,
+                               partial.geometry.resolution_m, mode='all', target=k)
+        unknown = partial.data.max(axis=0) <= 0
+        out = partial.data.copy()
+        out[ch] = np.where(unknown, self.prior_lambda * fieldmap[ch], out[ch])
+        prob = np.clip(out[ch], 0.0, 1.0).astype(np.float32)
+        wp, ok = _waypoint(prob, self.threshold)
+        return ImaginationResult(SemanticMap(out, partial.geometry, partial.categories), prob, wp,
+                                 ok, time.monotonic() - t0)

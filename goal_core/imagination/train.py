@@ -1,0 +1,231 @@
+"""Flow-matching training of the imagination model (paper alg. 1), resumable exactly.
+
+One step: a batch of map pairs -> epsilon crops at L with the prior field -> coupling
+(X0, X1) -> t ~ U[0, 1] -> X_t -> MSE(u(X_t, t), X1 - X0) -> AdamW with clipping ->
+schedule -> EMA. The batch order and all per-step randomness are functions of
+(seed, step), and the checkpoint holds model, EMA, optimiser, scheduler, data position
+and RNG states, so a killed run resumed from its last checkpoint continues bit-for-bit.
+DDP is used only when launched by torchrun (``WORLD_SIZE`` > 1).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+import torch
+
+from goal_core.atomic import atomic_save_with, atomic_write_text
+from goal_core.config import to_dict
+from goal_core.imagination.checkpoint import CheckpointError, read_checkpoint
+from goal_core.imagination.config import ImaginationTrainConfig
+from goal_core.imagination.coupling import interpolate, make_coupling, sample_times
+from goal_core.imagination.data import BatchStream, make_batch
+from goal_core.imagination.dit import build_model, count_parameters
+from goal_core.imagination.optim import EMA, make_optimizer, make_scheduler
+
+logger = logging.getLogger(__name__)
+
+CKPT_NAME = 'checkpoint.pt'
+METRICS_NAME = 'metrics.jsonl'
+
+
+@dataclass
+class StepResult:
+    step: int
+    loss: float
+    grad_norm: float
+    lr: float
+
+
+def pick_device(name: str) -> torch.device:
+    if name == 'auto':
+        return torch.device('cuda' if torch.cuda.is_available() else 'cpu')
+    return torch.device(name)
+
+
+def _dist_info():
+    world = int(os.environ.get('WORLD_SIZE', '1'))
+    return world, int(os.environ.get('RANK', '0')), int(os.environ.get('LOCAL_RANK', '0'))
+
+
+class Trainer:
+    """Owns model, EMA, optimiser, schedule and data stream for one run directory."""
+
+    def __init__(self, cfg: ImaginationTrainConfig, dataset, out_dir=None):
+        self.cfg = cfg
+        tr = cfg.train
+        self.world, self.rank, local = _dist_info()
+        self.device = pick_device(tr.device)
+        if self.world > 1:
+            import torch.distributed as dist
+            if not dist.is_initialized():
+                dist.init_process_group('nccl' if self.device.type == 'cuda' else 'gloo')
+            if self.device.type == 'cuda':
+                self.device = torch.device('cuda', local)
+                torch.cuda.set_device(self.device)
+        if tr.num_threads > 0:
+            torch.set_num_threads(tr.num_threads)
+        self.out_dir = Path(out_dir or tr.out_dir)
+        self.dit_cfg = cfg.model.dit_config(cfg.coupling.kind)
+        torch.manual_seed(tr.seed)
+        self.model = build_model(self.dit_cfg).to(self.device)
+        self.ema = EMA(self.model, tr.ema_decay, tr.ema_warmup)
+        self.net = self.model
+        if self.world > 1:
+            from torch.nn.parallel import DistributedDataParallel
+            ids = [self.device.index] if self.device.type == 'cuda' else None
+            self.net = DistributedDataParallel(self.model, device_ids=ids)
+        self.opt = make_optimizer(self.model, tr.lr, tr.weight_decay)
+        self.sched = make_scheduler(self.opt, tr.steps, tr.warmup_frac, tr.plateau_frac,
+                                    tr.final_lr / tr.lr)
+        self.dataset = dataset
+        self.stream = BatchStream(dataset, tr.batch_size, tr.seed, self.rank, self.world)
+        self.prior = None
+        if cfg.coupling.prior_lambda > 0:
+            from goal_core.priors.matrices import load_prior
+            self.prior = load_prior(cfg.coupling.prior_file, cfg.coupling.category_set)
+        self.step = 0
+        self.elapsed_s = 0.0
+        logger.info('model %s: %d parameters on %s', self.dit_cfg, count_parameters(self.model),
+                    self.device)
+
+    # ---- one step -------------------------------------------------------------------------
+    def train_step(self) -> StepResult:
+        cfg, tr = self.cfg.coupling, self.cfg.train
+        idx = self.stream.next_indices()
+        batch = make_batch(self.dataset, idx, self.dit_cfg.input_size, cfg.crop_expand,
+                           self.prior, cfg.prior, tr.seed, self.step * self.world + self.rank)
+        gen = torch.Generator().manual_seed(tr.seed * 1_000_003 + self.step * self.world + self.rank)
+        dev = self.device
+        pair = make_coupling(batch.partial.to(dev), batch.full.to(dev), batch.prior.to(dev),
+                             cfg.kind, cfg.prior_lambda, cfg.noise_std, cfg.source_std,
+                             cfg.dilate_cells, gen)
+        t = sample_times(len(idx), cfg.time_sampling, gen).to(dev)
+        xt = interpolate(pair.x0, pair.x1, t)
+        self.model.train()
+        with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=tr.bf16):
+            pred = self.net(xt, t, pair.cond)
+        loss = torch.mean((pred.float() - (pair.x1 - pair.x0)) ** 2)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        gn = torch.nn.utils.clip_grad_norm_(self.model.parameters(),
+                                            tr.grad_clip if tr.grad_clip > 0 else float('inf'))
+        self.opt.step()
+        self.sched.step()
+        self.ema.update(self.model)
+        self.step += 1
+        return StepResult(self.step, float(loss.detach()), float(gn), self.sched.get_last_lr()[0])
+
+    # ---- checkpoints ----------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {'format': 'goal-imagination-train-v1', 'config': to_dict(self.cfg),
+                'step': self.step, 'elapsed_s': self.elapsed_s,
+                'model': self.model.state_dict(), 'ema_model': self.ema.model.state_dict(),
+                'ema_updates': self.ema.updates, 'optimizer': self.opt.state_dict(),
+                'scheduler': self.sched.state_dict(), 'data': self.stream.state_dict(),
+                'rng': {'torch': torch.get_rng_state(),
+                        'numpy': json.dumps(_np_state()), 'python': json.dumps(_py_state())}}
+
+    def save(self, path=None) -> Optional[Path]:
+        if self.rank != 0:
+            return None
+        path = Path(path or self.out_dir / CKPT_NAME)
+        st = self.state_dict()
+        atomic_save_with(path, lambda tmp: torch.save(st, tmp))
+        return path
+
+    def load(self, path=None) -> None:
+        path = Path(path or self.out_dir / CKPT_NAME)
+        st = read_checkpoint(path)
+        if st.get('format') != 'goal-imagination-train-v1':
+            raise CheckpointError(f'{path}: not a training checkpoint (no resumable state)')
+        self.model.load_state_dict(st['model'])
+        self.ema.model.load_state_dict(st['ema_model'])
+        self.ema.updates = int(st['ema_updates'])
+        self.opt.load_state_dict(st['optimizer'])
+        self.sched.load_state_dict(st['scheduler'])
+        self.stream.load_state_dict(st['data'])
+        self.step, self.elapsed_s = int(st['step']), float(st['elapsed_s'])
+        torch.set_rng_state(st['rng']['torch'])
+        _set_np_state(json.loads(st['rng']['numpy']))
+        random.setstate(_tuplify(json.loads(st['rng']['python'])))
+        logger.info('resumed %s at step %d', path, self.step)
+
+    # ---- loop -----------------------------------------------------------------------------
+    def run(self, steps: Optional[int] = None, progress: Callable = None,
+            on_step: Callable[[StepResult], None] = None) -> list:
+        """Train until ``steps`` (default: the config's); log and checkpoint on the way."""
+        tr = self.cfg.train
+        total = steps if steps is not None else tr.steps
+        metrics_path = self.out_dir / METRICS_NAME
+        if self.rank == 0:
+            _truncate_metrics(metrics_path, self.step)
+        bar = progress(total=total, initial=self.step, desc='train') if progress else None
+        history, t0 = [], time.monotonic()
+        while self.step < total:
+            res = self.train_step()
+            history.append(res)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f'{res.loss:.4f}')
+            now = time.monotonic()
+            self.elapsed_s += now - t0
+            t0 = now
+            if self.rank == 0 and (res.step % tr.log_every == 0 or res.step == total):
+                _append_metrics(metrics_path, {'step': res.step, 'loss': res.loss,
+                                               'grad_norm': res.grad_norm, 'lr': res.lr,
+                                               'elapsed_s': round(self.elapsed_s, 2),
+                                               'epoch': self.stream.epoch})
+            if on_step:
+                on_step(res)
+            if res.step % tr.ckpt_every == 0 or res.step == total:
+                self.save()
+        if bar is not None:
+            bar.close()
+        return history
+
+
+def _np_state():
+    name, keys, pos, has_g, g = np.random.get_state()
+    return [name, keys.tolist(), int(pos), int(has_g), float(g)]
+
+
+def _set_np_state(st):
+    np.random.set_state((st[0], np.asarray(st[1], dtype=np.uint32), st[2], st[3], st[4]))
+
+
+def _py_state():
+    return random.getstate()
+
+
+def _tuplify(x):
+    return tuple(_tuplify(v) for v in x) if isinstance(x, list) else x
+
+
+def _append_metrics(path: Path, row: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, 'a') as fh:
+        fh.write(json.dumps(row) + '\n')
+
+
+def _truncate_metrics(path: Path, step: int) -> None:
+    """Drop log rows past ``step`` (written after the checkpoint a resume starts from)."""
+    if not path.exists():
+        return
+    keep = []
+    for ln in path.read_text().splitlines():
+        try:
+            row = json.loads(ln)
+        except json.JSONDecodeError:      # a line cut short by the kill
+            continue
+        if row.get('step', 0) <= step:
+            keep.append(ln)
+    atomic_write_text(path, ''.join(k + '\n' for k in keep))

@@ -1,0 +1,54 @@
+"""`goal train imagination` end to end (tiny config, synthetic data): train, resume, export, load."""
+
+import argparse
+import json
+
+import numpy as np
+import torch
+
+from goal_core.cli import train as train_cli
+from goal_core.imagination.imagine import Imaginer
+from goal_core.imagination.synthetic import synthetic_pair
+from goal_core.maps import SemanticMap
+
+
+def _parse(argv):
+    p = argparse.ArgumentParser()
+    train_cli.register(p.add_subparsers())
+    return p.parse_args(argv)
+
+
+def test_train_resume_export_and_imagine(tmp_path):
+    torch.set_num_threads(1)
+    out, pt = tmp_path / 'run', tmp_path / 'w.pt'
+    base = ['train', 'imagination', '--config', 'config/models/imagination_tiny.yaml',
+            '--out', str(out), '--data', 'synthetic:16:32', '--no-progress',
+            '--set', 'train.steps=6', '--set', 'train.ckpt_every=3']
+    args = _parse(base + ['--steps', '3'])
+    assert args.func(args) == 0
+    args = _parse(base + ['--export', str(pt), '--name', 'tiny'])
+    assert args.func(args) == 0                         # resumes at step 3, runs to 6
+    steps = [json.loads(x)['step'] for x in (out / 'metrics.jsonl').read_text().splitlines()]
+    assert steps == [3, 5, 6]                 # log_every 5, plus the last step of each run
+    im = Imaginer.from_checkpoint(pt)
+    assert im.name == 'tiny' and im.size == 32
+    p = synthetic_pair(3, 32)
+    r = im.imagine(SemanticMap(p.partial.astype(np.float32), p.geometry), 'chair', n_steps=2)
+    assert r.imagined.data.shape == (23, 32, 32)
+
+
+def test_segmentation_subcommand_is_registered():
+    args = _parse(['train', 'segmentation'])
+    assert callable(args.func)
+
+
+def test_poni_maps_are_a_data_source(tmp_path):
+    from goal_core.imagination.data import open_training_data, make_batch
+    from goal_core.world.poni import write_poni_sample
+    for i in range(2):
+        p = synthetic_pair(i, 48)
+        write_poni_sample(tmp_path / 'train' / 'scene' / f'sample_{i:05d}.pbz2', p.partial, p.full)
+    ds = open_training_data(f'poni:{tmp_path}')
+    assert len(ds) == 2 and ds[0].full.shape == (23, 48, 48)
+    b = make_batch(ds, [0, 1], 32, 1.4, None, None, seed=0, step=0)
+    assert b.partial.shape == (2, 23, 32, 32)

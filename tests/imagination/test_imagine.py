@@ -1,0 +1,72 @@
+"""Imaginer/PriorOnlyImaginer: observed cells stay, waypoints from the target channel."""
+
+import numpy as np
+import torch
+from torch import nn
+
+from goal_core.imagination.config import ImaginationConfig
+from goal_core.imagination.dit import DiT, model_config
+from goal_core.imagination.imagine import Imaginer, PriorOnlyImaginer
+from goal_core.maps import MapGeometry, SemanticMap
+
+
+class ConstantVelocity(nn.Module):
+    """Velocity ``value`` on one channel, 0 elsewhere (a model with a known answer)."""
+
+    def __init__(self, channel, value, size=32):
+        super().__init__()
+        self.cfg = model_config('DiT-tiny/8-32', input_size=size)
+        self.channel, self.value = channel, value
+
+    def forward(self, x, t, cond=None):
+        v = torch.zeros_like(x)
+        v[:, self.channel] = self.value
+        return v
+
+
+def _partial():
+    data = np.zeros((23, 60, 80), np.float32)
+    data[0, 10:40, 10:40] = 1.0          # observed free square
+    data[1, 10, 10:40] = 1.0
+    data[2 + 0, 20:24, 20:24] = 1.0      # a chair
+    return SemanticMap(data, MapGeometry(60, 80))
+
+
+def test_observed_cells_unchanged_and_waypoint():
+    m = _partial()
+    ch = m.categories.channel('table')
+    im = Imaginer(ConstantVelocity(ch, 0.5), ImaginationConfig(n_steps=4))
+    r = im.imagine(m, 'table')
+    obs = m.data.max(axis=0) > 0
+    assert np.array_equal(r.imagined.data[:, obs], m.data[:, obs])
+    # crop = 1.4 x 30 = 42 cells about the centre (25, 25): rows/cols 4..45 change, except a
+    # ring of at most one coarse bin (42/32 cells) next to the observed square, frozen at L
+    win = r.imagined.data[ch][4:46, 4:46]
+    assert np.allclose(win[:5], 0.5) and np.allclose(win[-5:], 0.5)
+    assert np.allclose(win[:, :5], 0.5) and np.allclose(win[:, -5:], 0.5)
+    assert set(np.unique(win[~obs[4:46, 4:46]])) <= {0.0, 0.5}
+    assert r.imagined.data[ch][50:, :].max() == 0 and r.imagined.data[ch][:, 50:].max() == 0
+    assert r.confident and r.waypoint_cell == (4, 4)            # first max in row-major order
+    assert r.target_prob.shape == (60, 80) and r.target_prob.dtype == np.float32
+    low = Imaginer(ConstantVelocity(ch, 0.1), ImaginationConfig(n_steps=4)).imagine(m, 'table')
+    assert not low.confident and low.waypoint_cell is None       # below the 0.3 threshold
+
+
+def test_batched_samples_and_empty_map():
+    torch.manual_seed(0)
+    im = Imaginer(DiT(model_config('DiT-tiny/8-32')), ImaginationConfig(n_steps=3, noise_std=0.01))
+    r = im.imagine(_partial(), 'bed', n_samples=3)
+    assert len(r.samples) == 3 and not np.array_equal(r.samples[0], r.samples[1])
+    empty = SemanticMap.empty(MapGeometry(20, 20))
+    e = im.imagine(empty, 'bed')
+    assert not e.confident and e.waypoint_cell is None and e.target_prob.max() == 0
+
+
+def test_prior_only_points_along_the_frontier_direction():
+    m = _partial()
+    r = PriorOnlyImaginer().imagine(m, 'table')       # chair-table 0.6 m = 12 cells
+    assert r.confident
+    row, col = r.waypoint_cell
+    assert m.data.max(axis=0)[row, col] == 0          # proposes an unobserved cell
+    obs = m.data.max(axis=0) > 0
+    assert np.array_equal(r.imagined.data[:, obs], m.data[:, obs])

@@ -1,0 +1,86 @@
+"""Training reduces the loss; a resumed run is bit-identical to an uninterrupted one."""
+
+import json
+
+import pytest
+import torch
+
+from goal_core.imagination.config import (CouplingConfig, ImaginationTrainConfig, ModelSection,
+                                          TrainSection)
+from goal_core.imagination.optim import lr_factor
+from goal_core.imagination.synthetic import SyntheticDataset
+from goal_core.imagination.train import Trainer
+
+
+def _cfg(tmp_path, steps=6, kind='dependent', lam=1500.0, **train):
+    tr = dict(steps=steps, batch_size=2, lr=1e-3, warmup_frac=0.0, plateau_frac=0.0,
+              log_every=1, ckpt_every=3, ema_warmup=True, seed=7, out_dir=str(tmp_path))
+    tr.update(train)
+    return ImaginationTrainConfig(ModelSection(name='DiT-tiny/8-32'),
+                                  CouplingConfig(kind=kind, prior_lambda=lam), TrainSection(**tr))
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_a_few_steps_reduce_the_loss(tmp_path):
+    cfg = _cfg(tmp_path, steps=40, batch_size=4, ckpt_every=1000)
+    hist = Trainer(cfg, SyntheticDataset(8, 32)).run()
+    first = sum(h.loss for h in hist[:5]) / 5
+    last = sum(h.loss for h in hist[-5:]) / 5
+    assert last < 0.7 * first
+
+
+def _states_equal(a, b):
+    if isinstance(a, torch.Tensor):
+        return torch.equal(a, b)
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_states_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_states_equal(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+@pytest.mark.parametrize('kind', ['dependent', 'independent'])
+def test_resume_is_exact(tmp_path, kind):
+    ds = SyntheticDataset(5, 32)          # 5 samples, batch 2: epochs wrap mid-run
+    full = Trainer(_cfg(tmp_path / 'a', kind=kind), ds)
+    full.run()
+    part = Trainer(_cfg(tmp_path / 'b', kind=kind), ds)
+
+    class Killed(Exception):
+        pass
+
+    def kill_at_4(res):
+        if res.step == 4:                 # logged step 4, not checkpointed (last one: step 3)
+            raise Killed
+
+    with pytest.raises(Killed):
+        part.run(on_step=kill_at_4)
+    resumed = Trainer(_cfg(tmp_path / 'b', kind=kind), ds)
+    resumed.load()
+    assert resumed.step == 3
+    resumed.run()
+    for key in ('model', 'ema_model', 'optimizer', 'scheduler', 'data', 'step', 'ema_updates'):
+        assert _states_equal(full.state_dict()[key], resumed.state_dict()[key]), key
+    rows = [json.loads(x) for x in (tmp_path / 'b' / 'metrics.jsonl').read_text().splitlines()]
+    assert [r['step'] for r in rows] == [1, 2, 3, 4, 5, 6]     # step 4 logged once, not twice
+    ref = [json.loads(x) for x in (tmp_path / 'a' / 'metrics.jsonl').read_text().splitlines()]
+    assert [r['loss'] for r in rows] == [r['loss'] for r in ref]
+
+
+def test_bf16_and_no_llm_steps_run(tmp_path):
+    h = Trainer(_cfg(tmp_path, steps=2, lam=0.0, bf16=True), SyntheticDataset(4, 32)).run()
+    assert all(torch.isfinite(torch.tensor(x.loss)) for x in h)
+
+
+def test_schedule_shape():
+    f = [lr_factor(s, 100, 0.1, 0.1, 0.1) for s in range(101)]
+    assert f[0] == pytest.approx(0.1) and f[10] == pytest.approx(1.0)
+    assert f[50] < 1.0 and f[90] == pytest.approx(0.1) and f[100] == pytest.approx(0.1)
+    assert all(a <= b + 1e-12 for a, b in zip(f[:10], f[1:11]))
