@@ -17,6 +17,9 @@ class MappingConfig:
         voxel_size_m: voxel edge (5 cm, like GOAL/SemExp).
         min_depth_m, max_depth_m: depth readings outside this range are dropped (Habitat 0.5-5 m).
         pixel_stride: keep every ``pixel_stride``-th pixel in u and v (1 = full resolution).
+            Default 2: at 640x480 / 79 deg a stride-2 pixel still covers < 3 cm at 5 m, under
+            the 5 cm voxel, for a quarter of the cost; it also matches the 320x240 renders
+            the shipped segmenter was trained on.
         min_height_m, max_height_m: map-frame z crop of the points (SemExp keeps -0.4..3.6 m).
         max_voxels: memory cap; when a frame would exceed it, the least recently observed
             voxels are evicted in one block of ``evict_fraction * max_voxels``.
@@ -34,7 +37,7 @@ class MappingConfig:
     voxel_size_m: float = 0.05
     min_depth_m: float = 0.5
     max_depth_m: float = 5.0
-    pixel_stride: int = 1
+    pixel_stride: int = 2
     min_height_m: float = -0.5
     max_height_m: float = 3.5
     max_voxels: int = 1_500_000
@@ -78,6 +81,9 @@ class ProjectionConfig:
         confidence_threshold: category points below this confidence are ignored ("other").
         min_points_per_cell: a category needs at least this many points in a cell.
         count_saturation: category value = clip(count / count_saturation, 0, 1).
+        floor_requires_label: False (default, SemExp): any point in the floor band marks
+            floor, whatever its label, so segmentation errors cannot remove free space;
+            True: only unlabelled, floor or other points in the band do.
         floor_label_counts_as_free: points labelled floor mark free space at any height
             within the floor band widened by ``floor_label_slack_m``.
     """
@@ -91,6 +97,7 @@ class ProjectionConfig:
     confidence_threshold: float = 0.7
     min_points_per_cell: int = 1
     count_saturation: float = 1.0
+    floor_requires_label: bool = False
     floor_label_counts_as_free: bool = True
     floor_label_slack_m: float = 0.15
 
@@ -130,8 +137,9 @@ class UNetConfig:
     voxel_size_m: float = 0.05
 
     def __post_init__(self):
-        if len(self.channel_mults) != len(self.blocks_per_level) or len(self.channel_mults) < 2:
-            raise ValueError('channel_mults and blocks_per_level need the same length >= 2')
+        if len(self.channel_mults) != len(self.blocks_per_level) or not 2 <= len(
+                self.channel_mults) <= 5:
+            raise ValueError('channel_mults and blocks_per_level need the same length, 2 to 5')
         if self.base_channels < 1 or self.in_channels < 1 or self.num_classes < 2:
             raise ValueError('base_channels, in_channels >= 1 and num_classes >= 2 required')
 
@@ -144,16 +152,18 @@ class SegDataConfig:
         split: seed split of the houses ('train', 'val' or 'test').
         n_houses: houses (consecutive seeds of ``split`` from ``seed_offset``).
         trajectories_per_house, steps_per_trajectory: one cloud per trajectory.
-        pixel_stride: render-side downsampling for speed (labels stay per voxel).
+        image_width, image_height: rendered image size (same 79 deg HFOV; smaller than the
+            robot's 640x480 to make rendering affordable on CPU; the 5 cm voxels stay dense).
         max_points_per_cloud: random subsample of a cloud's voxels on save (0 = all).
     """
 
     split: str = 'train'
-    n_houses: int = 24
+    n_houses: int = 30
     seed_offset: int = 0
-    trajectories_per_house: int = 2
-    steps_per_trajectory: int = 40
-    pixel_stride: int = 2
+    trajectories_per_house: int = 1
+    steps_per_trajectory: int = 60
+    image_width: int = 320
+    image_height: int = 240
     max_points_per_cloud: int = 0
 
 
@@ -164,6 +174,8 @@ class SegTrainConfig:
     Attributes:
         steps: optimiser steps; batch_size: clouds per step.
         crop_points: random spatial crop of each training cloud to at most this many voxels.
+        class_weight_power: cross-entropy class weights ~ frequency^-power over the training
+            voxels (0 = unweighted; the paper's CE is "weighted"), clipped to [0.1, 10].
         eval_every, checkpoint_every: in steps. threads: torch CPU threads.
     """
 
@@ -174,6 +186,7 @@ class SegTrainConfig:
     weight_decay: float = 1e-4
     warmup_fraction: float = 0.05
     lovasz_weight: float = 1.0
+    class_weight_power: float = 0.5
     crop_points: int = 60_000
     eval_every: int = 250
     checkpoint_every: int = 50

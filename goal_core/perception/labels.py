@@ -2,9 +2,9 @@
 
 Label ids match the procedural world's renderer (``goal_core.world.render``): ids
 ``0..20`` are the ``mp3d21`` object categories in ``MP3D21`` order, ``21`` is wall,
-``22`` is floor. Segmentation adds ``23`` = other (surfaces of no known class, and
-voxels whose prediction confidence falls below the threshold, as in GOAL's
-``process_segment``). ``IGNORE_LABEL`` (-1) marks points without a label: the
+``22`` is floor. ``23`` = other: every surface of no known class. The renderer's id 23
+(ceiling) lands there unchanged, and a consumer may also send low-confidence voxels
+there (GOAL's ``process_segment``). ``IGNORE_LABEL`` (-1) marks points without a label: the
 renderer's "no hit" value, skipped by losses and metrics.
 """
 

@@ -1,0 +1,233 @@
+"""Perception benchmark on held-out procedural houses; prints markdown tables.
+
+For each house (``test`` seeds by default; never tuned on) a ``random_trajectory`` is
+rendered at the robot's 640x480 and fed to
+
+* a ``PointCloudMapper`` with the default config (pixel stride 2; clean labels -> per-voxel
+  ground truth by majority vote), and one at stride 1 for timing,
+* the sparse UNet (whole cloud segmented once at the end),
+* the per-frame baseline (corrupted 2-D labels, ``perframe.CorruptionConfig`` defaults),
+* an oracle (clean 2-D labels) as the upper bound of the map metrics.
+
+Reported: frames/s of ``integrate`` (640x480, stride 1 and 2), segmentation latency against
+point count, per-class voxel IoU (UNet vs per-frame), and per-channel IoU of the top-down
+map against ``goal_core.world.maps.full_semantic_map`` inside the explored cells.
+
+Usage: ``.venv/bin/python benchmarks/perception.py --houses 2 --steps 60 [--json out.json]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+
+CARD_NOTE = (
+    'Voxel IoU: every voxel of the accumulated 640x480 trajectory cloud, ground truth = majority '
+    'of the clean renderer labels. Per-frame baseline = renderer labels corrupted like a 2-D '
+    'detector (15% of object segments flipped, 15% dropped, 2 px boundary erosion), fused '
+    'SemExp-style (a label seen once in a voxel stays; majority vote for the voxel IoU). Map IoU: '
+    'channel > 0.5 vs `full_semantic_map`, inside the explored cells only; "oracle labels" '
+    'projects the clean labels, i.e. the ceiling that the projection rules allow.')
+
+
+def parse_args():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--split', default='test', choices=('val', 'test'))
+    p.add_argument('--houses', type=int, default=2)
+    p.add_argument('--steps', type=int, default=60)
+    p.add_argument('--checkpoint', default=None, help='segmentation weights (shipped default)')
+    p.add_argument('--threads', type=int, default=2)
+    p.add_argument('--json', default=None, help='also write the numbers here')
+    p.add_argument('--figure', default=None, help='PNG: GT vs UNet vs per-frame map, house 1')
+    p.add_argument('--card', default=None,
+                   help="replace the '## Benchmark' section of this model card with the tables")
+    return p.parse_args()
+
+
+def run_house(seed, args, seg):
+    from goal_core.perception import (CorruptionConfig, MappingConfig, PerFrameLabeler,
+                                      PointCloudMapper, SemanticMapper)
+    from goal_core.perception.labels import NUM_CLASSES
+    from goal_core.world.house import generate_house
+    from goal_core.world.maps import full_semantic_map
+    from goal_core.world.render import Renderer
+    from goal_core.world.trajectories import random_trajectory
+    scene = generate_house(seed)
+    gt = full_semantic_map(scene)
+    renderer = Renderer(scene)
+    poses = random_trajectory(scene, args.steps, np.random.default_rng([seed, 99]), gt=gt)
+    truth = PointCloudMapper(MappingConfig(n_label_classes=NUM_CLASSES))   # default stride 2
+    full = PointCloudMapper(MappingConfig(pixel_stride=1))                  # timing only
+    baseline = PerFrameLabeler(CorruptionConfig(seed=seed))
+    oracle = SemanticMapper(None)
+    t_full = t_fast = 0.0
+    for pose in poses:
+        f = renderer.render_base(pose)
+        t0 = time.perf_counter()
+        full.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical)
+        t1 = time.perf_counter()
+        truth.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical, labels=f.labels)
+        t_full, t_fast = t_full + t1 - t0, t_fast + time.perf_counter() - t1
+        baseline.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical, f.labels, f.instances)
+        oracle.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical, labels=f.labels)
+    pts, cols = truth.cloud()
+    gt_lab = truth.voxels.majority_labels()
+    pred = seg.segment(pts, cols)
+    assert np.array_equal(baseline.mapper.mapper.voxel_keys(), truth.voxel_keys())
+    return dict(scene=scene, gt=gt, pts=pts, cols=cols, gt_lab=gt_lab, pred=pred,
+                base_lab=baseline.voxel_labels(), baseline=baseline, oracle=oracle,
+                fps_full=len(poses) / t_full, fps_fast=len(poses) / t_fast)
+
+
+def map_ious(built, gt, explored):
+    """Per-channel IoU of ``built`` vs ``gt`` (same geometry) inside ``explored`` cells."""
+    from goal_core.perception.metrics import mask_iou
+    out = {}
+    for c, name in enumerate(gt.channel_names):
+        g = (gt.data[c] > 0.5) & explored
+        if c >= 2 and not g.any():
+            continue
+        out[name] = mask_iou((built.data[c] > 0.5) & explored, g)
+    return out
+
+
+def map_picture(sem, explored):
+    """(H,W,3) float image: unknown white, free light grey, obstacle dark grey, objects coloured."""
+    import matplotlib
+    img = np.ones(sem.data.shape[1:] + (3,))
+    img[sem.data[0] > 0.5] = 0.9
+    img[sem.data[1] > 0.5] = 0.3
+    objs = sem.data[2:]
+    has = objs.max(axis=0) > 0.5
+    cmap = matplotlib.colormaps['tab20'].resampled(objs.shape[0])
+    img[has] = cmap(objs.argmax(axis=0)[has])[:, :3]
+    img[~explored] = 1.0
+    return np.flipud(img)   # row 0 = lowest y: flip only for the picture
+
+
+def save_figure(path, r, unet_map):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from goal_core.atomic import atomic_path
+    geom = r['gt'].semantic.geometry
+    explored = unet_map.explored
+    panels = [('ground truth (explored cells)', r['gt'].semantic),
+              ('sparse UNet', unet_map.semantic),
+              ('per-frame baseline', r['baseline'].semantic_map(geom).semantic)]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.5))
+    for ax, (title, sem) in zip(axes, panels):
+        ax.imshow(map_picture(sem, explored), interpolation='nearest')
+        ax.set_title(title)
+        ax.axis('off')
+    fig.tight_layout()
+    with atomic_path(path, suffix='.png') as tmp:
+        fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+
+
+def update_card(card_path: str, text: str) -> None:
+    """Replace (or append) the ``## Benchmark`` section of a markdown model card."""
+    from pathlib import Path
+    from goal_core.atomic import atomic_write_text
+    card = Path(card_path).read_text()
+    head, sep, rest = card.partition('\n## Benchmark')
+    tail = rest[rest.find('\n## ', 1):] if sep and '\n## ' in rest[1:] else ''
+    atomic_write_text(card_path, head.rstrip() + '\n\n## Benchmark\n\n' + text.strip() + '\n' + tail)
+
+
+def main() -> int:
+    import contextlib
+    import io
+    args = parse_args()
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = run(args)
+    text = buf.getvalue()
+    print(text)
+    if args.card:
+        update_card(args.card, f'Command: `.venv/bin/python benchmarks/perception.py --split '
+                               f'{args.split} --houses {args.houses} --steps {args.steps}`\n\n'
+                    + CARD_NOTE + '\n\n'
+                    + text.replace('## Perception benchmark', 'Held-out houses:'))
+    return rc
+
+
+def run(args) -> int:
+    import torch
+    torch.set_num_threads(args.threads)
+    from goal_core.perception.labels import LABEL_NAMES, NUM_CATEGORIES, NUM_CLASSES
+    from goal_core.perception.metrics import confusion_matrix, iou_from_confusion
+    from goal_core.perception.projection import project_to_map
+    from goal_core.perception.segmenter import Segmenter
+    from goal_core.seeds import split_seeds
+    seg = Segmenter.from_checkpoint(args.checkpoint)
+    cm_unet = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
+    cm_base = cm_unet.copy()
+    fps, maps, latency = [], {'unet': [], 'per-frame': [], 'oracle': []}, []
+    for seed in split_seeds(args.split, args.houses):
+        r = run_house(seed, args, seg)
+        fps.append((r['fps_full'], r['fps_fast']))
+        cm_unet += confusion_matrix(r['pred'].labels, r['gt_lab'], NUM_CLASSES)
+        cm_base += confusion_matrix(r['base_lab'], r['gt_lab'], NUM_CLASSES)
+        geom = r['gt'].semantic.geometry
+        unet_map = project_to_map(r['pts'], r['pred'].labels, r['pred'].confidence, geom)
+        explored = unet_map.explored
+        maps['unet'].append(map_ious(unet_map.semantic, r['gt'].semantic, explored))
+        maps['per-frame'].append(map_ious(r['baseline'].semantic_map(geom).semantic,
+                                          r['gt'].semantic, explored))
+        maps['oracle'].append(map_ious(r['oracle'].semantic_map(geom).semantic,
+                                       r['gt'].semantic, explored))
+        latency.append((r['pts'], r['cols']))
+        if args.figure and len(latency) == 1:
+            save_figure(args.figure, r, unet_map)
+    print(f'## Perception benchmark ({args.houses} {args.split} houses x {args.steps} frames, '
+          f'CPU, {args.threads} thread(s), shared 2-core machine)\n')
+    f = np.array(fps)
+    print('| integrate 640x480 | frames/s |\n|---|---|')
+    print(f'| stride 1 (307k px) | {f[:, 0].mean():.1f} |\n| stride 2 (77k px; default, + label histogram) | {f[:, 1].mean():.1f} |\n')
+    print('| points | segmentation latency (s) |\n|---|---|')
+    pts = np.concatenate([p + [40.0 * i, 0, 0] for i, (p, _) in enumerate(latency)])
+    cols = np.concatenate([c for _, c in latency])
+    lat = {}
+    for n in (25_000, 50_000, 100_000, 200_000, 400_000):
+        reps = int(np.ceil(n / len(pts)))
+        P = np.concatenate([pts + [0, 60.0 * k, 0] for k in range(reps)])[:n]
+        C = np.concatenate([cols] * reps)[:n]
+        seg.segment(P[:1000], C[:1000])
+        lat[n] = seg.segment(P, C).elapsed_s
+        print(f'| {n} | {lat[n]:.2f} |')
+    iu, ib = iou_from_confusion(cm_unet), iou_from_confusion(cm_base)
+    cats = np.arange(NUM_CATEGORIES)
+    present = cats[cm_unet.sum(1)[cats] > 0]
+    print('\n| class | voxels | UNet IoU | per-frame IoU |\n|---|---|---|---|')
+    for c in list(present) + [NUM_CATEGORIES, NUM_CATEGORIES + 1, NUM_CATEGORIES + 2]:
+        b = '-' if c >= NUM_CATEGORIES else f'{ib.iou[c]:.3f}'
+        print(f'| {LABEL_NAMES[c]} | {cm_unet.sum(1)[c]} | {iu.iou[c]:.3f} | {b} |')
+    m_u, m_b = np.nanmean(iu.iou[present]), np.nanmean(ib.iou[present])
+    print(f'| **mIoU (objects present)** | | **{m_u:.3f}** | **{m_b:.3f}** |\n')
+    names = sorted({k for d in maps['oracle'] for k in d}, key=lambda n: (n not in ('free', 'obstacle'), n))
+    print('| map channel | UNet | per-frame | oracle labels |\n|---|---|---|---|')
+    summary = {}
+    for n in names:
+        vals = [np.nanmean([d[n] for d in maps[k] if n in d] or [np.nan]) for k in maps]
+        summary[n] = vals
+        print(f'| {n} | ' + ' | '.join(f'{v:.3f}' for v in vals) + ' |')
+    objs = [n for n in names if n not in ('free', 'obstacle')]
+    mo = [np.nanmean([summary[n][i] for n in objs]) for i in range(3)]
+    print('| **mean over object channels** | ' + ' | '.join(f'**{v:.3f}**' for v in mo) + ' |')
+    if args.json:
+        from goal_core.atomic import atomic_write_json
+        atomic_write_json(args.json, {
+            'fps': f.mean(0).tolist(), 'latency_s': lat, 'voxel_miou': [m_u, m_b],
+            'voxel_iou_unet': iu.as_dict(LABEL_NAMES), 'voxel_iou_perframe': ib.as_dict(LABEL_NAMES),
+            'map_iou': {n: v for n, v in summary.items()}, 'map_object_mean': mo})
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""``goal train segmentation``: render labelled clouds (resumable), train, export, write a card.
+
+Registered by ``goal_core.cli.train`` through ``register_train(train_subparsers)``. Torch is
+imported only inside the command. Being library code (outside ``goal_core/cli``), it reports
+through logging (WARNING level, so it shows with the default CLI log level), never print.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+
+def register_train(sub) -> None:
+    p = sub.add_parser('segmentation', help='train the sparse-UNet point-cloud segmenter',
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument('--data-dir', default='data/segmentation', help='labelled cloud shards')
+    p.add_argument('--train-houses', type=int, default=30, help="houses from the 'train' seeds")
+    p.add_argument('--val-houses', type=int, default=4, help="houses from the 'val' seeds")
+    p.add_argument('--steps-per-trajectory', type=int, default=60)
+    p.add_argument('--work-dir', default='runs/segmentation', help='last.pt + metrics.jsonl')
+    p.add_argument('--out', default='models/segmentation_spunet16.pt', help='exported weights')
+    p.add_argument('--steps', type=int, default=1500)
+    p.add_argument('--batch-size', type=int, default=2)
+    p.add_argument('--crop-points', type=int, default=30_000)
+    p.add_argument('--base-channels', type=int, default=16)
+    p.add_argument('--lr', type=float, default=0.05)
+    p.add_argument('--eval-every', type=int, default=300)
+    p.add_argument('--checkpoint-every', type=int, default=25)
+    p.add_argument('--threads', type=int, default=1, help='torch CPU threads')
+    p.add_argument('--max-minutes', type=float, default=None,
+                   help='stop (resumably) after this much training time')
+    p.add_argument('--init', default=None,
+                   help='start from these weights (a fresh run only; ignored when resuming)')
+    p.add_argument('--build-only', action='store_true', help='only render the clouds')
+    p.set_defaults(func=run_train)
+
+
+def run_train(args) -> int:
+    import torch
+
+    from goal_core.cli.common import progress
+    from goal_core.perception.config import MappingConfig, SegDataConfig, SegTrainConfig, UNetConfig
+    from goal_core.perception.model_card import write_model_card
+    from goal_core.perception.seg_data import build_rendered_clouds, load_cloud
+    from goal_core.perception.seg_train import SegTrainer
+
+    torch.set_num_threads(args.threads)
+    data = Path(args.data_dir)
+    splits = {'train': SegDataConfig('train', args.train_houses,
+                                     steps_per_trajectory=args.steps_per_trajectory),
+              'val': SegDataConfig('val', args.val_houses,
+                                   steps_per_trajectory=args.steps_per_trajectory)}
+    shards = {name: build_rendered_clouds(data / name, cfg, MappingConfig(), progress)
+              for name, cfg in splits.items()}
+    if args.build_only:
+        logger.warning('built %d clouds under %s', sum(map(len, shards.values())), data)
+        return 0
+    train = [load_cloud(p) for p in shards['train']]
+    val = [load_cloud(p) for p in shards['val']]
+    cfg = SegTrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr,
+                         crop_points=args.crop_points, eval_every=args.eval_every,
+                         checkpoint_every=args.checkpoint_every, threads=args.threads,
+                         model=UNetConfig(base_channels=args.base_channels))
+    trainer = SegTrainer(cfg, train, val, Path(args.work_dir))
+    if not trainer.resume() and args.init:
+        trainer.init_from(Path(args.init))
+    command = 'goal train segmentation ' + ' '.join(
+        f'--{k.replace("_", "-")} {v}' for k, v in sorted(vars(args).items())
+        if k not in ('func', 'command', 'train_command', 'build_only', 'verbose')
+        and v is not None and not isinstance(v, bool))
+    out = Path(args.out)
+    started = time.time()
+
+    def export(tr: SegTrainer) -> None:
+        tr.export(out, {'data_dir': str(data), 'command': command})
+
+    stop = None if args.max_minutes is None else 60 * args.max_minutes
+    result = trainer.run(progress, stop_after_s=stop, on_save=export)
+    export(trainer)
+    write_model_card(out, trainer, val, splits, command)
+    logger.warning('step %d/%d, val mIoU %.3f, %.0f s this run -> %s (card %s)', result.step,
+                   cfg.steps, result.val_miou, time.time() - started, out, out.with_suffix('.md'))
+    return 0

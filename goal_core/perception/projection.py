@@ -1,0 +1,151 @@
+"""Labelled 3-D points -> a top-down ``SemanticMap`` (SemExp/PONI-style height bands).
+
+Per cell (``goal_core.maps`` convention, heights = map z above the floor at z = 0):
+
+* explored: any point falls in the cell;
+* obstacle: at least one point in the obstacle band (default 0.25-0.85 m);
+* free: a floor point (any point in the floor band, or a floor-labelled point just
+  outside it) and no obstacle;
+* category k: points labelled k with confidence >= threshold, inside the category band,
+  at least ``min_points_per_cell`` of them; value ``clip(count / count_saturation, 0, 1)``.
+
+``map_geometry_for`` gives a grid that covers a cloud and only ever grows (so cell
+coordinates of earlier maps stay valid), or a fixed window re-centred on the agent.
+Numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from goal_core.categories import CategorySet, get_category_set
+from goal_core.maps import (CELL_SIZE_M, FIRST_CATEGORY_CHANNEL, FREE_CHANNEL, OBSTACLE_CHANNEL,
+                            MapGeometry, SemanticMap)
+from goal_core.perception.config import ProjectionConfig
+from goal_core.perception.labels import FLOOR_LABEL, IGNORE_LABEL, NUM_CATEGORIES, OTHER_LABEL
+
+
+@dataclass
+class ProjectedMap:
+    """``semantic``: the map; ``explored``: (H,W) bool cells with any point;
+    ``point_count``: (H,W) int32 points per cell."""
+
+    semantic: SemanticMap
+    explored: np.ndarray
+    point_count: np.ndarray
+
+
+def _category_channels(categories: CategorySet) -> np.ndarray:
+    """For each mp3d21 label id, its channel in a map over ``categories`` (-1 if absent)."""
+    lut = np.full(NUM_CATEGORIES, -1, dtype=np.int64)
+    for k, m in enumerate(categories.to_mp3d21):
+        if m is not None:
+            lut[m] = FIRST_CATEGORY_CHANNEL + k
+    return lut
+
+
+def project_to_map(points: np.ndarray, labels: Optional[np.ndarray],
+                   confidence: Optional[np.ndarray], geometry: MapGeometry,
+                   cfg: ProjectionConfig = ProjectionConfig(),
+                   categories: CategorySet = None) -> ProjectedMap:
+    """Project (N,3) map-frame points with (N,) labels (segmentation ids, -1 none) and (N,)
+    confidences onto ``geometry``. ``labels=None`` projects geometry only (free/obstacle)."""
+    cats = categories or get_category_set()
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(points)
+    labels = np.full(n, IGNORE_LABEL, np.int64) if labels is None else np.asarray(labels, np.int64)
+    confidence = np.ones(n) if confidence is None else np.asarray(confidence, np.float64)
+    if labels.shape != (n,) or confidence.shape != (n,):
+        raise ValueError(f'labels {labels.shape} and confidence {confidence.shape} must be ({n},)')
+    out = SemanticMap.empty(geometry, cats)
+    H, W = geometry.shape
+    row, col = geometry.world_to_cell(points[:, 0], points[:, 1])
+    inside = geometry.contains(row, col) & np.isfinite(points).all(axis=1)
+    cell = (row * W + col)[inside]
+    z, lab, conf = points[inside, 2], labels[inside], confidence[inside]
+
+    count = np.bincount(cell, minlength=H * W).reshape(H, W).astype(np.int32)
+    explored = count > 0
+    in_obs = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
+    obstacle = np.bincount(cell[in_obs], minlength=H * W).reshape(H, W) > 0
+    in_floor_band = (z >= cfg.floor_min_height_m) & (z <= cfg.floor_max_height_m)
+    is_floor = in_floor_band
+    if cfg.floor_requires_label:
+        is_floor = is_floor & ((lab == IGNORE_LABEL) | (lab == FLOOR_LABEL) | (lab == OTHER_LABEL))
+    if cfg.floor_label_counts_as_free:
+        slack = cfg.floor_label_slack_m
+        is_floor |= (lab == FLOOR_LABEL) & (z >= cfg.floor_min_height_m - slack) & (
+            z <= cfg.floor_max_height_m + slack)
+    floor = np.bincount(cell[is_floor], minlength=H * W).reshape(H, W) > 0
+    out.data[OBSTACLE_CHANNEL] = obstacle
+    out.data[FREE_CHANNEL] = floor & ~obstacle
+
+    lut = _category_channels(cats)
+    is_cat = ((lab >= 0) & (lab < NUM_CATEGORIES) & (conf >= cfg.confidence_threshold)
+              & (z >= cfg.category_min_height_m) & (z <= cfg.category_max_height_m))
+    ch = np.where(is_cat, lut[np.clip(lab, 0, NUM_CATEGORIES - 1)], -1)
+    sel = ch >= 0
+    if sel.any():
+        n_ch = out.data.shape[0]
+        flat = np.bincount(ch[sel] * (H * W) + cell[sel], minlength=n_ch * H * W)
+        counts = flat.reshape(n_ch, H, W)[FIRST_CATEGORY_CHANNEL:]
+        vals = np.clip(counts / cfg.count_saturation, 0.0, 1.0)
+        vals[counts < cfg.min_points_per_cell] = 0.0
+        out.data[FIRST_CATEGORY_CHANNEL:] = vals
+    return ProjectedMap(out, explored, count)
+
+
+def _snap_down(v: float, res: float) -> float:
+    return math.floor(v / res) * res
+
+
+def map_geometry_for(points: np.ndarray, previous: Optional[MapGeometry] = None,
+                     margin_m: float = 1.0, resolution_m: float = CELL_SIZE_M,
+                     min_size_m: float = 4.0) -> MapGeometry:
+    """A grid covering the xy extent of ``points`` plus ``margin_m``, never smaller than
+    ``previous`` (it grows, keeping the same cell lattice so old cells keep their place)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    res = previous.resolution_m if previous is not None else resolution_m
+    if len(pts):
+        lo = pts[:, :2].min(axis=0) - margin_m
+        hi = pts[:, :2].max(axis=0) + margin_m
+    else:
+        lo = hi = np.zeros(2)
+    if previous is not None:
+        x0, x1, y0, y1 = previous.extent_m
+        lo = np.minimum(lo, [x0, y0])
+        hi = np.maximum(hi, [x1, y1])
+    centre = (lo + hi) / 2
+    half = np.maximum((hi - lo) / 2, min_size_m / 2)
+    lo, hi = centre - half, centre + half
+    if previous is not None:  # stay on the previous lattice
+        ox, oy = previous.origin_xy_m
+        lo = np.array([ox - math.ceil((ox - lo[0]) / res - 1e-9) * res,
+                       oy - math.ceil((oy - lo[1]) / res - 1e-9) * res])
+    else:
+        lo = np.array([_snap_down(lo[0], res), _snap_down(lo[1], res)])
+    width = int(math.ceil((hi[0] - lo[0]) / res - 1e-9))
+    height = int(math.ceil((hi[1] - lo[1]) / res - 1e-9))
+    return MapGeometry(height, width, (float(lo[0]), float(lo[1])), res)
+
+
+def window_geometry(centre_xy_m, size_m: float, previous: Optional[MapGeometry] = None,
+                    recentre_fraction: float = 0.2,
+                    resolution_m: float = CELL_SIZE_M) -> MapGeometry:
+    """A ``size_m`` square window (SemExp/GOAL local map) that is re-centred on
+    ``centre_xy_m`` only when the agent enters the outer ``recentre_fraction`` band."""
+    n = int(round(size_m / resolution_m))
+    if previous is not None and previous.height == n and previous.width == n:
+        x0, x1, y0, y1 = previous.extent_m
+        band = recentre_fraction * size_m
+        cx, cy = centre_xy_m
+        if x0 + band <= cx <= x1 - band and y0 + band <= cy <= y1 - band:
+            return previous
+    ox = _snap_down(centre_xy_m[0] - size_m / 2, resolution_m)
+    oy = _snap_down(centre_xy_m[1] - size_m / 2, resolution_m)
+    return MapGeometry(n, n, (ox, oy), resolution_m)

@@ -1,0 +1,251 @@
+"""Training of the segmentation ``SparseUNet`` (paper C.3).
+
+Loss cross-entropy + Lovasz-softmax; SGD (lr 0.05, momentum 0.9, weight decay 1e-4);
+linear warm-up over the first 5% of the steps, cosine decay to 0 over the rest.
+
+Resumable and exact: ``<work_dir>/last.pt`` (atomic) holds the model, the optimiser and
+the step; the data of step ``s`` are drawn from ``default_rng([seed, s])``, so a run that
+is killed and resumed sees the same batches as one that is not. ``metrics.jsonl`` is
+trimmed to the checkpoint's step on resume.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, List, Optional, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from goal_core.atomic import atomic_write_text
+from goal_core.config import to_dict
+from goal_core.perception.config import SegTrainConfig
+from goal_core.perception.labels import IGNORE_LABEL, LABEL_NAMES, NUM_CLASSES
+from goal_core.perception.lovasz import lovasz_softmax
+from goal_core.perception.metrics import confusion_matrix, iou_from_confusion
+from goal_core.perception.seg_data import LabelledCloud
+from goal_core.perception.segmenter import Segmenter, load_checkpoint, save_checkpoint
+from goal_core.perception.sparse_unet import SparseUNet, voxelize
+
+logger = logging.getLogger(__name__)
+
+
+def lr_at(step: int, total: int, base_lr: float, warmup_fraction: float) -> float:
+    """Learning rate of (0-based) ``step``: linear warm-up, then cosine to zero."""
+    warm = max(1, int(round(warmup_fraction * total)))
+    if step < warm:
+        return base_lr * (step + 1) / warm
+    t = (step - warm) / max(1, total - warm)
+    return 0.5 * base_lr * (1.0 + math.cos(math.pi * min(1.0, t)))
+
+
+def crop(cloud: LabelledCloud, max_points: int, rng: np.random.Generator) -> LabelledCloud:
+    """The ``max_points`` points nearest (in xy, Chebyshev) to a random point of the cloud."""
+    if len(cloud) <= max_points:
+        return cloud
+    centre = cloud.points[rng.integers(len(cloud)), :2]
+    d = np.abs(cloud.points[:, :2] - centre).max(axis=1)
+    keep = np.argpartition(d, max_points - 1)[:max_points]
+    return LabelledCloud(cloud.points[keep], cloud.colors[keep], cloud.labels[keep], cloud.seed)
+
+
+def augment(cloud: LabelledCloud, rng: np.random.Generator) -> LabelledCloud:
+    """Random rotation about z, mirror, scale, point jitter and colour jitter."""
+    a = rng.uniform(0, 2 * math.pi)
+    c, s = math.cos(a), math.sin(a)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    if rng.random() < 0.5:
+        R = R @ np.diag([-1.0, 1.0, 1.0])
+    pts = cloud.points.astype(np.float64) @ R.T * rng.uniform(0.95, 1.05)
+    pts += rng.normal(0, 0.005, pts.shape)
+    col = cloud.colors.astype(np.float64) * rng.uniform(0.8, 1.2) + rng.uniform(-20, 20, 3)
+    col += rng.normal(0, 4, col.shape)
+    return LabelledCloud(pts.astype(np.float32), np.clip(col, 0, 255).astype(np.uint8),
+                         cloud.labels, cloud.seed)
+
+
+def class_weights(clouds: Sequence[LabelledCloud], power: float) -> Optional[torch.Tensor]:
+    """(NUM_CLASSES,) CE weights ~ frequency^-power, mean 1 over present classes, in [0.1, 10]."""
+    if power <= 0:
+        return None
+    counts = np.zeros(NUM_CLASSES)
+    for c in clouds:
+        lab = c.labels[(c.labels >= 0) & (c.labels < NUM_CLASSES)]
+        counts += np.bincount(lab, minlength=NUM_CLASSES)
+    present = counts > 0
+    w = np.ones(NUM_CLASSES)
+    w[present] = counts[present] ** -power
+    w[present] /= w[present].mean()
+    return torch.tensor(np.clip(w, 0.1, 10.0), dtype=torch.float32)
+
+
+def loss_fn(logits: torch.Tensor, labels: torch.Tensor, lovasz_weight: float,
+            weight: Optional[torch.Tensor] = None) -> torch.Tensor:
+    ce = F.cross_entropy(logits, labels, weight=weight, ignore_index=IGNORE_LABEL)
+    if lovasz_weight <= 0:
+        return ce
+    return ce + lovasz_weight * lovasz_softmax(torch.softmax(logits, 1), labels, IGNORE_LABEL)
+
+
+def evaluate(model: SparseUNet, clouds: Sequence[LabelledCloud]):
+    """Per-class IoU of ``model`` on whole clouds (an ``IoUReport``)."""
+    seg = Segmenter(model)
+    cm = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
+    for cl in clouds:
+        cm += confusion_matrix(seg.segment(cl.points, cl.colors).labels, cl.labels, NUM_CLASSES)
+    model.train()
+    return iou_from_confusion(cm)
+
+
+@dataclass
+class TrainResult:
+    step: int
+    wall_s: float
+    val_miou: float
+    checkpoint: Path
+
+
+class SegTrainer:
+    """Owns the model, optimiser and run directory of one training run."""
+
+    def __init__(self, cfg: SegTrainConfig, train: List[LabelledCloud],
+                 val: List[LabelledCloud], work_dir: Path):
+        if not train:
+            raise ValueError('no training clouds')
+        self.cfg, self.train_clouds, self.val_clouds = cfg, train, val
+        self.work_dir = Path(work_dir)
+        torch.manual_seed(cfg.seed)
+        self.model = SparseUNet(cfg.model)
+        self.opt = torch.optim.SGD(self.model.parameters(), lr=cfg.lr, momentum=cfg.momentum,
+                                   weight_decay=cfg.weight_decay)
+        self.class_weight = class_weights(train, cfg.class_weight_power)
+        self.step = 0
+        self.wall_s = 0.0
+        self.last_miou = float('nan')
+        self.init_meta = None
+
+    @property
+    def last_path(self) -> Path:
+        return self.work_dir / 'last.pt'
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.work_dir / 'metrics.jsonl'
+
+    def resume(self) -> bool:
+        """Load ``last.pt`` if it exists (and was made with the same config)."""
+        if not self.last_path.exists():
+            return False
+        state = load_checkpoint(self.last_path)
+        if state.get('train_config') != to_dict(self.cfg):
+            raise ValueError(f'{self.last_path} was trained with another config; '
+                             'use a new work dir or delete it')
+        self.model.load_state_dict(state['state_dict'])
+        self.opt.load_state_dict(state['optimizer'])
+        self.step = int(state['step'])
+        self.wall_s = float(state['meta'].get('wall_s', 0.0))
+        self.init_meta = state['meta'].get('init')
+        self.last_miou = float(state['meta'].get('val_miou', float('nan')))
+        self._trim_metrics()
+        logger.info('resumed %s at step %d', self.last_path, self.step)
+        return True
+
+    def init_from(self, path: Path) -> None:
+        """Warm start: copy the weights of a checkpoint with the same ``UNetConfig``."""
+        state = load_checkpoint(path)
+        if state['unet'] != to_dict(self.cfg.model):
+            raise ValueError(f'{path} has UNet {state["unet"]}, this run {to_dict(self.cfg.model)}')
+        self.model.load_state_dict(state['state_dict'])
+        self.init_meta = {'path': str(path), **state['meta']}
+        logger.info('initialised from %s (step %s)', path, state['meta'].get('step'))
+
+    def _trim_metrics(self) -> None:
+        if not self.metrics_path.exists():
+            return
+        lines = [ln for ln in self.metrics_path.read_text().splitlines()
+                 if ln.strip() and json.loads(ln)['step'] <= self.step]
+        atomic_write_text(self.metrics_path, ''.join(ln + '\n' for ln in lines))
+
+    def _log(self, record: dict) -> None:
+        self.metrics_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.metrics_path, 'a') as fh:
+            fh.write(json.dumps(record) + '\n')
+
+    def meta(self) -> dict:
+        return {'step': self.step, 'steps': self.cfg.steps, 'wall_s': round(self.wall_s, 1),
+                'val_miou': self.last_miou, 'n_train_clouds': len(self.train_clouds),
+                'n_val_clouds': len(self.val_clouds), 'init': self.init_meta}
+
+    def save(self) -> None:
+        save_checkpoint(self.last_path, self.model, self.meta(),
+                        {'optimizer': self.opt.state_dict(), 'step': self.step,
+                         'train_config': to_dict(self.cfg)})
+
+    def train_step(self) -> float:
+        cfg = self.cfg
+        rng = np.random.default_rng([cfg.seed, self.step])
+        idx = rng.choice(len(self.train_clouds), cfg.batch_size,
+                         replace=len(self.train_clouds) < cfg.batch_size)
+        clouds = [augment(crop(self.train_clouds[i], cfg.crop_points, rng), rng) for i in idx]
+        batch = voxelize([(c.points, c.colors) for c in clouds], cfg.model.voxel_size_m)
+        labels = torch.from_numpy(np.concatenate([c.labels for c in clouds]).astype(np.int64))
+        for group in self.opt.param_groups:
+            group['lr'] = lr_at(self.step, cfg.steps, cfg.lr, cfg.warmup_fraction)
+        self.model.train()
+        logits = self.model(batch.tensor)[batch.point_to_voxel]
+        loss = loss_fn(logits, labels, cfg.lovasz_weight, self.class_weight)
+        self.opt.zero_grad()
+        loss.backward()
+        self.opt.step()
+        self.step += 1
+        return float(loss.detach())
+
+    def run(self, progress: Optional[Callable] = None, stop_after_s: float = None,
+            on_save: Optional[Callable[['SegTrainer'], None]] = None) -> TrainResult:
+        """Train to ``cfg.steps`` (or for ``stop_after_s`` seconds); ``on_save(self)`` runs
+        after every checkpoint (e.g. to export inference weights)."""
+        cfg = self.cfg
+        bar = progress(total=cfg.steps, initial=self.step, desc='train segmentation') \
+            if progress else None
+        started = time.perf_counter()
+        while self.step < cfg.steps:
+            t0 = time.perf_counter()
+            loss = self.train_step()
+            self.wall_s += time.perf_counter() - t0
+            record = {'step': self.step, 'loss': round(loss, 5),
+                      'lr': lr_at(self.step - 1, cfg.steps, cfg.lr, cfg.warmup_fraction)}
+            if self.val_clouds and (self.step % cfg.eval_every == 0 or self.step == cfg.steps):
+                self.last_miou = evaluate(self.model, self.val_clouds).miou
+                record['val_miou'] = round(self.last_miou, 4)
+            self._log(record)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f'{loss:.3f}', miou=f'{self.last_miou:.3f}')
+            out_of_time = stop_after_s is not None and time.perf_counter() - started > stop_after_s
+            if self.step % cfg.checkpoint_every == 0 or self.step == cfg.steps or out_of_time:
+                self.save()
+                if on_save is not None:
+                    on_save(self)
+            if out_of_time:
+                break
+        if bar is not None:
+            bar.close()
+        return TrainResult(self.step, self.wall_s, self.last_miou, self.last_path)
+
+    def export(self, path: Path, extra_meta: dict = None) -> None:
+        """Write inference-only weights (no optimiser state)."""
+        meta = self.meta()
+        meta.update(extra_meta or {})
+        save_checkpoint(path, self.model, meta, half=True)
+
+
+def per_class_report(model: SparseUNet, clouds: Sequence[LabelledCloud]) -> dict:
+    rep = evaluate(model, clouds)
+    return {'miou': rep.miou, 'iou': rep.as_dict(LABEL_NAMES),
+            'support': {n: int(s) for n, s in zip(LABEL_NAMES, rep.support)}}

@@ -1,0 +1,252 @@
+"""A bounded voxel hash over coloured points, vectorised with numpy.
+
+Voxels are keyed by their integer grid index ``(i, j, k) = floor(p / voxel_size)``, packed
+into one int64 (21 bits per axis, offset so negative indices fit: +-52 km at 5 cm). The
+key -> row lookup is an open-addressing hash table (linear probing, Fibonacci hashing)
+sized once from ``max_voxels`` to a load of at most 1/2, probed for a whole batch of keys at
+a time. A frame therefore costs O(points in the frame), independent of the map size.
+
+Per-voxel rows (compact, ``0..n-1``): key, observation count, running mean position
+(metres) and colour, the frame index it was last observed in, an optional label histogram
+and the latest segmentation label/confidence.
+
+Eviction policy: when a frame would take the map past ``max_voxels``, the least recently
+observed voxels (smallest ``last_seen``; among equals, an arbitrary but deterministic
+order) are dropped in one block, enough to fit the frame plus ``evict_fraction *
+max_voxels`` of headroom, and the table is rebuilt. That O(n) rebuild happens at most
+once per ``evict_fraction * max_voxels`` new voxels, so its cost per frame stays bounded.
+If one frame alone holds more new voxels than ``max_voxels``, only the first
+``max_voxels`` (in key order) are kept.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+_BITS = 21
+_OFFSET = 1 << (_BITS - 1)
+_MASK = (1 << _BITS) - 1
+_EMPTY = np.int64(-1)          # packed keys are always >= 0
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+class VoxelRangeError(ValueError):
+    """A point too far from the origin for the packed voxel keys (+-2^20 voxels)."""
+
+
+def pack_keys(ijk: np.ndarray) -> np.ndarray:
+    """(N, 3) int voxel indices -> (N,) int64 keys. Raises ``VoxelRangeError`` outside +-2^20."""
+    ijk = np.asarray(ijk, dtype=np.int64) + _OFFSET
+    if ijk.size and (ijk.min() < 0 or ijk.max() > _MASK):
+        raise VoxelRangeError(f'voxel index outside the packable range +-{_OFFSET}')
+    return (ijk[:, 0] << (2 * _BITS)) | (ijk[:, 1] << _BITS) | ijk[:, 2]
+
+
+def unpack_keys(keys: np.ndarray) -> np.ndarray:
+    """(N,) int64 keys -> (N, 3) int64 voxel indices."""
+    keys = np.asarray(keys, dtype=np.int64)
+    out = np.stack([(keys >> (2 * _BITS)) & _MASK, (keys >> _BITS) & _MASK, keys & _MASK], 1)
+    return out - _OFFSET
+
+
+@dataclass(frozen=True)
+class MergeStats:
+    """What one ``VoxelHashMap.merge`` did."""
+
+    n_input_voxels: int
+    n_new_voxels: int
+    n_evicted: int
+
+
+class VoxelHashMap:
+    """Voxel storage with a fixed-capacity hash index; see the module docstring."""
+
+    def __init__(self, voxel_size_m: float, max_voxels: int, evict_fraction: float = 0.1,
+                 mean_window: int = 64, n_label_classes: int = 0):
+        self.voxel_size_m = float(voxel_size_m)
+        self.max_voxels = int(max_voxels)
+        self.evict_fraction = float(evict_fraction)
+        self.mean_window = int(mean_window)
+        self.n_label_classes = int(n_label_classes)
+        bits = max(4, int(np.ceil(np.log2(2 * self.max_voxels + 1))))
+        self._shift = np.uint64(64 - bits)
+        self._table_mask = (1 << bits) - 1
+        self._table_keys = np.full(1 << bits, _EMPTY, dtype=np.int64)
+        self._table_rows = np.zeros(1 << bits, dtype=np.int32)
+        self.n = 0
+        self._alloc(min(self.max_voxels, 4096))
+
+    # ----------------------------------------------------------------- storage
+    def _alloc(self, capacity: int) -> None:
+        old = getattr(self, 'keys', None)
+        fields = {
+            'keys': ((), np.int64), 'count': ((), np.uint32), 'xyz': ((3,), np.float32),
+            'rgb': ((3,), np.float32), 'last_seen': ((), np.int64),
+            'seg_label': ((), np.int16), 'seg_conf': ((), np.float32),
+        }
+        if self.n_label_classes:
+            fields['label_hist'] = ((self.n_label_classes,), np.uint16)
+        for name, (shape, dtype) in fields.items():
+            arr = np.zeros((capacity,) + shape, dtype=dtype)
+            if name == 'seg_label':
+                arr[:] = -1
+            if old is not None:
+                arr[:self.n] = getattr(self, name)[:self.n]
+            setattr(self, name, arr)
+        self._fields = tuple(fields)
+
+    def _reserve(self, n_total: int) -> None:
+        if n_total > len(self.keys):
+            self._alloc(min(self.max_voxels, max(n_total, 2 * len(self.keys))))
+
+    # ------------------------------------------------------------------- hashing
+    def _slots(self, keys: np.ndarray) -> np.ndarray:
+        with np.errstate(over='ignore'):
+            return ((keys.astype(np.uint64) * _GOLDEN) >> self._shift).astype(np.int64)
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        """Rows of ``keys`` (int64), -1 where absent."""
+        keys = np.asarray(keys, dtype=np.int64)
+        rows = np.full(len(keys), -1, dtype=np.int64)
+        slots = self._slots(keys)
+        pending = np.arange(len(keys))
+        while pending.size:
+            s = slots[pending]
+            tk = self._table_keys[s]
+            hit = tk == keys[pending]
+            rows[pending[hit]] = self._table_rows[s[hit]]
+            probe = ~hit & (tk != _EMPTY)
+            pending = pending[probe]
+            slots[pending] = (s[probe] + 1) & self._table_mask
+        return rows
+
+    def _insert_absent(self, keys: np.ndarray, rows: np.ndarray) -> None:
+        """Insert distinct keys known to be absent, pointing at ``rows``."""
+        slots = self._slots(keys)
+        pending = np.arange(len(keys))
+        while pending.size:
+            s = slots[pending]
+            free = self._table_keys[s] == _EMPTY
+            claim_idx = pending[free]
+            uniq, first = np.unique(s[free], return_index=True)
+            winners = claim_idx[first]
+            self._table_keys[uniq] = keys[winners]
+            self._table_rows[uniq] = rows[winners]
+            done = np.zeros(len(keys), dtype=bool)
+            done[winners] = True
+            occupied = ~free
+            slots[pending[occupied]] = (s[occupied] + 1) & self._table_mask
+            pending = pending[~done[pending]]
+
+    def _rebuild_table(self) -> None:
+        self._table_keys[:] = _EMPTY
+        self._insert_absent(self.keys[:self.n], np.arange(self.n, dtype=np.int32))
+
+    # ------------------------------------------------------------------ eviction
+    def _evict(self, n_needed: int) -> int:
+        """Drop the least recently seen voxels so ``n_needed`` more fit (plus headroom)."""
+        headroom = int(self.evict_fraction * self.max_voxels)
+        keep = max(0, min(self.n, self.max_voxels - n_needed - headroom))
+        if keep >= self.n:
+            return 0
+        order = np.argsort(-self.last_seen[:self.n], kind='stable')[:keep]
+        order.sort()
+        for name in self._fields:
+            arr = getattr(self, name)
+            arr[:keep] = arr[order]
+        evicted = self.n - keep
+        self.n = keep
+        if self.n_label_classes:
+            self.label_hist[keep:keep + evicted] = 0
+        self.seg_label[keep:keep + evicted] = -1
+        self._rebuild_table()
+        logger.info('voxel map full (%d): evicted %d least recently seen voxels',
+                    self.max_voxels, evicted)
+        return evicted
+
+    # --------------------------------------------------------------------- merge
+    def merge(self, points: np.ndarray, colors: np.ndarray, frame_index: int,
+              labels: Optional[np.ndarray] = None) -> MergeStats:
+        """Add one frame's points (N,3 metres), colours (N,3 0..255) and optional labels (N,).
+
+        Points falling in one voxel are averaged first; re-observing a voxel updates its
+        running means and never adds a row.
+        """
+        idx = np.floor(points / self.voxel_size_m)
+        if idx.size and not (np.abs(idx).max() < _OFFSET):
+            raise VoxelRangeError(f'points beyond +-{_OFFSET * self.voxel_size_m:.0f} m of the origin')
+        keys = pack_keys(idx.astype(np.int64))
+        ukeys, inv, cnt = np.unique(keys, return_inverse=True, return_counts=True)
+        sums_xyz = np.stack([np.bincount(inv, points[:, a], len(ukeys)) for a in range(3)], 1)
+        sums_rgb = np.stack([np.bincount(inv, colors[:, a], len(ukeys)) for a in range(3)], 1)
+        rows = self.lookup(ukeys)
+        absent = np.flatnonzero(rows < 0)
+        evicted = 0
+        if self.n + len(absent) > self.max_voxels:
+            evicted = self._evict(len(absent))
+            rows = self.lookup(ukeys)
+            absent = np.flatnonzero(rows < 0)
+            room = self.max_voxels - self.n
+            if len(absent) > room:
+                logger.warning('frame has %d new voxels but only %d fit; dropping the rest',
+                               len(absent), room)
+                drop = absent[room:]
+                absent = absent[:room]
+                keep_mask = np.ones(len(ukeys), dtype=bool)
+                keep_mask[drop] = False
+                ukeys, cnt, rows = ukeys[keep_mask], cnt[keep_mask], rows[keep_mask]
+                sums_xyz, sums_rgb = sums_xyz[keep_mask], sums_rgb[keep_mask]
+                remap = np.cumsum(keep_mask) - 1
+                point_ok = keep_mask[inv]
+                inv = remap[inv[point_ok]]
+                if labels is not None:
+                    labels = labels[point_ok]
+                absent = np.flatnonzero(rows < 0)
+        new_rows = np.arange(self.n, self.n + len(absent))
+        self._reserve(self.n + len(absent))
+        self.keys[new_rows] = ukeys[absent]
+        self._insert_absent(ukeys[absent], new_rows.astype(np.int32))
+        rows[absent] = new_rows
+        self.n += len(absent)
+        self._update_means(rows, cnt, sums_xyz, sums_rgb, frame_index)
+        if labels is not None and self.n_label_classes:
+            self._add_labels(rows, inv, labels)
+        return MergeStats(len(ukeys), len(absent), evicted)
+
+    def _update_means(self, rows, cnt, sums_xyz, sums_rgb, frame_index) -> None:
+        old = np.minimum(self.count[rows], self.mean_window).astype(np.float64)
+        total = old + cnt
+        w_old = (old / total)[:, None]
+        self.xyz[rows] = w_old * self.xyz[rows] + sums_xyz / total[:, None]
+        self.rgb[rows] = w_old * self.rgb[rows] + sums_rgb / total[:, None]
+        self.count[rows] = np.minimum(self.count[rows].astype(np.int64) + cnt, 2 ** 32 - 1)
+        self.last_seen[rows] = frame_index
+
+    def _add_labels(self, rows, inv, labels) -> None:
+        labels = np.asarray(labels, dtype=np.int64)
+        ok = (labels >= 0) & (labels < self.n_label_classes)
+        flat = rows[inv[ok]] * self.n_label_classes + labels[ok]
+        uflat, c = np.unique(flat, return_counts=True)
+        hist = self.label_hist.reshape(-1)
+        hist[uflat] = np.minimum(hist[uflat].astype(np.int64) + c, 2 ** 16 - 1)
+
+    # ------------------------------------------------------------------- queries
+    def majority_labels(self) -> np.ndarray:
+        """(n,) int16 most frequent label per voxel, -1 where none was seen."""
+        if not self.n_label_classes:
+            raise ValueError('this map keeps no label histogram (n_label_classes = 0)')
+        hist = self.label_hist[:self.n]
+        out = hist.argmax(axis=1).astype(np.int16)
+        out[hist.max(axis=1) == 0] = -1
+        return out
+
+    def clear(self) -> None:
+        self._table_keys[:] = _EMPTY
+        self.n = 0
+        self._alloc(min(self.max_voxels, 4096))

@@ -1,0 +1,98 @@
+"""Top-down projection of labelled clouds onto the project's map convention."""
+
+import numpy as np
+import pytest
+
+from goal_core.categories import get_category_set
+from goal_core.maps import MapGeometry
+from goal_core.perception.config import ProjectionConfig
+from goal_core.perception.labels import FLOOR_LABEL, IGNORE_LABEL, WALL_LABEL
+from goal_core.perception.projection import map_geometry_for, project_to_map, window_geometry
+
+CHAIR, TABLE, PICTURE = 0, 1, 2
+GEOM = MapGeometry(20, 30, (-1.0, 0.0), 0.05)   # x in [-1, 0.5), y in [0, 1)
+
+
+def cell_centre(r, c, z):
+    x, y = GEOM.cell_to_world(r, c)
+    return [float(x), float(y), z]
+
+
+def labelled_cloud():
+    pts, lab, conf = [], [], []
+    for r in range(20):                  # floor everywhere (unlabelled, in the floor band)
+        for c in range(30):
+            pts.append(cell_centre(r, c, 0.0)); lab.append(IGNORE_LABEL); conf.append(1.0)
+    for z in (0.3, 0.5, 0.7):            # a chair column at (5, 7)
+        pts.append(cell_centre(5, 7, z)); lab.append(CHAIR); conf.append(0.95)
+    pts.append(cell_centre(8, 8, 0.6)); lab.append(TABLE); conf.append(0.4)   # low confidence
+    pts.append(cell_centre(12, 3, 1.5)); lab.append(PICTURE); conf.append(0.9)  # above the band
+    pts.append(cell_centre(15, 20, 1.0)); lab.append(WALL_LABEL); conf.append(0.9)
+    pts.append(cell_centre(15, 20, 0.5)); lab.append(WALL_LABEL); conf.append(0.9)
+    pts.append([5.0, 5.0, 0.0]); lab.append(FLOOR_LABEL); conf.append(1.0)  # outside the map
+    return np.array(pts), np.array(lab), np.array(conf)
+
+
+def test_projection_gives_expected_cells():
+    pts, lab, conf = labelled_cloud()
+    out = project_to_map(pts, lab, conf, GEOM, ProjectionConfig())
+    sem = out.semantic
+    cats = get_category_set()
+    assert sem.data.shape == (23, 20, 30)
+    obstacle = np.zeros((20, 30), bool)
+    obstacle[5, 7] = obstacle[8, 8] = obstacle[15, 20] = True   # 0.25-0.85 m band
+    np.testing.assert_array_equal(sem.obstacle > 0, obstacle)
+    np.testing.assert_array_equal(sem.free > 0, ~obstacle)
+    chair = np.zeros((20, 30), bool)
+    chair[5, 7] = True
+    np.testing.assert_array_equal(sem.category('chair') > 0, chair)
+    assert sem.category('table').sum() == 0            # below the confidence threshold
+    assert sem.category('picture')[12, 3] == 1.0       # wall-mounted objects kept
+    assert sem.data[cats.channel('picture')].sum() == 1.0
+    assert out.explored.all() and out.point_count[5, 7] == 4
+
+
+def test_min_points_and_saturation():
+    pts, lab, conf = labelled_cloud()
+    out = project_to_map(pts, lab, conf, GEOM, ProjectionConfig(min_points_per_cell=4,
+                                                               count_saturation=6.0))
+    assert out.semantic.category('chair')[5, 7] == 0.0   # 3 chair points < 4
+    out = project_to_map(pts, lab, conf, GEOM, ProjectionConfig(count_saturation=6.0))
+    assert out.semantic.category('chair')[5, 7] == pytest.approx(0.5)
+
+
+def test_floor_band_gives_free_space_whatever_the_label():
+    pts = np.array([cell_centre(2, 2, 0.0), cell_centre(3, 3, 0.0)])
+    lab = np.array([WALL_LABEL, FLOOR_LABEL])
+    conf = np.ones(2)
+    free = project_to_map(pts, lab, conf, GEOM).semantic.free
+    assert free[2, 2] == 1 and free[3, 3] == 1
+    strict = project_to_map(pts, lab, conf, GEOM, ProjectionConfig(floor_requires_label=True))
+    assert strict.semantic.free[2, 2] == 0 and strict.semantic.free[3, 3] == 1
+
+
+def test_geometry_only_projection_and_other_category_sets():
+    pts, lab, conf = labelled_cloud()
+    out = project_to_map(pts, None, None, GEOM)
+    assert out.semantic.objects.sum() == 0 and out.semantic.obstacle[5, 7] == 1
+    hm = project_to_map(pts, lab, conf, GEOM, categories=get_category_set('hm3d6'))
+    assert hm.semantic.data.shape == (8, 20, 30)
+    assert hm.semantic.category('chair')[5, 7] == 1.0
+
+
+def test_map_geometry_grows_on_the_same_lattice():
+    g1 = map_geometry_for(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]), margin_m=0.5,
+                          min_size_m=1.0)
+    assert g1.origin_xy_m == pytest.approx((-0.5, -0.5))
+    g2 = map_geometry_for(np.array([[3.03, -2.0, 0.0]]), previous=g1, margin_m=0.5)
+    x0, x1, y0, y1 = g2.extent_m
+    assert x0 <= -0.5 and y0 <= -2.5 and x1 >= 3.53 and y1 >= 1.5
+    shift = (np.array(g2.origin_xy_m) - np.array(g1.origin_xy_m)) / 0.05
+    np.testing.assert_allclose(shift, np.round(shift), atol=1e-6)   # same cell lattice
+
+
+def test_window_recentres_only_near_the_border():
+    w1 = window_geometry((0.0, 0.0), 4.0)
+    assert window_geometry((0.5, 0.5), 4.0, w1) is w1
+    w2 = window_geometry((1.8, 0.0), 4.0, w1)
+    assert w2 is not w1 and w2.origin_xy_m[0] == pytest.approx(-0.2)

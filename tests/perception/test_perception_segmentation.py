@@ -1,0 +1,135 @@
+"""Sparse UNet, Lovasz loss, training schedule, checkpoints (tiny widths, CPU)."""
+
+import numpy as np
+import pytest
+import torch
+
+from goal_core.perception.config import SegTrainConfig, UNetConfig
+from goal_core.perception.labels import NUM_CLASSES
+from goal_core.perception.lovasz import lovasz_softmax
+from goal_core.perception.seg_data import load_cloud, save_cloud, synthetic_room
+from goal_core.perception.seg_train import SegTrainer, evaluate, lr_at
+from goal_core.perception.segmenter import CheckpointError, Segmenter, save_checkpoint
+from goal_core.perception.sparse_unet import SparseUNet
+
+TINY = UNetConfig(base_channels=8, channel_mults=(1, 2, 2), blocks_per_level=(1, 1, 1))
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def tiny_cfg(**kw):
+    base = dict(steps=30, batch_size=1, lr=0.1, crop_points=10 ** 9, eval_every=1000,
+                checkpoint_every=1000, model=TINY)
+    base.update(kw)
+    return SegTrainConfig(**base)
+
+
+def test_lovasz_known_values():
+    labels = torch.tensor([0, 0, 1, 1])
+    perfect = torch.nn.functional.one_hot(labels, 2).float()
+    assert float(lovasz_softmax(perfect, labels)) == pytest.approx(0.0)
+    # all-wrong hard prediction: Jaccard loss 1 for both classes
+    assert float(lovasz_softmax(1 - perfect, labels)) == pytest.approx(1.0)
+    ignored = torch.tensor([0, -1, 1, -1])
+    assert float(lovasz_softmax(perfect, ignored)) == pytest.approx(0.0)
+
+
+def test_lr_schedule_warmup_then_cosine():
+    lrs = [lr_at(s, 100, 0.05, 0.05) for s in range(100)]
+    assert lrs[0] == pytest.approx(0.01) and lrs[4] == pytest.approx(0.05)
+    assert max(lrs) == pytest.approx(0.05)
+    assert all(a >= b for a, b in zip(lrs[4:], lrs[5:])) and lrs[-1] < 1e-3
+
+
+def test_network_labels_every_voxel():
+    room = synthetic_room(np.random.default_rng(3), size_m=2.0, n_objects=2)
+    seg = Segmenter(SparseUNet(TINY)).segment(room.points, room.colors)
+    assert seg.labels.shape == (len(room),) and seg.confidence.shape == (len(room),)
+    assert seg.labels.min() >= 0 and seg.labels.max() < NUM_CLASSES
+    assert ((seg.confidence > 0) & (seg.confidence <= 1)).all()
+    tiny = Segmenter(SparseUNet(TINY))
+    one = tiny.segment(np.array([[1.0, 2.0, 0.0]]), np.zeros((1, 3), np.uint8))
+    assert one.labels.shape == (1,) and one.labels[0] >= 0
+    flat = tiny.segment(room.points[:50] * [1, 0, 0], room.colors[:50])   # a line of voxels
+    assert (flat.labels >= 0).all()
+    bad = tiny.segment(np.full((3, 3), np.nan), np.zeros((3, 3), np.uint8))
+    assert (bad.labels == -1).all() and (bad.confidence == 0).all()
+
+
+def test_network_overfits_a_tiny_cloud(tmp_path):
+    room = synthetic_room(np.random.default_rng(0), size_m=2.5, n_objects=3)
+    trainer = SegTrainer(tiny_cfg(steps=30), [room], [], tmp_path)
+    import goal_core.perception.seg_train as st
+    before = evaluate(trainer.model, [room]).miou
+    orig = st.augment
+    st.augment = lambda cloud, rng: cloud
+    try:
+        trainer.run()
+    finally:
+        st.augment = orig
+    after = evaluate(trainer.model, [room]).miou
+    assert after > 0.85 and after > before + 0.3
+
+
+def test_checkpoint_round_trip(tmp_path):
+    model = SparseUNet(TINY)
+    for p in model.parameters():
+        torch.nn.init.normal_(p, std=0.2)
+    path = tmp_path / 'seg.pt'
+    save_checkpoint(path, model, {'step': 7})
+    loaded = Segmenter.from_checkpoint(path)
+    assert loaded.meta['step'] == 7 and loaded.cfg == TINY
+    room = synthetic_room(np.random.default_rng(1), size_m=2.0, n_objects=2)
+    a = Segmenter(model).segment(room.points, room.colors)
+    b = loaded.segment(room.points, room.colors)
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_allclose(a.confidence, b.confidence, atol=1e-6)
+    save_checkpoint(tmp_path / 'half.pt', model, half=True)
+    c = Segmenter.from_checkpoint(tmp_path / 'half.pt').segment(room.points, room.colors)
+    assert (c.labels == a.labels).mean() > 0.95      # fp16 storage changes little
+    bad = tmp_path / 'bad.pt'
+    bad.write_bytes(b'not a checkpoint')
+    with pytest.raises(CheckpointError):
+        Segmenter.from_checkpoint(bad)
+    torch.save({'format': 'something-else'}, bad)
+    with pytest.raises(CheckpointError):
+        Segmenter.from_checkpoint(bad)
+
+
+def test_training_resumes_exactly(tmp_path):
+    room = synthetic_room(np.random.default_rng(2), size_m=2.0, n_objects=2)
+    straight = SegTrainer(tiny_cfg(steps=4), [room], [], tmp_path / 'a')
+    straight.run()
+    first = SegTrainer(tiny_cfg(steps=4), [room], [], tmp_path / 'b')
+    first.run(stop_after_s=0.0)                       # stops (and saves) after one step
+    assert first.step == 1
+    second = SegTrainer(tiny_cfg(steps=4), [room], [], tmp_path / 'b')
+    assert second.resume() and second.step == 1
+    second.run()
+    for p, q in zip(straight.model.state_dict().values(), second.model.state_dict().values()):
+        torch.testing.assert_close(p, q)
+    lines = (tmp_path / 'b' / 'metrics.jsonl').read_text().splitlines()
+    assert len(lines) == 4
+
+
+def test_cloud_shard_round_trip(tmp_path):
+    room = synthetic_room(np.random.default_rng(4), size_m=2.0, n_objects=1)
+    save_cloud(tmp_path / 'cloud_1_0.npz', room)
+    back = load_cloud(tmp_path / 'cloud_1_0.npz')
+    np.testing.assert_array_equal(back.points, room.points)
+    np.testing.assert_array_equal(back.labels, room.labels)
+
+
+def test_train_cli_registers_segmentation():
+    import argparse
+    from goal_core.perception.cli import register_train
+    parser = argparse.ArgumentParser()
+    register_train(parser.add_subparsers(dest='cmd'))
+    args = parser.parse_args(['segmentation', '--steps', '10', '--max-minutes', '1'])
+    assert args.steps == 10 and args.lr == 0.05 and callable(args.func)
