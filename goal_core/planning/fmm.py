@@ -36,9 +36,16 @@ def geodesic_distance(traversible: np.ndarray, goal_mask: np.ndarray,
     if not goal_mask.any():
         return out
     free = traversible | goal_mask
+    if not (free & ~goal_mask).any():  # nothing but goal cells: no front to march
+        out[goal_mask] = 0.0
+        return out
     # skfmm measures from the zero level set; a goal cell's centre has phi < 0.
     phi = np.ma.MaskedArray(np.where(goal_mask, -0.5, 0.5), mask=~free)
-    dist = skfmm.distance(phi, dx=1.0)
+    try:
+        dist = skfmm.distance(phi, dx=1.0)
+    except ValueError:  # every goal cell is walled in by blocked cells: nothing reaches it
+        out[goal_mask] = 0.0
+        return out
     d = np.ma.filled(dist, np.inf).astype(np.float64)
     d = np.where(goal_mask, 0.0, np.maximum(d + 0.5, 0.0))
     # Regions disconnected from every goal come back unmasked with garbage or masked; clear them.
@@ -56,3 +63,27 @@ def _drop_unreachable(d: np.ndarray, free: np.ndarray, goal_mask: np.ndarray) ->
     d = d.copy()
     d[~np.isin(labels, good)] = np.inf
     return d
+
+
+def coarse_geodesic_distance(traversible: np.ndarray, goal_mask: np.ndarray,
+                             cell_size_m: float = CELL_SIZE_M, factor: int = 2) -> np.ndarray:
+    """``geodesic_distance`` on a grid ``factor`` times coarser, upsampled back (metres).
+
+    A coarse cell is traversible if any of its fine cells is, so narrow passages stay
+    open; good for ranking far-away candidates (frontiers, waypoints), not for stepping.
+    """
+    traversible = np.asarray(traversible, dtype=bool)
+    goal_mask = np.asarray(goal_mask, dtype=bool)
+    if factor <= 1:
+        return geodesic_distance(traversible, goal_mask, cell_size_m)
+    h, w = traversible.shape
+    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
+
+    def pool(a):
+        padded = np.zeros((hp, wp), bool)
+        padded[:h, :w] = a
+        return padded.reshape(hp // factor, factor, wp // factor, factor).any(axis=(1, 3))
+
+    coarse = geodesic_distance(pool(traversible), pool(goal_mask), cell_size_m * factor)
+    fine = np.repeat(np.repeat(coarse, factor, axis=0), factor, axis=1)[:h, :w]
+    return np.where(traversible | goal_mask, fine, np.inf)

@@ -1,0 +1,275 @@
+"""The ObjectNav agent: map -> (imagine) -> choose a goal -> plan -> act, once per step."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+from scipy import ndimage
+
+from goal_core.agent.config import ObjectNavConfig
+from goal_core.agent.goal_rule import DEADLOCK, UNREACHABLE, GoalUpdateRule
+from goal_core.agent.observation import Mapper, Observation
+from goal_core.agent.policies.base import PolicyContext, Proposal, WaypointPolicy
+from goal_core.geometry import Pose2D
+from goal_core.maps import FREE_CHANNEL, MapGeometry, SemanticMap
+from goal_core.planning import STOP, TURN_LEFT, CollisionTracker, PlanResult, recovery_actions
+from goal_core.planning.field_cache import DistanceFieldCache
+from goal_core.planning.fmm import coarse_geodesic_distance
+from goal_core.planning.planner import agent_cell, distance_field, goal_region, plan_from_field
+from goal_core.planning.traversible import TraversibleMap, dilate, disk, traversible_map
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class AgentStats:
+    """Per-episode counters and seconds per stage (mapping, segmentation, imagination, planning)."""
+
+    steps: int = 0
+    collisions: int = 0
+    proposals: Dict[str, int] = field(default_factory=dict)
+    update_reasons: Dict[str, int] = field(default_factory=dict)
+    imaginations: int = 0
+    timings: Dict[str, float] = field(default_factory=dict)
+
+    def add_time(self, stage: str, seconds: float) -> None:
+        self.timings[stage] = self.timings.get(stage, 0.0) + seconds
+
+
+class ObjectNavAgent:
+    """Drives to an instance of ``target`` with one waypoint policy and the FMM planner."""
+
+    def __init__(self, policy: WaypointPolicy, mapper: Mapper,
+                 cfg: ObjectNavConfig = ObjectNavConfig(), seed: int = 0):
+        self.policy = policy
+        self.mapper = mapper
+        self.cfg = cfg
+        self.seed = seed
+        self.rule = GoalUpdateRule(cfg.goal_update)
+
+    # ---------------------------------------------------------------- episode
+    def reset(self, target: str, geometry: MapGeometry, seed: Optional[int] = None) -> None:
+        self.target = target
+        self.geometry = geometry
+        self.rng = np.random.default_rng(self.seed if seed is None else seed)
+        self.mapper.reset(geometry)
+        self.policy.reset(target)
+        self.rule.reset()
+        self.collisions = CollisionTracker(geometry, self.cfg.planner)
+        self.visited = np.zeros(geometry.shape, bool)
+        self.assumed_free = np.zeros(geometry.shape, bool)
+        self.invalid = np.zeros(geometry.shape, bool)
+        self.target_invalid = np.zeros(geometry.shape, bool)
+        self.waypoint: Optional[Tuple[int, int]] = None
+        self.waypoint_age = 0
+        self.last_proposal: Optional[Proposal] = None
+        self.last_plan: Optional[PlanResult] = None
+        self.semantic: Optional[SemanticMap] = None
+        self._queue: deque = deque()
+        self._prev: Optional[Tuple[Pose2D, str]] = None
+        self.stats = AgentStats()
+        self.fields = DistanceFieldCache(self.cfg.field_refresh_steps)
+
+    # ------------------------------------------------------------------- step
+    def step(self, obs: Observation) -> str:
+        """One decision: returns 'move_forward' | 'turn_left' | 'turn_right' | 'stop'."""
+        self._track_motion(obs)
+        semantic = self._update_map(obs)
+        t0 = time.perf_counter()
+        grid = self._planning_grid(semantic, obs.pose)
+        plan = self._plan_to_goal(semantic, grid, obs.pose)
+        action = self._act(plan)
+        self.stats.add_time('planning', time.perf_counter() - t0 - self._imagine_s)
+        self._prev = (obs.pose, action)
+        self.stats.steps += 1
+        return action
+
+    # ------------------------------------------------------------- internals
+    def _track_motion(self, obs: Observation) -> None:
+        cell = self._cell(obs.pose)
+        self.visited |= _disk_at(self.geometry.shape, cell, self.cfg.planner.clear_radius_cells)
+        if self.cfg.blind_zone_m > 0:
+            self.assumed_free |= _wedge_at(self.geometry, obs.pose, self.cfg.blind_zone_m,
+                                           self.cfg.camera_hfov_deg)
+        self.rule.record_position((obs.pose.x, obs.pose.y))
+        if self._prev is None:
+            return
+        before, action = self._prev
+        event = self.collisions.update(before, obs.pose, action, obs.collided)
+        if event.collided:
+            self.stats.collisions += 1
+        if event.recover and not self._queue:
+            self._queue.extend(recovery_actions(self.cfg.planner, self.cfg.turn_angle_deg))
+
+    def _update_map(self, obs: Observation) -> SemanticMap:
+        update = self.mapper.update(obs)
+        for stage, s in update.timings.items():
+            self.stats.add_time(stage, s)
+        self.semantic = update.semantic
+        return update.semantic
+
+    def _planning_grid(self, semantic: SemanticMap, pose: Pose2D) -> TraversibleMap:
+        return traversible_map(semantic, self.cfg.planner, self.collisions.mask, self.visited,
+                               self._cell(pose))
+
+    def _target_mask(self, semantic: SemanticMap) -> np.ndarray:
+        seen = semantic.category(self.target) > self.cfg.policy.target_threshold
+        return seen & ~self.target_invalid
+
+    def _plan_to_goal(self, semantic: SemanticMap, grid: TraversibleMap,
+                      pose: Pose2D) -> Optional[PlanResult]:
+        """Go to the target once it is segmented; otherwise to the policy's waypoint."""
+        self._imagine_s = 0.0
+        target = self._target_mask(semantic)
+        if target.any():
+            plan = self._plan_to_target(grid, target, pose)
+            if plan is not None:
+                return plan
+        return self._plan_to_waypoint(semantic, grid, pose)
+
+    def _plan_to_target(self, grid: TraversibleMap, target: np.ndarray,
+                        pose: Pose2D) -> Optional[PlanResult]:
+        """Plan to the observed target; None (and forget those cells) if it cannot be reached."""
+        plan = self._plan(grid, target, pose, is_target=True)
+        if plan.reachable and not self.rule.deadlocked():
+            return plan
+        if plan.reachable and plan.distance_m <= self.cfg.stuck_stop_distance_m:
+            return _replace_action(plan, STOP)
+        logger.debug('target cells unreachable or stuck at: forgetting them')
+        self.target_invalid |= dilate(target, self.cfg.forget_target_radius_cells)
+        self.rule.reset()
+        return None
+
+    def _plan_to_waypoint(self, semantic: SemanticMap, grid: TraversibleMap,
+                          pose: Pose2D) -> Optional[PlanResult]:
+        """Plan to the waypoint, replacing it first when the update rule (or staleness) says so."""
+        has_goal = self.waypoint is not None
+        plan = self._plan(grid, self._waypoint_mask(), pose) if has_goal else None
+        dist_cells = plan.distance_m / self.geometry.resolution_m if plan else np.inf
+        observed = has_goal and bool(grid.known[self.waypoint])
+        decision = self.rule.decide(has_goal, dist_cells, self.waypoint_age, observed)
+        stale = has_goal and not decision.update and self.policy.is_stale(
+            self._context(semantic, grid, pose, lazy=True), self.waypoint)
+        if decision.update or stale:
+            reason = decision.reason or 'stale'
+            self.stats.update_reasons[reason] = self.stats.update_reasons.get(reason, 0) + 1
+            if reason in (DEADLOCK, UNREACHABLE) and has_goal:
+                radius = self.cfg.goal_update.invalid_radius_m / self.geometry.resolution_m
+                self.invalid |= _disk_at(self.geometry.shape, self.waypoint, radius)
+            self._new_waypoint(semantic, grid, pose)
+            plan = self._plan(grid, self._waypoint_mask(), pose) if self.waypoint else None
+        self.waypoint_age += 1
+        return plan
+
+    def _new_waypoint(self, semantic: SemanticMap, grid: TraversibleMap, pose: Pose2D) -> None:
+        ctx = self._context(semantic, grid, pose)
+        prop = self.policy.propose(ctx)
+        self._imagine_s += prop.elapsed_s
+        if prop.elapsed_s > 0:
+            self.stats.imaginations += 1
+            self.stats.add_time('imagination', prop.elapsed_s)
+        self.stats.proposals[prop.source] = self.stats.proposals.get(prop.source, 0) + 1
+        self.last_proposal = prop
+        self.waypoint = prop.cell
+        self.waypoint_age = 0
+
+    def _context(self, semantic, grid, pose, lazy: bool = False) -> PolicyContext:
+        cell = self._cell(pose)
+        if lazy:
+            dist = np.zeros(grid.traversible.shape)
+        else:
+            start = np.zeros(grid.traversible.shape, bool)
+            start[cell] = True
+            dist = coarse_geodesic_distance(grid.traversible, start, self.geometry.resolution_m)
+            # Cells in the inflation band (frontiers along walls, objects) take the distance
+            # of the traversible cells next to them.
+            k = 2 * int(np.ceil(self.cfg.planner.goal_radius_m / self.geometry.resolution_m)) + 1
+            dist = ndimage.minimum_filter(dist, size=k, mode='constant', cval=np.inf)
+        seen_free = self.visited | self.assumed_free
+        free = ((semantic.data[FREE_CHANNEL] > self.cfg.planner.obstacle_threshold)
+                | seen_free) & ~grid.occupied
+        return PolicyContext(semantic, self.target, cell, grid.traversible, dist,
+                             grid.known | seen_free, free, self.invalid, self.stats.steps,
+                             self.rng)
+
+    def _waypoint_mask(self) -> np.ndarray:
+        m = np.zeros(self.geometry.shape, bool)
+        m[self.waypoint] = True
+        return m
+
+    def _plan(self, grid: TraversibleMap, goal: np.ndarray, pose: Pose2D,
+              is_target: bool = False) -> PlanResult:
+        cell = agent_cell(pose, self.geometry)
+        if is_target:
+            rr, cc = np.nonzero(goal)
+            key = ('target', rr.size, int(rr[0]), int(cc[0]))
+        else:
+            key = ('waypoint', self.waypoint)
+
+        def compute():
+            focus = grid.known.copy()
+            focus[cell] = True
+            region = goal_region(goal, grid.traversible, self.geometry, self.cfg.planner,
+                                 is_target, grid.walls)
+            return distance_field(grid.traversible, region, self.geometry, self.cfg.planner,
+                                  focus=focus)
+
+        field = self.fields.get(key, grid.traversible, cell, compute)
+        return plan_from_field(field, goal, pose, self.geometry, self.cfg.planner, is_target)
+
+    def _act(self, plan: Optional[PlanResult]) -> str:
+        self.last_plan = plan
+        if plan is not None and plan.stop:
+            self._queue.clear()
+            return STOP
+        if self._queue:
+            return self._queue.popleft()
+        if plan is None or not plan.reachable:
+            return TURN_LEFT  # nothing to go to: look around
+        return plan.action
+
+    def _cell(self, pose: Pose2D) -> Tuple[int, int]:
+        r, c = self.geometry.world_to_cell(pose.x, pose.y)
+        return (int(np.clip(r, 0, self.geometry.height - 1)),
+                int(np.clip(c, 0, self.geometry.width - 1)))
+
+
+def _disk_at(shape, cell, radius_cells: float) -> np.ndarray:
+    m = np.zeros(shape, bool)
+    k = disk(radius_cells)
+    rad = k.shape[0] // 2
+    r0, c0 = cell
+    r_lo, r_hi = max(r0 - rad, 0), min(r0 + rad + 1, shape[0])
+    c_lo, c_hi = max(c0 - rad, 0), min(c0 + rad + 1, shape[1])
+    m[r_lo:r_hi, c_lo:c_hi] = k[r_lo - r0 + rad:r_hi - r0 + rad, c_lo - c0 + rad:c_hi - c0 + rad]
+    return m
+
+
+def _wedge_at(geometry: MapGeometry, pose: Pose2D, radius_m: float, hfov_deg: float) -> np.ndarray:
+    """(H, W) bool cells within ``radius_m`` of ``pose`` inside the horizontal field of view."""
+    m = np.zeros(geometry.shape, bool)
+    r0, c0 = (int(v) for v in geometry.world_to_cell(pose.x, pose.y))
+    k = int(np.ceil(radius_m / geometry.resolution_m))
+    rows = np.arange(max(r0 - k, 0), min(r0 + k + 1, geometry.height))
+    cols = np.arange(max(c0 - k, 0), min(c0 + k + 1, geometry.width))
+    if rows.size == 0 or cols.size == 0:
+        return m
+    rr, cc = np.meshgrid(rows, cols, indexing='ij')
+    x, y = geometry.cell_to_world(rr, cc)
+    dx, dy = x - pose.x, y - pose.y
+    ang = np.arctan2(dy, dx) - pose.yaw
+    ang = np.arctan2(np.sin(ang), np.cos(ang))
+    inside = (dx * dx + dy * dy <= radius_m * radius_m) & (np.abs(ang) <= np.radians(hfov_deg) / 2)
+    m[rr[inside], cc[inside]] = True
+    return m
+
+
+def _replace_action(plan: PlanResult, action: str) -> PlanResult:
+    from dataclasses import replace
+    return replace(plan, action=action, stop=action == STOP)
+

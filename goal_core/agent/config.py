@@ -1,0 +1,84 @@
+"""Agent defaults: the waypoint-update (adaptive re-imagination) rule and the policies."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+from goal_core.planning.config import PlannerConfig
+
+
+@dataclass(frozen=True)
+class GoalUpdateConfig:
+    """When to replace the long-term waypoint (GOAL's scripts: 5 / 320 cells, 10 steps, 15 / 0.5 m).
+
+    Attributes:
+        close_cells: replace when the geodesic distance to the waypoint is <= this (cells).
+        far_cells: replace when it is >= this ...
+        far_min_steps: ... and the waypoint is at least this many steps old.
+        deadlock_steps: replace (and forbid the area) when the last this-many positions
+            all lie within ``deadlock_radius_m`` of the oldest one.
+        deadlock_radius_m: see above.
+        invalid_radius_m: radius forbidden around a waypoint abandoned for a deadlock or
+            for being unreachable (official: disk(15) cells).
+        replace_when_observed: also replace a waypoint once its cell has been observed
+            (an extension; off = the paper's rule).
+    """
+
+    close_cells: float = 5.0
+    far_cells: float = 320.0
+    far_min_steps: int = 10
+    deadlock_steps: int = 15
+    deadlock_radius_m: float = 0.5
+    invalid_radius_m: float = 0.75
+    replace_when_observed: bool = False
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Waypoint-policy settings.
+
+    Attributes:
+        n_steps: Euler steps per imagination (None = the imaginer's default).
+        min_target_prob: the imagined target probability of the chosen cell must exceed this.
+        confidence_threshold: None = trust the imaginer's ``confident`` flag; a number =
+            ignore the flag and call the imagination confident when the chosen cell's
+            probability is at least this (tuned on 'val' seeds only).
+        frontier_min_distance_m: ignore frontiers closer than this (the camera's blind zone).
+        frontier_min_cluster_cells: drop frontier pieces smaller than this.
+        target_threshold: a target channel value above this counts as the target seen.
+    """
+
+    n_steps: Optional[int] = None
+    min_target_prob: float = 0.0
+    confidence_threshold: Optional[float] = None
+    frontier_min_distance_m: float = 1.5
+    frontier_min_cluster_cells: int = 10
+    target_threshold: float = 0.5
+
+
+@dataclass(frozen=True)
+class ObjectNavConfig:
+    """Everything the ObjectNav agent needs besides its models.
+
+    Attributes:
+        turn_angle_deg: the agent's discrete turn (sizes the recovery manoeuvre).
+        stuck_stop_distance_m: stuck next to the target this close: stop anyway.
+        forget_target_radius_cells: target cells that prove unreachable are forgotten
+            together with this neighbourhood (a false detection or a blocked object).
+        field_refresh_steps: recompute a goal's distance field at least this often
+            (``planning.field_cache``; 1 = every step).
+        blind_zone_m / camera_hfov_deg: the floor this close in front of the camera is not
+            in view; the agent treats that wedge as explored free space for frontier and
+            waypoint choices (not for collision checking). 0 disables.
+    """
+
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    goal_update: GoalUpdateConfig = field(default_factory=GoalUpdateConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    turn_angle_deg: float = 30.0
+    stuck_stop_distance_m: float = 0.3
+    forget_target_radius_cells: int = 10
+    field_refresh_steps: int = 10
+    blind_zone_m: float = 1.45
+    camera_hfov_deg: float = 79.0

@@ -1,0 +1,92 @@
+"""GOAL's waypoint policy: imagine the full map, go to the argmax of the target channel.
+
+Also serves the ablations (``goal_no_llm``, ``independent_coupling``: the same class with
+other weights), the prior-only baseline and the oracle (an imaginer that returns the true
+map). Falls back to the nearest frontier while imagination is not confident.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Optional
+
+import numpy as np
+
+from goal_core.agent.config import PolicyConfig
+from goal_core.agent.policies.base import Cell, PolicyContext, Proposal
+from goal_core.agent.policies.frontier import FrontierPolicy
+
+logger = logging.getLogger(__name__)
+
+# Ties in the target probability are broken toward the agent: score = p - TIE_PER_M * d.
+TIE_PER_M = 1e-4
+
+
+class ImaginationPolicy:
+    """Waypoint = argmax of the imagined target channel over reachable, unobserved,
+    valid cells; frontier fallback when the imaginer is not confident."""
+
+    def __init__(self, imaginer, name: str = 'goal', cfg: PolicyConfig = PolicyConfig()):
+        self.imaginer = imaginer
+        self.name = name
+        self.cfg = cfg
+        self.fallback = FrontierPolicy(cfg)
+        self._last_source = 'none'
+        self._memo = None
+
+    def reset(self, target: str) -> None:
+        self._last_source = 'none'
+        self._memo = None
+
+    def propose(self, ctx: PolicyContext) -> Proposal:
+        t0 = time.perf_counter()
+        result, fresh = self._imagine(ctx)
+        elapsed = time.perf_counter() - t0 if fresh else 0.0
+        cell = self.choose_cell(result.target_prob, ctx)
+        if cell is not None and not self._confident(result, cell):
+            cell = None
+        if cell is None:
+            prop = self.fallback.propose(ctx)
+            prop.imagined, prop.target_prob, prop.elapsed_s = (result.imagined,
+                                                               result.target_prob, elapsed)
+        else:
+            prop = Proposal(cell, 'imagination', result.imagined, result.target_prob, elapsed)
+        self._last_source = prop.source
+        return prop
+
+    def _imagine(self, ctx: PolicyContext):
+        """Imagine, or reuse the last imagination when the map has not changed since."""
+        data = ctx.semantic.data
+        key = (ctx.target, data.shape, float(data.sum()), int(np.count_nonzero(data)))
+        if self._memo is not None and self._memo[0] == key:
+            return self._memo[1], False
+        result = self.imaginer.imagine(ctx.semantic, ctx.target, n_steps=self.cfg.n_steps)
+        self._memo = (key, result)
+        return result, True
+
+    def _confident(self, result, cell: Cell) -> bool:
+        if self.cfg.confidence_threshold is None:
+            return bool(result.confident)
+        return float(result.target_prob[cell]) >= self.cfg.confidence_threshold
+
+    def choose_cell(self, target_prob: np.ndarray, ctx: PolicyContext) -> Optional[Cell]:
+        """Argmax of ``target_prob`` over reachable, unobserved, valid cells (None if too low)."""
+        prob = np.asarray(target_prob, dtype=np.float64)
+        if prob.shape != ctx.known.shape:
+            raise ValueError(f'imagined target map {prob.shape} does not match the agent map '
+                             f'{ctx.known.shape}')
+        ok = np.isfinite(ctx.distance_from_agent_m) & ~ctx.known & ~ctx.invalid
+        if not ok.any():
+            return None
+        score = np.where(ok, prob - TIE_PER_M * np.where(ok, ctx.distance_from_agent_m, 0.0),
+                         -np.inf)
+        k = int(np.argmax(score))
+        if prob.flat[k] <= self.cfg.min_target_prob:
+            return None
+        return tuple(int(v) for v in np.unravel_index(k, prob.shape))
+
+    def is_stale(self, ctx: PolicyContext, cell: Cell) -> bool:
+        if self._last_source == 'frontier':
+            return self.fallback.is_stale(ctx, cell)
+        return False

@@ -1,0 +1,41 @@
+"""Evaluation defaults."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+MODES = ('gt', 'learned', 'gt2d')
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """How episodes are run.
+
+    Attributes:
+        mode: 'gt' (rendered depth + ground-truth labels), 'learned' (rendered RGB-D +
+            the learned segmentation), 'gt2d' (2-D visibility on the true map, no rendering).
+        max_steps: episode length limit (500, as in Habitat ObjectNav).
+        camera_width / camera_height: rendered resolution (same 79 deg HFOV); 160x120 is
+            the resolution SemExp/PONI process frames at.
+        allow_sliding: slide along walls on a blocked forward step (Habitat does).
+        episodes_per_scene: episodes sampled per house.
+        min_geodesic_m: shortest allowed start-to-target distance.
+        save_maps: keep the final and imagined maps of this many episodes (figures).
+        record_trajectory: keep per-step positions in the records.
+    """
+
+    mode: str = 'gt'
+    max_steps: int = 500
+    camera_width: int = 160
+    camera_height: int = 120
+    allow_sliding: bool = True
+    episodes_per_scene: int = 1
+    min_geodesic_m: float = 1.0
+    save_maps: int = 4
+    record_trajectory: bool = True
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f'unknown mode {self.mode!r}; choose one of {", ".join(MODES)}')
+        if self.max_steps < 1:
+            raise ValueError(f'max_steps must be >= 1, got {self.max_steps}')

@@ -1,0 +1,99 @@
+"""Evaluation outputs: records.json, a markdown table with 95% CIs, PNG figures."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Dict, List, Sequence
+
+from goal_core.atomic import atomic_write_json, atomic_write_text
+from goal_core.eval.metrics import summarize, timing_breakdown
+from goal_core.eval.records import EpisodeRecord
+
+logger = logging.getLogger(__name__)
+
+STAGES = ('render', 'visibility', 'mapping', 'segmentation', 'imagination', 'planning')
+
+
+def results_table(by_policy: Dict[str, Sequence[EpisodeRecord]], n_boot: int = 2000) -> str:
+    """Markdown table: policy, episodes, SR %, SPL %, DTS m (95% bootstrap CIs), failures."""
+    lines = ['| policy | episodes | SR % [95% CI] | SPL % [95% CI] | DTS m [95% CI] | '
+             'stopped % | crashed |',
+             '|---|---:|---|---|---|---:|---:|']
+    for policy, recs in by_policy.items():
+        s = summarize(recs, n_boot)
+        stopped = 100.0 * sum(r.called_stop for r in recs) / max(len(recs), 1)
+        crashed = sum(r.error is not None for r in recs)
+        lines.append(f'| {policy} | {s.n} | {s.sr.fmt(100)} | {s.spl.fmt(100)} | '
+                     f'{s.dts.fmt(1, 2)} | {stopped:.0f} | {crashed} |')
+    return '\n'.join(lines) + '\n'
+
+
+def speed_table(by_policy: Dict[str, Sequence[EpisodeRecord]]) -> str:
+    """Markdown table: agent steps/s and milliseconds per step in each stage."""
+    head = '| policy | steps | steps/s | ' + ' | '.join(f'{s} ms' for s in STAGES) + ' |'
+    lines = [head, '|---|---:|---:|' + '---:|' * len(STAGES)]
+    for policy, recs in by_policy.items():
+        per = timing_breakdown(recs)
+        steps = sum(r.steps for r in recs)
+        total = sum(per.values())
+        rate = f'{1.0 / total:.1f}' if total > 0 else 'n/a'
+        cells = ' | '.join(f'{1000 * per[s]:.1f}' if s in per else '-' for s in STAGES)
+        lines.append(f'| {policy} | {steps} | {rate} | {cells} |')
+    return '\n'.join(lines) + '\n'
+
+
+def difficulty_table(by_policy: Dict[str, Sequence[EpisodeRecord]],
+                     edges=(0.0, 3.0, 6.0, float('inf'))) -> str:
+    """Markdown table: SR % per shortest-path-length bin (episode difficulty)."""
+    names = [f'{a:g}-{b:g} m' if b != float('inf') else f'>= {a:g} m'
+             for a, b in zip(edges[:-1], edges[1:])]
+    lines = ['| policy | ' + ' | '.join(f'SR {n}' for n in names) + ' |',
+             '|---|' + '---:|' * len(names)]
+    for policy, recs in by_policy.items():
+        cells = []
+        for a, b in zip(edges[:-1], edges[1:]):
+            sel = [r for r in recs if a <= r.geodesic_m < b]
+            sr = 100.0 * sum(r.success for r in sel) / len(sel) if sel else float('nan')
+            cells.append(f'{sr:.0f} (n={len(sel)})' if sel else '-')
+        lines.append(f'| {policy} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def write_report(out_dir, records: List[EpisodeRecord], title: str = 'ObjectNav evaluation',
+                 figures: int = 4, note: str = '') -> Path:
+    """Write ``records.json``, ``summary.md`` and figures into ``out_dir``; returns summary.md."""
+    out = Path(out_dir)
+    by_policy: Dict[str, List[EpisodeRecord]] = {}
+    for r in records:
+        by_policy.setdefault(r.policy, []).append(r)
+    atomic_write_json(out / 'records.json', [r.to_dict() for r in records], indent=None)
+    text = f'# {title}\n\n{note}\n\n' if note else f'# {title}\n\n'
+    text += results_table(by_policy) + '\n## By shortest-path length\n\n' + \
+        difficulty_table(by_policy) + '\n## Loop speed\n\n' + speed_table(by_policy)
+    md = out / 'summary.md'
+    atomic_write_text(md, text)
+    if figures >= 0 and records:
+        _figures(out, by_policy, figures)
+    return md
+
+
+def _figures(out: Path, by_policy, n_traj: int) -> None:
+    from goal_core.eval.figures import load_maps, plot_category_sr, plot_trajectory
+    from goal_core.eval.world import load_world
+    plot_category_sr(by_policy, out / 'category_sr.png')
+    for policy, recs in by_policy.items():
+        shown = 0
+        for r in recs:
+            if shown >= n_traj:
+                break
+            maps = load_maps(out / policy, r.episode_id) or load_maps(out, r.episode_id)
+            if maps is None and shown >= 1:
+                continue
+            try:
+                truth = load_world(r.scene).gt.semantic
+            except Exception as exc:  # a figure is never worth failing the report
+                logger.warning('no trajectory figure for %s: %s', r.episode_id, exc)
+                continue
+            plot_trajectory(r, truth, out / 'trajectories' / f'{policy}_{r.episode_id}.png', maps)
+            shown += 1

@@ -1,0 +1,254 @@
+"""Run ObjectNav episodes: one episode in a loop, many in parallel, resumable.
+
+Each finished episode is written at once as ``out_dir/episodes/<id>.json`` (atomically);
+a rerun skips the episodes already there, so a killed evaluation resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import multiprocessing as mp
+import os
+import time
+import traceback
+import zlib
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable, Dict, Iterable, List, Optional
+
+import numpy as np
+
+from goal_core.agent.agent import ObjectNavAgent
+from goal_core.agent.config import ObjectNavConfig
+from goal_core.agent.factory import POLICY_MODELS, build_agent, build_mapper, build_policy
+from goal_core.agent.observation import Observation
+from goal_core.atomic import atomic_save_with
+from goal_core.embodiment import AgentConfig, CameraConfig
+from goal_core.eval.config import EvalConfig
+from goal_core.eval.metrics import spl_term
+from goal_core.eval.records import EpisodeRecord, record_path, save_record
+from goal_core.eval.visibility import visible_evidence
+from goal_core.eval.world import EpisodeWorld, load_world
+from goal_core.world.episodes import Episode
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One episode to run: where (scene spec), what (episode), with which policy."""
+
+    spec: str
+    episode: Episode
+    policy: str
+    save_maps: bool = False
+    out_dir: Optional[str] = None   # overrides run_episodes' folder (benchmarks: one per policy)
+
+
+def camera_for(cfg: EvalConfig) -> CameraConfig:
+    return replace(CameraConfig(), width=cfg.camera_width, height=cfg.camera_height)
+
+
+def make_sim(world: EpisodeWorld, cfg: EvalConfig):
+    from goal_core.world.motion import WorldSim
+    from goal_core.world.render import RenderConfig
+    return WorldSim(world.scene, AgentConfig(max_steps=cfg.max_steps), camera_for(cfg),
+                    allow_sliding=cfg.allow_sliding, render_config=RenderConfig(n_threads=1))
+
+
+def observe(sim, world: EpisodeWorld, mode: str, collided: Optional[bool]) -> Observation:
+    pose = sim.pose
+    if mode == 'gt2d':
+        return Observation(pose, collided=collided,
+                           visible=visible_evidence(world.gt.semantic, pose,
+                                                    heights_m=world.gt.heights_m))
+    frame = sim.observe()
+    labels = frame.labels if mode == 'gt' else None
+    return Observation(pose, rgb=frame.rgb, depth_m=frame.depth_m, labels=labels,
+                       T_map_optical=frame.T_map_optical, collided=collided)
+
+
+def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cfg: EvalConfig,
+                policy_name: str, on_step: Optional[Callable] = None,
+                maps_path: Optional[Path] = None) -> EpisodeRecord:
+    """Run one episode to ``stop`` or ``cfg.max_steps`` actions; return its record.
+
+    The agent's grid is the ground-truth map's geometry (house footprint plus a 0.5 m
+    margin): it knows the house's bounding box, nothing of what lies inside.
+
+    ``on_step(step, obs, action, agent)`` is called after every decision (recordings).
+    """
+    sim = make_sim(world, cfg)
+    sim.reset(episode.start)
+    agent.reset(episode.target, world.gt.geometry, seed=_episode_seed(episode))
+    render_s, collided, called_stop = 0.0, None, False
+    traj = [[round(sim.pose.x, 3), round(sim.pose.y, 3)]]
+    waypoints, last_wp = [], None
+    for step in range(cfg.max_steps):
+        t0 = time.perf_counter()
+        obs = observe(sim, world, cfg.mode, collided)
+        render_s += time.perf_counter() - t0
+        action = agent.step(obs)
+        if agent.waypoint != last_wp and agent.waypoint is not None:
+            src = agent.last_proposal.source if agent.last_proposal else ''
+            waypoints.append([step, int(agent.waypoint[0]), int(agent.waypoint[1]), src])
+            last_wp = agent.waypoint
+        if on_step is not None:
+            on_step(step, obs, action, agent)
+        result = sim.step(action)
+        if action == 'stop':
+            called_stop = True
+            break
+        collided = result.collided
+        if cfg.record_trajectory:
+            traj.append([round(result.pose.x, 3), round(result.pose.y, 3)])
+    state = sim.state
+    dist = world.distances.distance(episode.target, state.pose.x, state.pose.y)
+    success = bool(called_stop and dist <= 1e-9)
+    shortest = episode.geodesic_m
+    spl = spl_term(success, shortest, state.path_length_m)
+    timings = dict(agent.stats.timings)
+    timings['render' if cfg.mode != 'gt2d' else 'visibility'] = render_s
+    if maps_path is not None:
+        _save_maps(maps_path, agent, traj)
+    return EpisodeRecord(
+        episode_id=episode.episode_id, seed=episode.seed, target=episode.target,
+        policy=policy_name, mode=cfg.mode, success=success, called_stop=called_stop,
+        spl=float(spl), geodesic_m=float(shortest), path_length_m=float(state.path_length_m),
+        dts_m=float(dist), steps=int(state.steps), collisions=int(state.collisions),
+        imaginations=agent.stats.imaginations, timings_s=timings,
+        trajectory=traj if cfg.record_trajectory else [], waypoints=waypoints,
+        scene=world.spec)
+
+
+def _episode_seed(episode: Episode) -> int:
+    # crc32, not hash(): str hashes differ between processes (PYTHONHASHSEED).
+    if episode.seed < 0:
+        return zlib.crc32(episode.episode_id.encode('utf-8')) % (2 ** 31)
+    return int(episode.seed)
+
+
+def _save_maps(path: Path, agent: ObjectNavAgent, traj) -> None:
+    sem = agent.semantic
+    prop = agent.last_proposal
+    arrays = {'partial': (sem.data > 0.5).astype(np.uint8), 'trajectory': np.asarray(traj)}
+    if prop is not None and prop.target_prob is not None:
+        arrays['target_prob'] = prop.target_prob.astype(np.float16)
+    if prop is not None and prop.imagined is not None:
+        arrays['imagined'] = (prop.imagined.data > 0.5).astype(np.uint8)
+    atomic_save_with(path, lambda p: np.savez_compressed(p, **arrays), suffix='.npz')
+
+
+# ------------------------------------------------------------------ parallel runs
+_WORKER: Dict[str, object] = {}
+
+
+def _init_worker(cfg: EvalConfig, agent_cfg: ObjectNavConfig, checkpoints: Dict[str, str],
+                 threads: int = 1) -> None:
+    os.environ.setdefault('OMP_NUM_THREADS', str(threads))
+    try:
+        import torch
+        torch.set_num_threads(threads)
+    except ImportError:  # pragma: no cover - torch is a hard requirement of the project
+        pass
+    _WORKER.clear()
+    _WORKER.update(cfg=cfg, agent_cfg=agent_cfg, checkpoints=checkpoints, imaginers={},
+                   world=None, mapper=None)
+
+
+def _worker_world(spec: str) -> EpisodeWorld:
+    world = _WORKER.get('world')
+    if world is None or world.spec != spec:
+        world = load_world(spec)
+        _WORKER['world'] = world
+    return world
+
+
+def _worker_agent(policy: str, world: EpisodeWorld) -> ObjectNavAgent:
+    cfg: EvalConfig = _WORKER['cfg']
+    agent_cfg: ObjectNavConfig = _WORKER['agent_cfg']
+    imaginers = _WORKER['imaginers']
+    imaginer = None
+    if policy in POLICY_MODELS:
+        if policy not in imaginers:
+            from goal_core.agent.factory import load_imaginer
+            imaginers[policy] = load_imaginer(policy, _WORKER['checkpoints'].get(policy))
+        imaginer = imaginers[policy]
+    pol = build_policy(policy, world.gt.semantic, agent_cfg, imaginer=imaginer)
+    if _WORKER.get('mapper') is None:
+        _WORKER['mapper'] = build_mapper(cfg.mode, camera_for(cfg).intrinsics,
+                                         world.gt.semantic.categories)
+    return build_agent(pol, _WORKER['mapper'], agent_cfg)
+
+
+def _run_job(args) -> EpisodeRecord:
+    job, out_dir = args
+    out_dir = job.out_dir or out_dir
+    cfg: EvalConfig = _WORKER['cfg']
+    try:
+        world = _worker_world(job.spec)
+        agent = _worker_agent(job.policy, world)
+        maps = Path(out_dir) / 'maps' / f'{job.episode.episode_id}.npz' if job.save_maps else None
+        return run_episode(world, job.episode, agent, cfg, job.policy, maps_path=maps)
+    except Exception as exc:  # keep the run going; the record says what broke
+        logger.error('episode %s (%s) failed: %s', job.episode.episode_id, job.policy,
+                     traceback.format_exc())
+        e = job.episode
+        return EpisodeRecord(e.episode_id, e.seed, e.target, job.policy, cfg.mode, False, False,
+                             0.0, e.geodesic_m, 0.0, math.inf, 0, scene=job.spec,
+                             error=f'{type(exc).__name__}: {exc}')
+
+
+def pending_jobs(jobs: Iterable[EpisodeJob], out_dir) -> List[EpisodeJob]:
+    """Jobs without a finished record on disk (a crashed episode's record is retried)."""
+    todo = []
+    for j in jobs:
+        path = record_path(j.out_dir or out_dir, j.episode.episode_id)
+        if not path.exists() or json.loads(path.read_text()).get('error'):
+            todo.append(j)
+    return todo
+
+
+def run_episodes(jobs: List[EpisodeJob], out_dir, cfg: EvalConfig = EvalConfig(),
+                 agent_cfg: ObjectNavConfig = ObjectNavConfig(), workers: int = 1,
+                 checkpoints: Optional[Dict[str, str]] = None,
+                 on_record: Optional[Callable[[EpisodeRecord], None]] = None,
+                 deadline: Optional[float] = None) -> List[EpisodeRecord]:
+    """Run the jobs that have no record in ``out_dir`` yet; save each record as it finishes.
+
+    ``workers`` > 1 runs episodes in that many processes (one thread each). Returns the
+    records produced by this call (load all with ``records.load_records``). Past
+    ``deadline`` (a ``time.time()`` value) no new episode starts; running ones are dropped
+    (they rerun next time).
+    """
+    todo = pending_jobs(jobs, out_dir)
+    init = (cfg, agent_cfg, dict(checkpoints or {}))
+    done: List[EpisodeRecord] = []
+    tasks = [(j, str(out_dir)) for j in todo]
+
+    folders = {j.episode.episode_id + j.policy: j.out_dir or out_dir for j in todo}
+
+    def finish(rec: EpisodeRecord) -> None:
+        save_record(folders.get(rec.episode_id + rec.policy, out_dir), rec)
+        done.append(rec)
+        if on_record is not None:
+            on_record(rec)
+
+    if workers <= 1 or len(todo) <= 1:
+        _init_worker(*init, threads=max(1, workers))
+        for t in tasks:
+            if deadline is not None and time.time() > deadline:
+                break
+            finish(_run_job(t))
+        return done
+    ctx = mp.get_context('spawn')
+    with ctx.Pool(workers, initializer=_init_worker, initargs=init) as pool:
+        for rec in pool.imap_unordered(_run_job, tasks):
+            finish(rec)
+            if deadline is not None and time.time() > deadline:
+                logger.warning('time budget spent: stopping (%d episodes done)', len(done))
+                pool.terminate()
+                break
+    return done

@@ -1,0 +1,81 @@
+"""Frontiers (free cells next to unknown ones) and nearest-frontier selection."""
+
+from __future__ import annotations
+
+from typing import Optional, Tuple
+
+import numpy as np
+from scipy import ndimage
+
+_CROSS = ndimage.generate_binary_structure(2, 1)
+
+
+def frontier_mask(free: np.ndarray, known: np.ndarray, min_cluster_cells: int = 1) -> np.ndarray:
+    """(H, W) bool: free cells with at least one unknown 4-neighbour (PONI/SemExp rule).
+
+    Args:
+        free: (H, W) bool observed free cells.
+        known: (H, W) bool cells with any evidence.
+        min_cluster_cells: drop 8-connected frontier pieces smaller than this (noise).
+    """
+    free = np.asarray(free, dtype=bool)
+    unknown = ~np.asarray(known, dtype=bool)
+    touches = np.zeros_like(free)
+    touches[1:, :] |= unknown[:-1, :]
+    touches[:-1, :] |= unknown[1:, :]
+    touches[:, 1:] |= unknown[:, :-1]
+    touches[:, :-1] |= unknown[:, 1:]
+    front = free & touches
+    if min_cluster_cells > 1 and front.any():
+        labels, n = ndimage.label(front, structure=np.ones((3, 3), bool))
+        sizes = ndimage.sum(front, labels, index=np.arange(1, n + 1))
+        keep = np.concatenate([[False], sizes >= min_cluster_cells])
+        front = keep[labels]
+    return front
+
+
+def nearest_cell(candidates: np.ndarray, distance_m: np.ndarray,
+                 min_distance_m: float = 0.0) -> Optional[Tuple[int, int]]:
+    """The candidate cell with the smallest finite ``distance_m`` >= ``min_distance_m``.
+
+    Falls back to the nearest candidate at any distance when none lies beyond the minimum.
+    Returns ``None`` when no candidate is reachable.
+    """
+    d = np.where(np.asarray(candidates, dtype=bool), distance_m, np.inf)
+    far = np.where(d >= min_distance_m, d, np.inf)
+    for field in (far, d):
+        k = int(np.argmin(field))
+        if np.isfinite(field.flat[k]):
+            return tuple(int(v) for v in np.unravel_index(k, d.shape))
+    return None
+
+
+def near_mask(mask: np.ndarray, cell: Tuple[int, int], radius_cells: int) -> bool:
+    """Whether any ``mask`` cell lies within a square of ``radius_cells`` around ``cell``."""
+    r, c = cell
+    h, w = mask.shape
+    win = mask[max(r - radius_cells, 0):min(r + radius_cells + 1, h),
+               max(c - radius_cells, 0):min(c + radius_cells + 1, w)]
+    return bool(win.any())
+
+
+def frontier_targets(front: np.ndarray, min_cluster_cells: int = 1) -> np.ndarray:
+    """(H, W) bool: one cell per 8-connected frontier cluster, the member closest to the
+    cluster's centroid (PONI keeps contour mid-points); clusters under the size are dropped."""
+    out = np.zeros_like(front, dtype=bool)
+    if not front.any():
+        return out
+    labels, n = ndimage.label(front, structure=np.ones((3, 3), bool))
+    rows, cols = np.nonzero(labels)
+    ids = labels[rows, cols]
+    counts = np.bincount(ids, minlength=n + 1)
+    mean_r = np.bincount(ids, weights=rows, minlength=n + 1) / np.maximum(counts, 1)
+    mean_c = np.bincount(ids, weights=cols, minlength=n + 1) / np.maximum(counts, 1)
+    d2 = (rows - mean_r[ids]) ** 2 + (cols - mean_c[ids]) ** 2
+    order = np.lexsort((d2, ids))
+    first = np.ones(order.size, bool)
+    first[1:] = ids[order][1:] != ids[order][:-1]
+    pick = order[first]
+    keep = counts[ids[pick]] >= min_cluster_cells
+    out[rows[pick[keep]], cols[pick[keep]]] = True
+    return out

@@ -1,0 +1,131 @@
+"""Traversible grid for the agent's centre, from a semantic map (plain arrays in and out)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
+import numpy as np
+from scipy import ndimage
+
+from goal_core.maps import FIRST_CATEGORY_CHANNEL, FREE_CHANNEL, OBSTACLE_CHANNEL, SemanticMap
+from goal_core.planning.config import PlannerConfig
+
+
+def disk(radius_cells: float) -> np.ndarray:
+    """(2r+1, 2r+1) bool disk structuring element of radius ``radius_cells``."""
+    r = int(np.ceil(radius_cells))
+    yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+    return (yy * yy + xx * xx) <= radius_cells * radius_cells + 1e-9
+
+
+def dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Binary dilation of a (H, W) bool mask by ``disk(radius_cells)`` (no-op below 0.5).
+
+    Computed as a Euclidean distance transform on the mask's bounding box plus the radius.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if radius_cells < 0.5 or not mask.any():
+        return mask.copy()
+    pad = int(np.ceil(radius_cells)) + 1
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, mask.shape[0])
+    c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, mask.shape[1])
+    out = np.zeros_like(mask)
+    sub = ndimage.distance_transform_edt(~mask[r0:r1, c0:c1])
+    out[r0:r1, c0:c1] = sub * sub <= radius_cells * radius_cells + 1e-9
+    return out
+
+
+@dataclass
+class TraversibleMap:
+    """Where the agent's centre may be.
+
+    Attributes:
+        traversible: (H, W) bool.
+        occupied: (H, W) bool, the undilated obstacle evidence (obstacles and, optionally, objects).
+        known: (H, W) bool, cells with any evidence.
+        walls: (H, W) bool obstacle cells that belong to no object category (None if unknown).
+    """
+
+    traversible: np.ndarray
+    occupied: np.ndarray
+    known: np.ndarray
+    walls: Optional[np.ndarray] = None
+
+
+def occupancy_from_map(semantic: SemanticMap, cfg: PlannerConfig) -> Tuple[np.ndarray, np.ndarray]:
+    """(occupied, known) (H, W) bool masks of a semantic map."""
+    data = semantic.data
+    thr = cfg.obstacle_threshold
+    occupied = data[OBSTACLE_CHANNEL] > thr
+    if cfg.objects_are_obstacles and data.shape[0] > FIRST_CATEGORY_CHANNEL:
+        occupied |= data[FIRST_CATEGORY_CHANNEL:].max(axis=0) > thr
+    known = data.max(axis=0) > thr
+    return occupied, known
+
+
+def traversible_map(semantic: SemanticMap, cfg: PlannerConfig = PlannerConfig(),
+                    collision_mask: Optional[np.ndarray] = None,
+                    visited_mask: Optional[np.ndarray] = None,
+                    agent_cell: Optional[Tuple[int, int]] = None) -> TraversibleMap:
+    """Traversible cells for planning on ``semantic``.
+
+    Obstacles (and objects, if ``cfg.objects_are_obstacles``) are dilated by the agent
+    radius; unknown cells are free or blocked per ``cfg.unknown_is_free``; cells in
+    ``collision_mask`` are blocked; ``visited_mask`` cells and a small disk around
+    ``agent_cell`` are forced free (the agent was physically there).
+    """
+    occupied, known = occupancy_from_map(semantic, cfg)
+    grid = traversible_from_occupancy(occupied, known, cfg, collision_mask, visited_mask,
+                                      agent_cell, semantic.geometry.resolution_m,
+                                      free=semantic.data[FREE_CHANNEL] > cfg.obstacle_threshold)
+    grid.walls = wall_mask(semantic, cfg)
+    return grid
+
+
+def wall_mask(semantic: SemanticMap, cfg: PlannerConfig = PlannerConfig()) -> np.ndarray:
+    """(H, W) bool obstacle cells not covered by any object category (walls, clutter)."""
+    data = semantic.data
+    walls = data[OBSTACLE_CHANNEL] > cfg.obstacle_threshold
+    if data.shape[0] > FIRST_CATEGORY_CHANNEL:
+        walls &= ~(data[FIRST_CATEGORY_CHANNEL:].max(axis=0) > cfg.obstacle_threshold)
+    return walls
+
+
+def traversible_from_occupancy(occupied: np.ndarray, known: np.ndarray,
+                               cfg: PlannerConfig = PlannerConfig(),
+                               collision_mask: Optional[np.ndarray] = None,
+                               visited_mask: Optional[np.ndarray] = None,
+                               agent_cell: Optional[Tuple[int, int]] = None,
+                               resolution_m: float = 0.05,
+                               free: Optional[np.ndarray] = None) -> TraversibleMap:
+    """Same as ``traversible_map`` from plain (H, W) bool occupancy and known masks."""
+    occupied = np.asarray(occupied, dtype=bool)
+    known = np.asarray(known, dtype=bool)
+    trav = ~dilate(occupied, (cfg.agent_radius_m + cfg.inflation_margin_m) / resolution_m)
+    if not cfg.unknown_is_free:
+        observed_free = known & ~occupied if free is None else (free & ~occupied)
+        trav &= observed_free
+    if collision_mask is not None:
+        trav &= ~np.asarray(collision_mask, dtype=bool)
+    if visited_mask is not None:
+        trav |= np.asarray(visited_mask, dtype=bool)
+    if agent_cell is not None:
+        _clear_around(trav, agent_cell, cfg.clear_radius_cells)
+    return TraversibleMap(traversible=trav, occupied=occupied, known=known)
+
+
+def _clear_around(trav: np.ndarray, cell: Tuple[int, int], radius: int) -> None:
+    """Force a disk of ``radius`` cells around ``cell`` to traversible, in place."""
+    r0, c0 = int(cell[0]), int(cell[1])
+    h, w = trav.shape
+    k = disk(radius)
+    rad = k.shape[0] // 2
+    r_lo, r_hi = max(r0 - rad, 0), min(r0 + rad + 1, h)
+    c_lo, c_hi = max(c0 - rad, 0), min(c0 + rad + 1, w)
+    if r_lo >= r_hi or c_lo >= c_hi:
+        return
+    sub = k[r_lo - (r0 - rad):r_hi - (r0 - rad), c_lo - (c0 - rad):c_hi - (c0 - rad)]
+    trav[r_lo:r_hi, c_lo:c_hi] |= sub

@@ -1,0 +1,106 @@
+"""Closed-loop episodes in a tiny hand-made house (2-D visibility, no rendering)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from goal_core.agent.agent import ObjectNavAgent
+from goal_core.agent.config import ObjectNavConfig
+from goal_core.agent.factory import build_policy
+from goal_core.agent.observation import EvidenceMapper
+from goal_core.agent.policies.imagination import ImaginationPolicy
+from goal_core.eval.config import EvalConfig
+from goal_core.eval.records import load_records
+from goal_core.eval.runner import EpisodeJob, run_episode, run_episodes
+from goal_core.eval.world import EpisodeWorld
+from goal_core.geometry import Pose2D
+from goal_core.world.episodes import Episode, TargetDistances
+from goal_core.world.maps import full_semantic_map
+from goal_core.world.scene import Door, ObjectInstance, Room, Scene
+
+CFG = EvalConfig(mode='gt2d', max_steps=150)
+
+
+def two_rooms() -> EpisodeWorld:
+    """Two 4 x 3 m rooms joined by a door; a chair in the far corner of the second."""
+    scene = Scene(8.0, 3.0, [Room(0, 'living', 0, 0, 4, 3), Room(1, 'bedroom', 4, 0, 8, 3)],
+                  [Door((0, 1), (4.0, 1.5), 0.9, 'y')],
+                  [ObjectInstance(0, 'chair', (7.4, 2.5, 0.45), (0.5, 0.5, 0.9))],
+                  name='two_rooms')
+    gt = full_semantic_map(scene)
+    return EpisodeWorld('two_rooms', scene, gt, TargetDistances(gt))
+
+
+def episode(world, eid='toy-0'):
+    start = Pose2D(1.0, 1.0, np.pi)  # facing away from the door
+    return Episode(eid, -1, start, 'chair', world.distances.distance('chair', start.x, start.y))
+
+
+class PointingImaginer:
+    """Imagines the target at one fixed cell; counts its calls."""
+
+    def __init__(self, cell):
+        self.cell, self.calls = cell, 0
+
+    def imagine(self, partial, target, n_steps=None, n_samples=1):
+        from goal_core.agent.policies.oracle import OracleImagination
+        self.calls += 1
+        prob = np.zeros(partial.geometry.shape, np.float32)
+        prob[self.cell] = 1.0
+        return OracleImagination(partial, prob, self.cell, True)
+
+
+@pytest.mark.parametrize('policy', ['frontier', 'oracle'])
+def test_policies_find_the_chair(policy):
+    world = two_rooms()
+    ep = episode(world)
+    agent = ObjectNavAgent(build_policy(policy, world.gt.semantic), EvidenceMapper())
+    r = run_episode(world, ep, agent, CFG, policy)
+    assert r.success and r.called_stop and r.dts_m == 0.0
+    assert 0 < r.spl <= 1.0 and r.path_length_m >= ep.geodesic_m * r.spl - 1e-6
+    assert r.steps < CFG.max_steps and len(r.trajectory) >= 2
+
+
+def test_oracle_is_efficient_and_imagination_runs_only_when_due():
+    world = two_rooms()
+    ep = episode(world)
+    oracle = run_episode(world, ep, ObjectNavAgent(build_policy('oracle', world.gt.semantic),
+                                                   EvidenceMapper()), CFG, 'oracle')
+    assert oracle.spl > 0.6
+    row, col = world.gt.geometry.world_to_cell(7.4, 2.5)
+    imaginer = PointingImaginer((int(row), int(col)))
+    agent = ObjectNavAgent(ImaginationPolicy(imaginer, 'goal'), EvidenceMapper())
+    r = run_episode(world, ep, agent, CFG, 'goal')
+    assert r.success
+    # The waypoint was never too close, too far or stuck before the chair came into view:
+    # one imagination for the whole episode.
+    assert imaginer.calls == 1 == r.imaginations
+
+
+def test_an_agent_that_never_stops_fails():
+    world = two_rooms()
+    ep = episode(world)
+
+    class Spinner(ObjectNavAgent):
+        def step(self, obs):
+            super().step(obs)
+            return 'turn_left'
+
+    agent = Spinner(build_policy('frontier'), EvidenceMapper())
+    r = run_episode(world, ep, agent, EvalConfig(mode='gt2d', max_steps=20), 'spin')
+    assert not r.success and not r.called_stop and r.steps == 20 and r.spl == 0.0
+    assert r.dts_m == pytest.approx(ep.geodesic_m, abs=0.05)
+
+
+def test_run_episodes_saves_each_record_and_resumes(tmp_path, monkeypatch):
+    world = two_rooms()
+    import goal_core.eval.runner as runner
+    monkeypatch.setattr(runner, 'load_world', lambda spec: world)
+    jobs = [EpisodeJob('two_rooms', episode(world, f'toy-{k}'), 'frontier') for k in range(2)]
+    first = run_episodes(jobs, tmp_path, CFG, ObjectNavConfig(), workers=1)
+    assert len(first) == 2 and len(load_records(tmp_path)) == 2
+    saved = json.loads((tmp_path / 'episodes' / 'toy-0.json').read_text())
+    assert saved['policy'] == 'frontier' and saved['success'] is True
+    again = run_episodes(jobs, tmp_path, CFG, ObjectNavConfig(), workers=1)
+    assert again == []  # nothing left to do

@@ -1,0 +1,100 @@
+"""The adaptive waypoint (re-imagination) rule and the imagination policy, with fakes."""
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
+import numpy as np
+import pytest
+
+from goal_core.agent.config import GoalUpdateConfig, PolicyConfig
+from goal_core.agent.goal_rule import (CLOSE, DEADLOCK, FAR, NO_GOAL, OBSERVED, UNREACHABLE,
+                                       GoalUpdateRule)
+from goal_core.agent.policies.base import PolicyContext
+from goal_core.agent.policies.imagination import ImaginationPolicy
+from goal_core.maps import MapGeometry, SemanticMap
+
+
+def test_rule_fires_exactly_on_its_conditions():
+    rule = GoalUpdateRule(GoalUpdateConfig(close_cells=5, far_cells=320, far_min_steps=10,
+                                           deadlock_steps=15, deadlock_radius_m=0.5))
+    assert rule.decide(False, 100, 0).reason == NO_GOAL
+    assert rule.decide(True, math.inf, 3).reason == UNREACHABLE
+    assert rule.decide(True, 5.0, 3).reason == CLOSE
+    assert not rule.decide(True, 5.01, 3).update
+    assert not rule.decide(True, 320, 9).update          # far but too young
+    assert rule.decide(True, 320, 10).reason == FAR
+    assert not rule.decide(True, 319.9, 50).update
+    assert not rule.decide(True, 100, 3, goal_observed=True).update  # paper rule: off
+
+
+def test_deadlock_needs_fifteen_positions_within_half_a_metre():
+    rule = GoalUpdateRule(GoalUpdateConfig())
+    for k in range(14):
+        rule.record_position((0.03 * k, 0.0))
+    assert not rule.deadlocked() and not rule.decide(True, 100, 20).update
+    rule.record_position((0.45, 0.0))
+    assert rule.deadlocked()
+    assert rule.decide(True, 100, 20).reason == DEADLOCK
+    assert not rule.deadlocked()  # history cleared after firing
+    moving = GoalUpdateRule(GoalUpdateConfig())
+    for k in range(30):
+        moving.record_position((0.25 * k, 0.0))
+    assert not moving.deadlocked()
+
+
+def test_observed_waypoint_rule_is_optional():
+    rule = GoalUpdateRule(GoalUpdateConfig(replace_when_observed=True))
+    assert rule.decide(True, 100, 3, goal_observed=True).reason == OBSERVED
+
+
+@dataclass
+class FakeResult:
+    imagined: Optional[SemanticMap]
+    target_prob: np.ndarray
+    waypoint_cell: Optional[Tuple[int, int]]
+    confident: bool
+    elapsed_s: float = 0.0
+
+
+class FakeImaginer:
+    """Imagines the target at a fixed cell (or nowhere when not confident)."""
+
+    def __init__(self, cell, confident=True):
+        self.cell, self.confident, self.calls = cell, confident, 0
+
+    def imagine(self, partial, target, n_steps=None, n_samples=1):
+        self.calls += 1
+        prob = np.zeros(partial.geometry.shape, np.float32)
+        prob[self.cell] = 0.9
+        prob[0, 0] = 0.95  # higher, but observed: must be ignored
+        return FakeResult(partial, prob, self.cell, self.confident)
+
+
+def _ctx(known_cols=10):
+    geo = MapGeometry(30, 30, (0.0, 0.0), 0.05)
+    sem = SemanticMap.empty(geo)
+    sem.data[0, :, :known_cols] = 1.0
+    known = sem.known_mask()
+    return PolicyContext(sem, 'chair', (15, 5), np.ones(geo.shape, bool),
+                         np.ones(geo.shape), known, known.copy(), np.zeros(geo.shape, bool), 0,
+                         np.random.default_rng(0))
+
+
+def test_imagination_policy_takes_argmax_over_unobserved_cells():
+    imaginer = FakeImaginer((20, 25))
+    prop = ImaginationPolicy(imaginer, 'goal', PolicyConfig()).propose(_ctx())
+    assert prop.cell == (20, 25) and prop.source == 'imagination' and imaginer.calls == 1
+
+
+def test_imagination_policy_falls_back_to_frontier_when_not_confident():
+    prop = ImaginationPolicy(FakeImaginer((20, 25), confident=False), 'goal',
+                             PolicyConfig(frontier_min_cluster_cells=1)).propose(_ctx())
+    assert prop.source == 'frontier' and prop.cell[1] == 9  # the frontier column
+
+
+def test_invalid_cells_are_never_chosen():
+    ctx = _ctx()
+    ctx.invalid[20, 25] = True
+    prop = ImaginationPolicy(FakeImaginer((20, 25)), 'goal', PolicyConfig()).propose(ctx)
+    assert prop.cell != (20, 25)
