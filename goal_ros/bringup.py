@@ -1,5 +1,50 @@
-"""bringup (being written)."""
+"""bringup: sim_node (optional) and the four GOAL nodes in one process.
+
+One MultiThreadedExecutor spins every node; ``--ros-args`` (params files, remaps, ``-p
+node:name:=value``) apply as for the separate executables. ``--no-sim`` leaves the
+simulator out (for a real robot or a bag).
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+def build_nodes(with_sim: bool = True):
+    from goal_ros.nodes.imagination_node import ImaginationNode
+    from goal_ros.nodes.mapping_node import MappingNode
+    from goal_ros.nodes.planner_node import PlannerNode
+    from goal_ros.nodes.segmentation_node import SegmentationNode
+    classes = [MappingNode, SegmentationNode, ImaginationNode, PlannerNode]
+    if with_sim:
+        from goal_ros.nodes.sim_node import SimNode
+        classes.append(SimNode)
+    return [cls() for cls in classes]
 
 
 def main(args=None):
-    raise SystemExit('bringup is not implemented yet')
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.utilities import remove_ros_args
+    argv = list(sys.argv if args is None else args)
+    with_sim = '--no-sim' not in remove_ros_args(argv)
+    rclpy.init(args=[a for a in argv if a != '--no-sim'])
+    nodes = []
+    executor = MultiThreadedExecutor(num_threads=4)
+    try:
+        nodes = build_nodes(with_sim)
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException, SystemExit):
+        pass
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,5 +1,183 @@
-"""imagination_node (being written)."""
+"""imagination_node: the ``imagine`` service (nav_msgs/srv/GetMap) over the flow model.
+
+Keeps the latest ``semantic_map`` (Image ``32FC<C>``) with its geometry from ``map``
+(OccupancyGrid of the same stamp) and the target from ``goal_category`` (std_msgs/String,
+latched) or the ``goal_category`` parameter. ``imagine`` returns the target's imagined
+probability as an OccupancyGrid (0-100) in the map's geometry and stamp, and publishes the
+full imagined map ``imagined_map`` (Image ``32FC<C>``) and the ``waypoint`` (PoseStamped).
+A call it cannot serve returns an empty map (width = height = 0) and logs why. The
+service runs in its own callback group, so topics keep flowing during a long call.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+
+import numpy as np
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from nav_msgs.srv import GetMap
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+
+from goal_core.categories import get_category_set
+from goal_core.geometry import Pose2D
+from goal_ros import convert as cv
+from goal_ros import core
+from goal_ros.config import ImaginationNodeConfig
+from goal_ros.nodes.common import LATCHED_QOS, InputErrors, guarded, spin_node
+from goal_ros.params import ConfigParameters
+
+RANGES = {'n_steps': (0, 10_000), 'n_samples': (1, 64), 'max_map_age_s': (0.0, 1e6),
+          'crop_expand': (0.0, 10.0)}
+RUNTIME = ('goal_category', 'n_steps', 'n_samples', 'max_map_age_s', 'crop_expand')
+
+
+class CannotServe(Exception):
+    """Why an imagine call gets an empty map."""
+
+
+class ImaginationNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('imagination_node', **kwargs)
+        self.input_errors = InputErrors(self.get_logger())
+        self.params = ConfigParameters(self, ImaginationNodeConfig(), RANGES, RUNTIME,
+                                       on_change=self._on_params)
+        cfg = self.params.config
+        self.categories = get_category_set(cfg.category_set)
+        self.goal = cfg.goal_category
+        loaded = core.load_imaginer(cfg.model_path, cfg.prior_only)
+        (self.get_logger().warning if loaded.fallback else self.get_logger().info)(
+            f'imaginer: {loaded.description}')
+        self.imaginer = loaded.component
+        self._apply_epsilon(cfg.crop_expand)
+        self.geometries: 'OrderedDict[int, object]' = OrderedDict()
+        self.semantic = None        # (stamp_ns, Image, received monotonic s)
+        self.calls = 0
+        self.served = 0
+        self.total_elapsed_s = 0.0
+        self.last_elapsed_s = 0.0
+        self.pub_imagined = self.create_publisher(Image, 'imagined_map', LATCHED_QOS)
+        self.pub_waypoint = self.create_publisher(PoseStamped, 'waypoint', LATCHED_QOS)
+        self.create_subscription(Image, 'semantic_map', self.on_semantic, LATCHED_QOS)
+        self.create_subscription(OccupancyGrid, 'map', self.on_map, LATCHED_QOS)
+        self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
+        self.create_service(GetMap, 'imagine', self.on_imagine,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+
+    def _on_params(self, cfg) -> None:
+        if cfg.goal_category != self.goal:
+            self._set_goal(cfg.goal_category)
+        self._apply_epsilon(cfg.crop_expand)
+
+    def _apply_epsilon(self, value: float) -> None:
+        icfg = getattr(self.imaginer, 'cfg', None)
+        if value > 0 and icfg is not None and hasattr(icfg, 'crop_expand'):
+            from dataclasses import replace
+            self.imaginer.cfg = replace(icfg, crop_expand=float(value))
+
+    def _set_goal(self, name: str) -> None:
+        if name:
+            self.categories.index(name)  # UnknownCategoryError names the known ones
+        self.goal = name
+        self.get_logger().info(f'goal category: {name or "(none)"}')
+
+    @guarded('goal_category')
+    def on_goal(self, msg: String) -> None:
+        self._set_goal(msg.data.strip())
+
+    @guarded('map')
+    def on_map(self, msg: OccupancyGrid) -> None:
+        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'map')
+        self.geometries[cv.stamp_to_ns(msg.header.stamp)] = cv.info_to_geometry(msg.info)
+        while len(self.geometries) > 8:
+            self.geometries.popitem(last=False)
+
+    @guarded('semantic_map')
+    def on_semantic(self, msg: Image) -> None:
+        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'semantic_map')
+        cv.encoding_layout(msg.encoding)
+        n = 2 + len(self.categories)
+        if msg.encoding != f'32FC{n}':
+            raise cv.GridError(f'semantic_map encoding {msg.encoding!r}, expected 32FC{n} '
+                               f'for {self.categories.name}')
+        self.semantic = (cv.stamp_to_ns(msg.header.stamp), msg, time.monotonic())
+
+    def on_imagine(self, request, response):
+        self.calls += 1
+        try:
+            response.map = self._imagine()
+        except CannotServe as exc:
+            self.get_logger().warning(f'imagine call {self.calls} not served: {exc}')
+            response.map = OccupancyGrid()
+            response.map.header.frame_id = self.params.config.map_frame
+        except Exception as exc:  # noqa: BLE001 -- a failed call must not take the node down
+            self.get_logger().error(f'imagine call {self.calls} failed: '
+                                    f'{type(exc).__name__}: {exc}')
+            response.map = OccupancyGrid()
+            response.map.header.frame_id = self.params.config.map_frame
+        return response
+
+    def _partial(self):
+        cfg = self.params.config
+        if self.imaginer is None:
+            raise CannotServe('no imagination model is loaded')
+        if not self.goal:
+            raise CannotServe('no goal category yet (publish goal_category)')
+        if self.semantic is None:
+            raise CannotServe('no semantic_map received yet')
+        stamp, msg, received = self.semantic
+        if cfg.max_map_age_s and time.monotonic() - received > cfg.max_map_age_s:
+            raise CannotServe(f'the latest semantic_map is older than {cfg.max_map_age_s} s')
+        geometry = self.geometries.get(stamp)
+        if geometry is None:
+            raise CannotServe('no map (OccupancyGrid) with the semantic_map stamp yet')
+        try:
+            return stamp, msg, cv.image_to_semantic_map(msg, geometry, self.categories)
+        except cv.ConversionError as exc:
+            raise CannotServe(f'bad semantic_map: {exc}') from None
+
+    def _imagine(self) -> OccupancyGrid:
+        cfg = self.params.config
+        stamp, msg, partial = self._partial()
+        t0 = time.monotonic()
+        result = core.imagine(self.imaginer, partial, self.goal, cfg.n_steps, cfg.n_samples)
+        self.last_elapsed_s = time.monotonic() - t0
+        self.served += 1
+        self.total_elapsed_s += self.last_elapsed_s
+        frame = cfg.map_frame
+        geo = partial.geometry
+        self.pub_imagined.publish(cv.semantic_map_to_image(result.imagined, frame, stamp))
+        cell = result.waypoint_cell
+        if cell is None and result.target_prob.size and result.target_prob.max() > 0:
+            # Not confident: the most likely cell still beats none (GOAL's fallback).
+            cell = divmod(int(np.argmax(result.target_prob)), geo.width)
+        if cell is not None:
+            x, y = geo.cell_to_world(*cell)
+            self.pub_waypoint.publish(cv.pose2d_to_pose_stamped(Pose2D(float(x), float(y), 0.0),
+                                                                frame, stamp))
+        self.get_logger().info(
+            f'imagine {self.calls}: {self.goal} on {geo.width}x{geo.height} map, waypoint '
+            f'{cell}, confident={result.confident}, '
+            f'{self.last_elapsed_s:.2f} s')
+        values = cv.probability_to_grid_values(result.target_prob)
+        return cv.array_to_grid(values, geo, frame, stamp)
+
+
+    def close(self) -> None:
+        mean = self.total_elapsed_s / max(self.served, 1)
+        self.get_logger().info(
+            f'summary: {self.calls} imagine calls, {self.served} served (mean {mean:.2f} s), '
+            f'{self.input_errors.total()} bad messages dropped')
 
 
 def main(args=None):
-    raise SystemExit('imagination_node is not implemented yet')
+    return spin_node(ImaginationNode, args, threads=2)
+
+
+if __name__ == '__main__':
+    main()

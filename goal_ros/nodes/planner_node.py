@@ -1,5 +1,345 @@
-"""planner_node (being written)."""
+"""planner_node: ``map`` + ``semantic_map`` + ``odom`` + ``goal_category`` -> actions.
+
+Once per new map (lock-step) or on a timer, it plans with FMM (``goal_core.planning``)
+toward the observed target if the map has it, else toward a long-term waypoint. The
+waypoint comes from the ``imagine`` service, called when the adaptive rule
+(``GoalUpdateRule``: no goal / too close / too far / stuck / unreachable) says so; a failed
+call falls back to the nearest frontier. Publishes ``plan`` (nav_msgs/Path), ``cmd_vel``
+(Twist), ``action`` (String) and offers ``plan_to`` (nav_msgs/srv/GetPlan).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
+from nav_msgs.srv import GetMap, GetPlan
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+
+from goal_core.categories import get_category_set
+from goal_ros import convert as cv
+from goal_ros import core
+from goal_ros import planning as pl
+from goal_ros.config import PlannerNodeConfig
+from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, InputErrors,
+                                   StampSync, guarded, spin_node)
+from goal_ros.nodes.planner_imagine import ImagineClientMixin
+from goal_ros.params import ConfigParameters
+
+RANGES = {'imagine_timeout_s': (0.1, 3600.0), 'control_period_s': (0.01, 60.0),
+          'retry_imagine_steps': (0, 100_000)}
+RUNTIME = ('goal_category', 'imagine_timeout_s', 'policy_name')
+
+
+class PlannerNode(ImagineClientMixin, Node):
+    def __init__(self, **kwargs):
+        super().__init__('planner_node', **kwargs)
+        self.input_errors = InputErrors(self.get_logger())
+        self.params = ConfigParameters(self, PlannerNodeConfig(), RANGES, RUNTIME,
+                                       on_change=self._on_params)
+        cfg = self.params.config
+        self.categories = get_category_set(cfg.category_set)
+        self.goal = ''
+        self._set_goal(cfg.goal_category)
+        self.sync = StampSync(('map', 'semantic'), 10)
+        self.poses: 'OrderedDict[int, object]' = OrderedDict()
+        self.latest = None              # (stamp, grid msg, semantic msg)
+        self.waypoints: 'OrderedDict[int, tuple]' = OrderedDict()
+        self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0}
+        self.reset_episode()
+        self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
+        self.pub_cmd = self.create_publisher(Twist, 'cmd_vel', RELIABLE_QOS)
+        self.pub_plan = self.create_publisher(Path, 'plan', LATCHED_QOS)
+        self.create_subscription(OccupancyGrid, 'map', self.on_map, LATCHED_QOS)
+        self.create_subscription(Image, 'semantic_map', self.on_semantic, LATCHED_QOS)
+        self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS)
+        self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
+        self.create_subscription(PoseStamped, 'waypoint', self.on_waypoint, LATCHED_QOS)
+        # One callback group for everything: the call is asynchronous, so its answer simply
+        # waits for the group; no two decisions can ever interleave.
+        self.imagine = self.create_client(GetMap, 'imagine')
+        self.create_service(GetPlan, 'plan_to', self.on_plan_to)
+        if not cfg.lockstep:
+            self.create_timer(cfg.control_period_s, self._on_timer)
+        self.started = time.monotonic()
+        self.create_timer(0.5, self._check_pending)
+
+    # ------------------------------------------------------------ state
+
+    def reset_episode(self) -> None:
+        self.rule = core.goal_update_rule(self.params.config.goal_update)
+        self.waypoint_xy = None
+        self.waypoint_steps = 0
+        self.invalid = []
+        self.blocked = []               # (x, y, radius) of cells found solid by a collision
+        self.last_move = None           # (pose, action) of the previous step
+        self.pending = None             # (stamp, deadline) of an imagine call in flight
+        self.no_waypoint_steps = 0      # steps left before asking imagine again
+        self.last_stamp = -1
+        self.acted_stamp = -1
+        self.decided_stamp = -1
+        self.sync.reset()
+
+    def _on_params(self, cfg) -> None:
+        if cfg.goal_category != self.goal:
+            self._set_goal(cfg.goal_category)
+
+    def _set_goal(self, name: str) -> None:
+        if name:
+            self.categories.index(name)
+        if name != self.goal:
+            self.get_logger().info(f'goal category: {name or "(none)"}')
+            self.goal = name
+            self.reset_episode()
+
+    # ------------------------------------------------------------ inputs
+
+    @guarded('goal_category')
+    def on_goal(self, msg: String) -> None:
+        self._set_goal(msg.data.strip())
+
+    @guarded('odom')
+    def on_odom(self, msg: Odometry) -> None:
+        cv.check_frame(msg.header.frame_id, self.params.config.pose_frames, 'odom')
+        self.poses[cv.stamp_to_ns(msg.header.stamp)] = cv.odometry_to_pose2d(msg)
+        while len(self.poses) > 64:
+            self.poses.popitem(last=False)
+
+    @guarded('waypoint')
+    def on_waypoint(self, msg: PoseStamped) -> None:
+        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'waypoint')
+        p = cv.pose_to_pose2d(msg.pose)
+        self.waypoints[cv.stamp_to_ns(msg.header.stamp)] = (p.x, p.y)
+        while len(self.waypoints) > 16:
+            self.waypoints.popitem(last=False)
+
+    @guarded('map')
+    def on_map(self, msg: OccupancyGrid) -> None:
+        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'map')
+        cv.info_to_geometry(msg.info)
+        self._pair(self.sync.add('map', msg))
+
+    @guarded('semantic_map')
+    def on_semantic(self, msg: Image) -> None:
+        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'semantic_map')
+        n = 2 + len(self.categories)
+        if msg.encoding != f'32FC{n}':
+            raise cv.GridError(f'semantic_map encoding {msg.encoding!r}, expected 32FC{n} '
+                               f'for {self.categories.name}')
+        self._pair(self.sync.add('semantic', msg))
+
+    def _pair(self, pair) -> None:
+        if pair is None:
+            return
+        grid, sem = pair
+        stamp = cv.stamp_to_ns(grid.header.stamp)
+        if stamp < self.last_stamp:
+            self.get_logger().info('time went backwards: new episode or bag loop; state reset')
+            self.reset_episode()
+        self.last_stamp = stamp
+        self.latest = (stamp, grid, sem)
+        if self.params.config.lockstep:
+            self._step()
+
+    def _on_timer(self) -> None:
+        self._step()
+
+    # ------------------------------------------------------------ deciding
+
+    @guarded('map')
+    def _step(self) -> None:
+        """Lock-step: one decision per new map, none while imagining. Timer mode: act every
+        tick on the latest map; the adaptive rule runs once per new map, and while an
+        imagine call is out the robot keeps exploring."""
+        if self.latest is None:
+            return
+        stamp, grid, sem = self.latest
+        lockstep = self.params.config.lockstep
+        if lockstep and (self.pending is not None or stamp == self.acted_stamp):
+            return
+        allow_imagine = self.pending is None and stamp != self.decided_stamp
+        if lockstep and self._imagine_not_ready():
+            return
+        if not self.goal:
+            self.get_logger().warning('no goal_category yet; not moving', throttle_duration_sec=10)
+            return
+        pose = self.poses.get(stamp) or (next(reversed(self.poses.values())) if self.poses
+                                         else None)
+        if pose is None:
+            self.get_logger().warning('no odom yet; not moving', throttle_duration_sec=10)
+            return
+        if allow_imagine:
+            self.decided_stamp = stamp
+        self._decide(stamp, grid, sem, pose, allow_imagine)
+
+    def _imagine_not_ready(self) -> bool:
+        """True while a lock-stepped planner should wait for the imagine service to appear
+        (so a replayed bag decides exactly as the live run did)."""
+        cfg = self.params.config
+        if cfg.policy_name != 'goal' or self.imagine.service_is_ready():
+            return False
+        waited = time.monotonic() - self.started
+        if waited < cfg.wait_for_imagine_s:
+            self.get_logger().info('waiting for the imagine service', throttle_duration_sec=5.0)
+            return True
+        return False
+
+    def _note_collision(self, pose) -> None:
+        cfg = self.params.config.planner
+        if self.last_move is None:
+            return
+        before, action = self.last_move
+        if action == 'move_forward' and math.hypot(pose.x - before.x, pose.y - before.y) < \
+                cfg.collision_threshold_m:
+            d = (cfg.collision_stamp_near_m + cfg.collision_stamp_far_m) / 2
+            self.blocked.append((before.x + d * math.cos(before.yaw),
+                                 before.y + d * math.sin(before.yaw), 0.1))
+            self.blocked = self.blocked[-200:]
+
+    def _grids(self, values, geometry, pose):
+        cfg = self.params.config.planner
+        g = pl.grids_from_values(values, geometry, pose, cfg,
+                                 pl.invalid_mask(geometry, self.blocked))
+        return g
+
+    def _decide(self, stamp, grid, sem, pose, allow_imagine: bool = True) -> None:
+        """Target if mapped, else the imagined waypoint (re-imagined when the adaptive rule
+        says so), else the nearest frontier. ``allow_imagine`` is false right after a call."""
+        cfg = self.params.config
+        if allow_imagine:
+            self._note_collision(pose)
+        arrays = cv.grid_to_arrays(grid)
+        smap = cv.image_to_semantic_map(sem, arrays.geometry, self.categories)
+        g = self._grids(arrays.values, arrays.geometry, pose)
+        if not g.known.any() or not g.geometry.contains(*g.geometry.world_to_cell(pose.x, pose.y)):
+            return self._turn(stamp, 'nothing mapped around the robot yet')
+        target = smap.category(self.goal) > cfg.policy.target_threshold
+        if target.any():
+            return self._act(stamp, g, pose, target, True, 'target')
+        if cfg.policy_name == 'goal':
+            goal = result = None
+            if self.waypoint_xy is not None:
+                goal = pl.disk_mask(g.geometry, self.waypoint_xy, 0.0)
+                result = self._plan(g, pose, goal, False)
+            if allow_imagine and self._needs_new_waypoint(pose, result, g.geometry):
+                if self._call_imagine(stamp):
+                    return
+                goal = result = None
+            if result is not None:
+                return self._act(stamp, g, pose, goal, False, 'waypoint', result)
+        forbidden = pl.invalid_mask(g.geometry, self.invalid)
+        goal = pl.frontier_goal(g, cfg.policy.frontier_min_cluster_cells,
+                                cfg.policy.frontier_min_distance_m, forbidden)
+        if not goal.any():
+            goal = ~g.known & ~forbidden
+        self._act(stamp, g, pose, goal, False, 'frontier')
+
+    def _needs_new_waypoint(self, pose, result, geometry) -> bool:
+        """The adaptive rule (no goal / unreachable / stuck / too close / too far)."""
+        cfg = self.params.config
+        self.rule.record_position((pose.x, pose.y))
+        dist_cells = result.distance_m / geometry.resolution_m if result is not None else math.inf
+        decision = self.rule.decide(self.waypoint_xy is not None, dist_cells, self.waypoint_steps)
+        if not decision.update:
+            return False
+        if self.no_waypoint_steps > 0:     # the last call gave nothing: explore a while
+            self.no_waypoint_steps -= 1
+            return False
+        if self.waypoint_xy is not None and decision.reason in ('deadlock', 'unreachable'):
+            self.invalid.append(self.waypoint_xy + (cfg.goal_update.invalid_radius_m,))
+        self.get_logger().info(f'new waypoint needed: {decision.reason}',
+                               throttle_duration_sec=5.0)
+        self.waypoint_xy = None
+        return True
+
+    def _step_after_imagine(self, stamp) -> None:
+        if self.latest is None or self.latest[0] != stamp:
+            return self._step()
+        _, grid, sem = self.latest
+        pose = self.poses.get(stamp) or next(reversed(self.poses.values()))
+        self._decide(stamp, grid, sem, pose, allow_imagine=False)
+
+    def _turn(self, stamp, why: str) -> None:
+        self.acted_stamp = stamp
+        self.last_move = None
+        self.stats['actions'] += 1
+        self.get_logger().info(f'{why}: turning to look around', throttle_duration_sec=10.0)
+        cmd = Twist()
+        cmd.angular.z = float(self.params.config.planner.max_angular_rps)
+        self.pub_cmd.publish(cmd)
+        self.pub_action.publish(String(data='turn_left'))
+
+    def _plan(self, g, pose, goal_mask, is_target: bool):
+        return core.plan_step(g.traversible, goal_mask, pose, g.geometry,
+                              self.params.config.planner, is_target, g.known, g.occupied)
+
+    def _act(self, stamp, g, pose, goal_mask, is_target: bool, mode: str, result=None) -> None:
+        cfg = self.params.config
+        if result is None:
+            result = self._plan(g, pose, goal_mask, is_target)
+        self.acted_stamp = stamp
+        self.last_move = (pose, result.action)
+        self.waypoint_steps += 1
+        self.stats['actions'] += 1
+        if result.stop:
+            self.stats['stops'] += 1
+        xy = pl.full_path(g, goal_mask, cfg.planner) if goal_mask.any() else np.zeros((0, 2))
+        self.pub_plan.publish(cv.xy_to_path(xy, cfg.map_frame, stamp))
+        cmd = Twist()
+        cmd.linear.x, cmd.angular.z = (float(result.velocity.linear_mps),
+                                       float(result.velocity.angular_rps))
+        self.pub_cmd.publish(cmd)
+        self.pub_action.publish(String(data=result.action))
+        self.get_logger().info(
+            f'step {self.stats["actions"]}: {result.action} toward {mode} '
+            f'({result.distance_m:.2f} m)', throttle_duration_sec=5.0)
+
+    # ------------------------------------------------------------ plan_to
+
+    def on_plan_to(self, request, response):
+        try:
+            response.plan = self._plan_to(request)
+        except Exception as exc:  # noqa: BLE001 -- a bad request gets an empty plan
+            self.get_logger().warning(f'plan_to: {type(exc).__name__}: {exc}')
+            response.plan = Path()
+            response.plan.header.frame_id = self.params.config.map_frame
+        return response
+
+    def _plan_to(self, request) -> Path:
+        cfg = self.params.config
+        if self.latest is None:
+            raise cv.GridError('no map yet')
+        cv.check_frame(request.goal.header.frame_id, (cfg.map_frame,), 'plan_to goal')
+        if request.start.header.frame_id:
+            cv.check_frame(request.start.header.frame_id, (cfg.map_frame,), 'plan_to start')
+            start = cv.pose_to_pose2d(request.start.pose)
+        elif self.poses:
+            start = next(reversed(self.poses.values()))
+        else:
+            raise cv.PoseError('no start pose given and no odom yet')
+        goal = cv.pose_to_pose2d(request.goal.pose)
+        arrays = cv.grid_to_arrays(self.latest[1])
+        g = self._grids(arrays.values, arrays.geometry, start)
+        mask = pl.disk_mask(g.geometry, (goal.x, goal.y), max(float(request.tolerance), 0.0))
+        return cv.xy_to_path(pl.full_path(g, mask, cfg.planner), cfg.map_frame)
+
+    def close(self) -> None:
+        s = self.stats
+        self.get_logger().info(
+            f"summary: {s['actions']} actions ({s['stops']} stop), {s['imagine_calls']} imagine "
+            f"calls ({s['imagine_failed']} without a result), "
+            f'{self.input_errors.total()} bad messages dropped')
 
 
 def main(args=None):
-    raise SystemExit('planner_node is not implemented yet')
+    return spin_node(PlannerNode, args, threads=2)
+
+
+if __name__ == '__main__':
+    main()

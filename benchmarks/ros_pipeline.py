@@ -1,0 +1,200 @@
+"""ROS pipeline benchmark: camera frame -> action latency, imagine latency, per-node CPU/RSS.
+
+Runs the four GOAL nodes as separate processes (shipped models) and, in this process, a
+camera feeder that renders the procedural world at ``--rate`` Hz (10 by default) along a
+scripted walk and publishes rgb/depth/camera_info/odom, plus a client that calls
+``imagine`` every ``--imagine-every`` seconds. Prints a markdown table.
+
+  .venv/bin/python benchmarks/ros_pipeline.py                 # 5 minutes at 10 Hz
+  .venv/bin/python benchmarks/ros_pipeline.py --duration 60   # quick look
+
+The planner runs in timer mode (``lockstep:=false``, 10 Hz), as on a robot: it keeps acting
+on the latest map while an imagine call is out.
+
+Latency: a frame's stamp is carried by cloud -> map -> plan; the planner publishes ``plan``
+and ``action`` in the same callback, so latency = time ``plan`` with stamp S arrives - time
+frame S was published. Frames the pipeline cannot keep up with are dropped by design
+(sensor QoS), so the table also gives the fraction of frames that produced an action.
+Memory: RSS sampled every 5 s; "growth" compares the mean of the last fifth of the run with
+the mean of the second fifth (after warm-up).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+PAGE = os.sysconf('SC_PAGE_SIZE')
+TICKS = os.sysconf('SC_CLK_TCK')
+
+
+def proc_sample(pid: int):
+    """(cpu seconds, rss MiB) of a process from /proc."""
+    with open(f'/proc/{pid}/stat') as fh:
+        parts = fh.read().rsplit(')', 1)[1].split()
+    cpu = (int(parts[11]) + int(parts[12])) / TICKS
+    with open(f'/proc/{pid}/statm') as fh:
+        rss = int(fh.read().split()[1]) * PAGE / 2 ** 20
+    return cpu, rss
+
+
+class Feeder:
+    """Renders and publishes camera frames at a fixed rate along a scripted walk."""
+
+    def __init__(self, node, house: str, width: int, height: int):
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import CameraInfo, Image
+        from std_msgs.msg import String
+        from goal_ros import sim_world
+        from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
+        self.scene = sim_world.load_scene(house)
+        self.gt = sim_world.ground_truth(self.scene)
+        ep = sim_world.sample_episodes(self.scene, self.gt, 1, 0)[0]
+        self.sim = sim_world.make_sim(self.scene, width, height, 79.0, 10 ** 9)
+        self.sim.reset(ep.start)
+        self.target = ep.target
+        self.node = node
+        self.pubs = {k: node.create_publisher(t, k, CAMERA_PUB_QOS) for k, t in
+                     (('rgb/image', Image), ('depth/image', Image),
+                      ('camera_info', CameraInfo), ('odom', Odometry))}
+        node.create_publisher(String, 'goal_category', LATCHED_QOS).publish(String(data=ep.target))
+        self.sent = {}
+        self.k = 0
+        self.rng = np.random.default_rng(0)
+
+    def publish(self) -> None:
+        from goal_ros import convert as cv
+        t_ns = 1_000_000_000 + self.k * 100_000_000
+        stamp = cv.ns_to_stamp(t_ns)
+        frame = self.sim.observe()
+        intr = self.sim.camera_cfg.intrinsics
+        self.pubs['camera_info'].publish(cv.intrinsics_to_camera_info(intr, 'cam', stamp))
+        self.pubs['odom'].publish(cv.pose2d_to_odometry(self.sim.pose, stamp=stamp))
+        self.pubs['depth/image'].publish(cv.depth_m_to_image(frame.depth_m, '32FC1', 'cam', stamp))
+        self.pubs['rgb/image'].publish(cv.array_to_image(frame.rgb, 'rgb8', 'cam', stamp))
+        self.sent[t_ns] = time.monotonic()
+        self.k += 1
+        # scripted walk: forward until blocked, then turn
+        if self.k % 3 == 0:
+            res = self.sim.step('move_forward')
+            if res.collided:
+                self.sim.step('turn_left' if self.rng.random() < 0.5 else 'turn_right')
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--duration', type=float, default=300.0, help='seconds of 10 Hz input')
+    ap.add_argument('--rate', type=float, default=10.0, help='camera frames per second')
+    ap.add_argument('--house', default='1000000', help='house seed (val split: no test tuning)')
+    ap.add_argument('--width', type=int, default=320)
+    ap.add_argument('--height', type=int, default=240)
+    ap.add_argument('--imagine-every', type=float, default=5.0)
+    ap.add_argument('--euler-steps', type=int, default=0, help='imagination n_steps (0 = model)')
+    ap.add_argument('--out', default='runs/bench-ros')
+    args = ap.parse_args(argv)
+
+    import rclpy
+    from nav_msgs.msg import Path as PathMsg
+    from nav_msgs.srv import GetMap
+    from rclpy.executors import MultiThreadedExecutor
+    from goal_ros import convert as cv
+    from goal_ros.launcher import PIPELINE, Launcher, pid_domain_id
+    from goal_ros.nodes.common import LATCHED_QOS
+
+    domain = pid_domain_id()
+    lx = Launcher(Path(args.out) / 'logs', domain)
+    overrides = {'imagination_node': [f'n_steps:={args.euler_steps}'],
+                 'planner_node': ['lockstep:=false', 'control_period_s:=0.1']}
+    for name in PIPELINE:
+        lx.start(name, overrides.get(name, []))
+    rclpy.init(domain_id=domain, args=[])
+    node = rclpy.create_node('ros_pipeline_bench')
+    ex = MultiThreadedExecutor(num_threads=2)
+    ex.add_node(node)
+    spin = threading.Thread(target=ex.spin, daemon=True)
+    spin.start()
+    feeder = Feeder(node, args.house, args.width, args.height)
+    latencies, imagine_lat = [], []
+    seen = set()
+
+    def on_plan(msg):
+        t = cv.stamp_to_ns(msg.header.stamp)
+        if t in feeder.sent and t not in seen:
+            seen.add(t)
+            latencies.append(time.monotonic() - feeder.sent[t])
+    node.create_subscription(PathMsg, 'plan', on_plan, LATCHED_QOS)
+    client = node.create_client(GetMap, 'imagine')
+    print(f'waiting for the nodes (domain {domain}) ...', file=sys.stderr)
+    client.wait_for_service(timeout_sec=180)
+    while node.count_subscribers('rgb/image') == 0:
+        time.sleep(0.1)
+    samples = {p.name: [] for p in lx.procs}
+    t0 = time.monotonic()
+    next_frame, next_sample, next_imagine, pending = t0, t0, t0 + args.imagine_every, None
+    while time.monotonic() - t0 < args.duration:
+        now = time.monotonic()
+        if now >= next_frame:
+            feeder.publish()
+            next_frame += 1.0 / args.rate
+        if now >= next_sample:
+            for p in lx.procs:
+                samples[p.name].append((now - t0,) + proc_sample(p.popen.pid))
+            next_sample += 5.0
+        if pending is None and now >= next_imagine:
+            pending = (client.call_async(GetMap.Request()), now)
+        if pending is not None and pending[0].done():
+            if pending[0].result().map.info.width > 0:
+                imagine_lat.append(time.monotonic() - pending[1])
+            pending, next_imagine = None, time.monotonic() + args.imagine_every
+        time.sleep(max(0.0, min(next_frame, next_sample) - time.monotonic()) / 2)
+    elapsed = time.monotonic() - t0
+    codes = lx.stop()
+    ex.shutdown()
+    spin.join(timeout=5)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    report(args, feeder, latencies, imagine_lat, samples, elapsed, codes)
+    return 0
+
+
+def _pct(a, q):
+    return float(np.percentile(a, q)) if len(a) else math.nan
+
+
+def report(args, feeder, lat, ilat, samples, elapsed, codes) -> None:
+    print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
+          f'camera, house {args.house} (CPU, {os.cpu_count()} cores, shared)\n')
+    print('| measure | value |')
+    print('|---|---|')
+    print(f'| frames published (achieved rate) | {feeder.k} ({feeder.k / elapsed:.1f} Hz) |')
+    print(f'| frames that produced an action | {len(lat)} ({len(lat) / max(feeder.k, 1):.0%}) |')
+    print(f'| frame -> action latency p50 / p90 / max (s) | {_pct(lat, 50):.2f} / '
+          f'{_pct(lat, 90):.2f} / {max(lat) if lat else math.nan:.2f} |')
+    print(f'| imagine service latency p50 / max (s), {len(ilat)} calls | {_pct(ilat, 50):.2f} / '
+          f'{max(ilat) if ilat else math.nan:.2f} |')
+    print('\n| node | CPU (% of one core) | RSS start (MiB) | RSS end (MiB) | '
+          'growth after warm-up (MiB) | exit |')
+    print('|---|---|---|---|---|---|')
+    for name, rows in samples.items():
+        if len(rows) < 2:
+            continue
+        a = np.array(rows)
+        cpu = (a[-1, 1] - a[0, 1]) / max(a[-1, 0] - a[0, 0], 1e-9) * 100
+        n = len(a)
+        early = a[n // 5:2 * n // 5 or 1, 2].mean()
+        late = a[-max(n // 5, 1):, 2].mean()
+        print(f'| {name} | {cpu:.0f} | {a[0, 2]:.0f} | {a[-1, 2]:.0f} | {late - early:+.0f} | '
+              f'{codes.get(name)} |')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,240 @@
+"""rosbag2 recording and playback with ``rosbags`` (raw CDR in, raw CDR out).
+
+``BagRecorder`` subscribes with ``raw=True`` and writes the serialized bytes as received
+(MCAP or sqlite3, bag version 9); ``BagPlayer`` publishes a bag's raw bytes in bag-time
+order like ``ros2 bag play`` (rate, loop, /clock, start offset, topic filter, remapping),
+offering the QoS each topic was recorded with.
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Mapping, Sequence
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+# What `goal record` writes: the robot's sensors plus the episode's goal.
+SENSOR_TOPICS = {
+    'rgb/image': 'sensor_msgs/msg/Image',
+    'depth/image': 'sensor_msgs/msg/Image',
+    'labels/image': 'sensor_msgs/msg/Image',
+    'camera_info': 'sensor_msgs/msg/CameraInfo',
+    'odom': 'nav_msgs/msg/Odometry',
+    'goal_category': 'std_msgs/msg/String',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+}
+# What the GOAL nodes publish.
+OUTPUT_TOPICS = {
+    'cloud': 'sensor_msgs/msg/PointCloud2',
+    'labeled_cloud': 'sensor_msgs/msg/PointCloud2',
+    'semantic_map': 'sensor_msgs/msg/Image',
+    'semantic_map/image': 'sensor_msgs/msg/Image',
+    'map': 'nav_msgs/msg/OccupancyGrid',
+    'imagined_map': 'sensor_msgs/msg/Image',
+    'waypoint': 'geometry_msgs/msg/PoseStamped',
+    'plan': 'nav_msgs/msg/Path',
+    'cmd_vel': 'geometry_msgs/msg/Twist',
+    'action': 'std_msgs/msg/String',
+    'episode/result': 'std_msgs/msg/String',
+}
+LATCHED = {'goal_category', 'semantic_map', 'semantic_map/image', 'map', 'imagined_map',
+           'waypoint', 'plan', 'episode/result'}
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be opened, written or played."""
+
+
+def message_class(msgtype: str):
+    """``'sensor_msgs/msg/Image'`` -> the rclpy message class."""
+    try:
+        pkg, kind, name = msgtype.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        raise BagError(f'unknown message type {msgtype!r}') from None
+
+
+def _rosbags_qos(latched: bool):
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    zero = QosTime(sec=0, nsec=0)
+    return Qos(history=QosHistory.KEEP_LAST, depth=1 if latched else 10,
+               reliability=QosReliability.RELIABLE,
+               durability=QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+               deadline=zero, lifespan=zero, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
+
+
+def _storage(path: Path):
+    from rosbags.rosbag2.enums import StoragePlugin
+    return StoragePlugin.SQLITE3 if str(path).endswith('.db3') else StoragePlugin.MCAP
+
+
+def _resolved(node, topic: str) -> str:
+    return node.resolve_topic_name(topic)
+
+
+class BagRecorder:
+    """Records ``topics`` ({topic: msgtype}) seen by ``node`` into a new bag at ``path``."""
+
+    def __init__(self, node, path, topics: Mapping[str, str], storage: str = 'mcap'):
+        from rosbags.rosbag2 import Writer
+        from rosbags.rosbag2.enums import StoragePlugin
+        from rosbags.typesys import Stores, get_typestore
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f'{self.path} exists; rosbag2 writers never overwrite')
+        plugin = StoragePlugin.SQLITE3 if storage == 'sqlite3' else StoragePlugin.MCAP
+        self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+        self._writer.open()
+        self._lock = threading.Lock()
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.counts: Dict[str, int] = {}
+        self._conns = {}
+        self._subs = []
+        self._closed = False
+        from goal_ros.nodes.common import LATCHED_QOS, SENSOR_QOS
+        for topic, msgtype in topics.items():
+            name = _resolved(node, topic)
+            self._conns[name] = self._writer.add_connection(
+                name, msgtype, typestore=self._typestore,
+                offered_qos_profiles=[_rosbags_qos(topic in LATCHED)])
+            qos = LATCHED_QOS if topic in LATCHED else SENSOR_QOS
+            self._subs.append(node.create_subscription(
+                message_class(msgtype), topic, self._callback(name), qos, raw=True))
+            self.counts[name] = 0
+        self._node = node
+
+    def _callback(self, name):
+        def write(raw: bytes) -> None:
+            with self._lock:
+                if self._closed:
+                    return
+                self._writer.write(self._conns[name], time.time_ns(), raw)
+                self.counts[name] += 1
+        return write
+
+    def close(self) -> None:
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                for sub in self._subs:
+                    self._node.destroy_subscription(sub)
+                self._writer.close()
+
+
+@dataclass
+class PlayOptions:
+    """``ros2 bag play``-like options."""
+
+    rate: float = 1.0
+    loop: bool = False
+    clock: bool = False
+    start_offset_s: float = 0.0
+    topics: Sequence[str] = ()
+    remap: Mapping[str, str] = field(default_factory=dict)
+    wait_for_subscribers_s: float = 0.0
+
+
+class BagPlayer:
+    """Publishes a bag's messages (raw CDR) from ``node`` in bag-time order."""
+
+    def __init__(self, node, path, options: PlayOptions = PlayOptions()):
+        from rosbags.rosbag2 import Reader
+        if not options.rate > 0:
+            raise BagError(f'rate must be > 0, got {options.rate}')
+        self.node = node
+        self.options = options
+        self.path = Path(path)
+        try:
+            self.reader = Reader(self.path)
+            self.reader.open()
+        except Exception as exc:  # noqa: BLE001 -- rosbags raises several types
+            raise BagError(f'cannot open bag {self.path}: {exc}') from None
+        wanted = {t.lstrip('/') for t in options.topics}
+        self.connections = [c for c in self.reader.connections
+                            if not wanted or c.topic.lstrip('/') in wanted]
+        if not self.connections:
+            raise BagError(f'{self.path}: none of the topics {sorted(wanted)} is in the bag '
+                           f'({sorted(c.topic for c in self.reader.connections)})')
+        self.publishers = {}
+        for c in self.connections:
+            if c.topic not in self.publishers:
+                out = options.remap.get(c.topic, options.remap.get(c.topic.lstrip('/'), c.topic))
+                self.publishers[c.topic] = node.create_publisher(
+                    message_class(c.msgtype), out, self._qos(c))
+        self.clock_pub = None
+        if options.clock:
+            from rosgraph_msgs.msg import Clock
+            from goal_ros.nodes.sim_node import CLOCK_QOS
+            self.clock_pub = node.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self.published = 0
+        self.stopped = threading.Event()
+
+    @staticmethod
+    def _qos(conn) -> QoSProfile:
+        offers = list(getattr(conn.ext, 'offered_qos_profiles', []) or [])
+        durable = bool(offers) and all(int(getattr(q.durability, 'value', q.durability)) == 1
+                                       for q in offers)
+        return QoSProfile(depth=1 if durable else 10, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL if durable
+                          else DurabilityPolicy.VOLATILE)
+
+    def wait_for_subscribers(self, topics: Sequence[str], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        pubs = [self.publishers[t] for t in self.publishers
+                if not topics or t.lstrip('/') in {x.lstrip('/') for x in topics}]
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in pubs):
+                return True
+            time.sleep(0.05)
+        return False
+
+    def play(self) -> int:
+        """Blocks until the bag is played (``loop`` plays until ``stop()``); returns count."""
+        start = self.reader.start_time + int(self.options.start_offset_s * 1e9)
+        while not self.stopped.is_set():
+            t0_wall = time.monotonic()
+            for conn, t_ns, raw in self.reader.messages(connections=self.connections,
+                                                        start=start):
+                delay = (t_ns - start) / 1e9 / self.options.rate - (time.monotonic() - t0_wall)
+                if delay > 0 and self.stopped.wait(delay):
+                    break
+                if self.clock_pub is not None:
+                    from rosgraph_msgs.msg import Clock
+                    from goal_ros.convert import ns_to_stamp
+                    self.clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
+                self.publishers[conn.topic].publish(bytes(raw))
+                self.published += 1
+            if not self.options.loop:
+                break
+        return self.published
+
+    def stop(self) -> None:
+        self.stopped.set()
+
+    def close(self) -> None:
+        self.reader.close()
+
+
+def bag_topics(path) -> Dict[str, int]:
+    """{topic: message count} of a bag (for reports and tests)."""
+    from rosbags.rosbag2 import Reader
+    with Reader(Path(path)) as reader:
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+def read_messages(path, topic: str) -> List:
+    """Decoded rclpy messages of one topic (tests, reports)."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.rosbag2 import Reader
+    out = []
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if c.topic.lstrip('/') == topic.lstrip('/')]
+        for conn, _, raw in reader.messages(connections=conns):
+            out.append(deserialize_message(bytes(raw), message_class(conn.msgtype)))
+    return out

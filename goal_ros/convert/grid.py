@@ -1,0 +1,128 @@
+"""numpy <-> nav_msgs/OccupancyGrid and the semantic map <-> ``32FC<C>`` Image.
+
+Both follow ``goal_core.maps``: row 0 = lowest y, ``index = row * width + col``,
+``info.origin`` = bottom-left corner of cell (0, 0) (yaw 0), ``frame_id`` = map. The
+semantic Image keeps that row order (row 0 is *not* the top of a picture) and stores
+channel ``c`` of cell ``(r, col)`` at ``data[(r * W + col) * C + c]`` (float32).
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from nav_msgs.msg import MapMetaData, OccupancyGrid
+from sensor_msgs.msg import Image
+
+from goal_core.categories import CategorySet
+from goal_core.maps import FIRST_CATEGORY_CHANNEL, MapGeometry, SemanticMap
+from goal_ros.convert.errors import MAX_GRID_CELLS, GridError, ImageError
+from goal_ros.convert.image import array_to_image, image_to_array
+from goal_ros.convert.stamps import make_header
+
+UNKNOWN = -1
+FREE = 0
+OCCUPIED = 100
+
+
+@dataclass
+class GridArrays:
+    """An OccupancyGrid as arrays: ``values`` (H, W) int8 (-1 unknown, 0..100)."""
+
+    values: np.ndarray
+    geometry: MapGeometry
+
+
+def geometry_to_info(geometry: MapGeometry, stamp=None) -> MapMetaData:
+    info = MapMetaData(resolution=float(geometry.resolution_m), width=geometry.width,
+                       height=geometry.height)
+    info.origin.position.x = float(geometry.origin_xy_m[0])
+    info.origin.position.y = float(geometry.origin_xy_m[1])
+    info.origin.orientation.w = 1.0
+    if stamp is not None:
+        info.map_load_time = make_header('', stamp).stamp
+    return info
+
+
+def info_to_geometry(info: MapMetaData) -> MapGeometry:
+    """MapGeometry of a MapMetaData; rotated origins and absurd sizes raise ``GridError``."""
+    h, w, res = int(info.height), int(info.width), float(info.resolution)
+    if not (math.isfinite(res) and res > 0):
+        raise GridError(f'map resolution must be positive, got {res}')
+    if h <= 0 or w <= 0 or h * w > MAX_GRID_CELLS:
+        raise GridError(f'absurd map size {w}x{h} cells')
+    o = info.origin
+    q = o.orientation
+    if abs(q.x) > 1e-6 or abs(q.y) > 1e-6 or abs(q.z) > 1e-6:
+        raise GridError('rotated map origins are not supported (origin yaw must be 0)')
+    if not (math.isfinite(o.position.x) and math.isfinite(o.position.y)):
+        raise GridError('map origin is not finite')
+    return MapGeometry(h, w, (float(o.position.x), float(o.position.y)), res)
+
+
+def array_to_grid(values: np.ndarray, geometry: MapGeometry, frame_id: str = 'map',
+                  stamp=None) -> OccupancyGrid:
+    """(H, W) int values in -1..100 -> OccupancyGrid."""
+    v = np.asarray(values)
+    if v.shape != geometry.shape:
+        raise GridError(f'grid values {v.shape} do not match geometry {geometry.shape}')
+    if v.size and (v.min() < -1 or v.max() > 100):
+        raise GridError(f'grid values must lie in -1..100, got {v.min()}..{v.max()}')
+    msg = OccupancyGrid(header=make_header(frame_id, stamp),
+                        info=geometry_to_info(geometry, stamp))
+    msg.data = array.array('b', np.ascontiguousarray(v, dtype=np.int8).tobytes())
+    return msg
+
+
+def grid_to_arrays(msg: OccupancyGrid) -> GridArrays:
+    geometry = info_to_geometry(msg.info)
+    n = geometry.height * geometry.width
+    if len(msg.data) != n:
+        raise GridError(f'OccupancyGrid has {len(msg.data)} cells, info says '
+                        f'{geometry.width}x{geometry.height} = {n}')
+    v = np.frombuffer(memoryview(msg.data).cast('B') if not isinstance(msg.data, bytes)
+                      else msg.data, dtype=np.int8).reshape(geometry.shape)
+    return GridArrays(values=v, geometry=geometry)
+
+
+def probability_to_grid_values(prob: np.ndarray) -> np.ndarray:
+    """(H, W) probability in [0, 1] -> int8 percent 0..100 (NaN -> -1 unknown)."""
+    p = np.asarray(prob, dtype=np.float32)
+    out = np.clip(np.round(np.nan_to_num(p, nan=0.0) * 100.0), 0, 100).astype(np.int8)
+    out[np.isnan(p)] = UNKNOWN
+    return out
+
+
+def semantic_to_occupancy(smap: SemanticMap, threshold: float = 0.5) -> np.ndarray:
+    """(H, W) int8: 100 obstacle, 0 free, -1 unknown (obstacle wins over free)."""
+    out = np.full(smap.geometry.shape, UNKNOWN, np.int8)
+    out[smap.free > threshold] = FREE
+    out[smap.obstacle > threshold] = OCCUPIED
+    return out
+
+
+def semantic_map_to_image(smap: SemanticMap, frame_id: str = 'map', stamp=None) -> Image:
+    """SemanticMap (C, H, W) -> ``32FC<C>`` Image (H rows in OccupancyGrid order, W, C)."""
+    hwc = np.moveaxis(smap.data, 0, -1)
+    return array_to_image(hwc, f'32FC{smap.data.shape[0]}', frame_id, stamp)
+
+
+def image_to_semantic_map(msg: Image, geometry: MapGeometry,
+                          categories: CategorySet) -> SemanticMap:
+    """``32FC<C>`` Image + its geometry -> SemanticMap; channel count and size are checked."""
+    c = FIRST_CATEGORY_CHANNEL + len(categories)
+    try:
+        hwc = image_to_array(msg, (f'32FC{c}',))
+    except ImageError as exc:
+        raise GridError(f'semantic map: {exc} ({c} channels for {categories.name})') from None
+    if hwc.ndim == 2:
+        hwc = hwc[:, :, None]
+    if hwc.shape[:2] != geometry.shape:
+        raise GridError(f'semantic map is {hwc.shape[0]}x{hwc.shape[1]}, its geometry '
+                        f'{geometry.height}x{geometry.width}')
+    data = np.ascontiguousarray(np.moveaxis(hwc, -1, 0), dtype=np.float32)
+    if not np.isfinite(data).all():
+        raise GridError('semantic map contains NaN or inf')
+    return SemanticMap(data, geometry, categories)

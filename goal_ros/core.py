@@ -1,0 +1,150 @@
+"""The one place where the nodes call ``goal_core``: small adapters with clear fallbacks.
+
+Nodes stay thin: each node calls one or two functions here, and every function here is a
+few lines over the core API. Where a shipped model is missing, the adapter returns a
+documented fallback plus a message that the node logs once.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class Loaded:
+    """A loaded component and what the node should tell the user about it."""
+
+    component: Any
+    description: str
+    fallback: bool = False
+
+
+# ------------------------------------------------------------------ perception
+
+def make_mapper(cfg):
+    from goal_core.perception.pointcloud import PointCloudMapper
+    return PointCloudMapper(cfg)
+
+
+class GeometryOnlySegmenter:
+    """Fallback when no segmentation model is available: every point unlabelled, so the
+    map has free space and obstacles but no object categories."""
+
+    def segment(self, points: np.ndarray, colors: np.ndarray):
+        from types import SimpleNamespace
+        n = len(points)
+        return SimpleNamespace(labels=np.full(n, -1, np.int64), confidence=np.zeros(n, np.float32))
+
+
+def load_segmenter(model_path: str = '') -> Loaded:
+    try:
+        from goal_core.perception.segmenter import Segmenter
+    except ImportError as exc:
+        return Loaded(GeometryOnlySegmenter(), f'segmentation code unavailable ({exc}); '
+                      'mapping free space and obstacles only', True)
+    try:
+        seg = Segmenter.from_checkpoint(model_path or None)
+    except Exception as exc:  # noqa: BLE001 -- any load failure falls back
+        return Loaded(GeometryOnlySegmenter(), f'segmentation model missing or unreadable '
+                      f'({exc}); mapping free space and obstacles only', True)
+    return Loaded(seg, f'segmentation model {model_path or "(shipped default)"}')
+
+
+def map_geometry_for(points: np.ndarray, previous, margin_m: float, min_size_m: float):
+    from goal_core.perception.projection import map_geometry_for as core_geometry
+    return core_geometry(points, previous, margin_m=margin_m, min_size_m=min_size_m)
+
+
+def project(points, labels, confidence, geometry, cfg, categories):
+    """Labelled map-frame points -> ``ProjectedMap`` (``.semantic`` SemanticMap)."""
+    from goal_core.perception.projection import project_to_map
+    return project_to_map(points, labels, confidence, geometry, cfg, categories)
+
+
+# ------------------------------------------------------------------ imagination
+
+def load_imaginer(model_path: str = '', prior_only: bool = False) -> Loaded:
+    """The flow model, else the prior-only baseline, else ``None`` (imagine fails cleanly)."""
+    errors = []
+    if not prior_only:
+        try:
+            from goal_core.imagination.imagine import Imaginer
+            return Loaded(Imaginer.from_checkpoint(model_path or None),
+                          f'flow model {model_path or "(shipped default)"}')
+        except Exception as exc:  # noqa: BLE001 -- any load failure falls back
+            errors.append(f'flow model unavailable ({exc})')
+    try:
+        from goal_core.imagination.imagine import PriorOnlyImaginer
+        return Loaded(PriorOnlyImaginer(), '; '.join(errors + ['using the prior-only imaginer']),
+                      bool(errors))
+    except Exception as exc:  # noqa: BLE001
+        errors.append(f'prior-only imaginer unavailable ({exc})')
+    return Loaded(None, '; '.join(errors) + '; imagine calls will return empty maps', True)
+
+
+def imagine(imaginer, partial, target: str, n_steps: int, n_samples: int):
+    """``ImaginationResult`` for ``target`` on ``partial`` (n_steps 0 = model default)."""
+    return imaginer.imagine(partial, target, n_steps=n_steps or None, n_samples=n_samples)
+
+
+# ------------------------------------------------------------------ planning
+
+def goal_update_rule(cfg):
+    from goal_core.agent.goal_rule import GoalUpdateRule
+    return GoalUpdateRule(cfg)
+
+
+def traversible(occupied, known, cfg, agent_cell, resolution_m, collision_mask=None):
+    from goal_core.planning.traversible import traversible_from_occupancy
+    return traversible_from_occupancy(occupied, known, cfg, collision_mask=collision_mask,
+                                      agent_cell=agent_cell, resolution_m=resolution_m)
+
+
+def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, occupied):
+    """``PlanResult``; a degenerate field (scikit-fmm finds no goal boundary) plans again
+    without the FMM crop, then turns in place."""
+    import inspect
+    from goal_core.planning.planner import plan_step as core_plan_step
+    names = inspect.signature(core_plan_step).parameters
+    extra = {k: occupied for k in ('walls', 'occupied') if k in names}
+    try:
+        return core_plan_step(trav, goal_mask, pose, geometry, cfg,
+                              goal_is_target=goal_is_target, focus=focus, **extra)
+    except ValueError as exc:
+        logger.warning('plan_step failed (%s); planning without the crop', exc)
+    try:
+        return core_plan_step(trav, goal_mask, pose, geometry, cfg,
+                              goal_is_target=goal_is_target, focus=None, **extra)
+    except ValueError:
+        from goal_core.planning.actions import VelocityCommand
+        from goal_core.planning.local import ShortTermGoal
+        from goal_core.planning.planner import PlanResult
+        cell = geometry.world_to_cell(pose.x, pose.y)
+        stg = ShortTermGoal((int(cell[0]), int(cell[1])), np.inf, False, np.zeros((1, 2), int))
+        return PlanResult('turn_left', VelocityCommand(0.0, cfg.max_angular_rps), stg, np.inf,
+                          False, False)
+
+
+def cloud_labels(mapper) -> Optional[np.ndarray]:
+    """(N,) majority label per voxel of ``mapper.cloud()`` (-1 none), or None without labels."""
+    hist = getattr(mapper.voxels, 'label_hist', None)
+    if hist is None:
+        return None
+    h = hist[:mapper.voxels.n]
+    return np.where(h.sum(axis=1) > 0, h.argmax(axis=1), -1).astype(np.int64)
+
+
+def frontier_goal(free, known, min_cluster_cells: int):
+    from goal_core.planning.frontier import frontier_mask
+    return frontier_mask(free, known, min_cluster_cells)
+
+
+def geodesic_distance(trav, goal_mask, resolution_m):
+    from goal_core.planning.fmm import geodesic_distance as core_geodesic
+    return core_geodesic(trav, goal_mask, resolution_m)

@@ -1,0 +1,117 @@
+"""Start the node executables as separate processes and stop them cleanly (no ros2 launch).
+
+Used by ``goal demo``/``record``/``replay`` and the multi-process tests.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+from goal_core.assets import find_asset
+
+PIPELINE = ('mapping_node', 'segmentation_node', 'imagination_node', 'planner_node')
+
+
+def ros_env(domain_id: Optional[int] = None) -> Dict[str, str]:
+    """Environment for node processes: localhost discovery, one domain, line-buffered logs."""
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['PYTHONUNBUFFERED'] = '1'
+    env['RCUTILS_COLORIZED_OUTPUT'] = '0'
+    env.setdefault('OMP_NUM_THREADS', '1')
+    return env
+
+
+def pid_domain_id() -> int:
+    """A domain id in 1..100 from the process id (tests and demos run side by side)."""
+    return 1 + os.getpid() % 100
+
+
+def executable(name: str) -> List[str]:
+    exe = shutil.which(name, path=os.path.dirname(sys.executable) + os.pathsep +
+                       os.environ.get('PATH', ''))
+    if exe:
+        return [exe]
+    return [sys.executable, '-m', f'goal_ros.nodes.{name}']
+
+
+def params_file() -> str:
+    return str(find_asset('config/goal_ros.yaml'))
+
+
+def _die_with_parent() -> None:
+    """Linux: the child gets SIGTERM when the launching process dies (no orphans)."""
+    try:
+        import ctypes
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    popen: subprocess.Popen
+    log_path: Path
+
+    def log(self) -> str:
+        try:
+            return self.log_path.read_text(errors='replace')
+        except FileNotFoundError:
+            return ''
+
+
+class Launcher:
+    """Runs node executables with ``--ros-args`` and collects their logs in ``log_dir``."""
+
+    def __init__(self, log_dir, domain_id: Optional[int] = None, params: Optional[str] = None):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = ros_env(domain_id)
+        self.params = params if params is not None else params_file()
+        self.procs: List[NodeProcess] = []
+
+    def start(self, name: str, overrides: Sequence[str] = (),
+              extra: Sequence[str] = ()) -> NodeProcess:
+        args = executable(name) + ['--ros-args']
+        if self.params:
+            args += ['--params-file', self.params]
+        for o in overrides:
+            args += ['-p', f'{name}:{o}']
+        args += list(extra)
+        log_path = self.log_dir / f'{name}.log'
+        fh = open(log_path, 'ab')
+        popen = subprocess.Popen(args, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
+                                 start_new_session=True, preexec_fn=_die_with_parent)
+        fh.close()
+        proc = NodeProcess(name, popen, log_path)
+        self.procs.append(proc)
+        return proc
+
+    def alive(self) -> Dict[str, bool]:
+        return {p.name: p.popen.poll() is None for p in self.procs}
+
+    def stop(self, sig: int = signal.SIGINT, timeout_s: float = 15.0) -> Dict[str, int]:
+        """Signal every process, wait, escalate to SIGKILL; returns exit codes."""
+        for p in self.procs:
+            if p.popen.poll() is None:
+                p.popen.send_signal(sig)
+        deadline = time.monotonic() + timeout_s
+        codes = {}
+        for p in self.procs:
+            try:
+                codes[p.name] = p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.popen.kill()
+                codes[p.name] = p.popen.wait()
+        return codes

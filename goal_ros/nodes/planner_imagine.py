@@ -1,0 +1,77 @@
+"""The planner's side of the ``imagine`` service: calls, answers, timeouts, waypoints."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from nav_msgs.srv import GetMap
+
+from goal_ros import convert as cv
+from goal_ros import planning as pl
+from goal_ros.nodes.common import guarded
+
+
+class ImagineClientMixin:
+    """Mixed into ``PlannerNode``: asynchronous ``imagine`` calls that never block a
+    callback; the answer (or a timeout) resumes the step that asked."""
+
+    def _check_pending(self) -> None:
+        """An imagine call that never answers must not stall a lock-stepped robot; a step
+        held back until the service appeared is retried here."""
+        if self.pending is None:
+            if self.params.config.lockstep:
+                self._step()
+            return
+        if time.monotonic() > self.pending[1]:
+            self.get_logger().warning('imagine call timed out; exploring frontiers')
+            self.stats['imagine_failed'] += 1
+            stamp = self.pending[0]
+            self.pending = None
+            self.no_waypoint_steps = self.params.config.retry_imagine_steps
+            self._step_after_imagine(stamp)
+
+    def _call_imagine(self, stamp) -> bool:
+        if not self.imagine.service_is_ready():
+            self.get_logger().warning('imagine service not available; exploring frontiers',
+                                      throttle_duration_sec=10)
+            return False
+        self.stats['imagine_calls'] += 1
+        self.pending = (stamp, time.monotonic() + self.params.config.imagine_timeout_s)
+        future = self.imagine.call_async(GetMap.Request())
+        future.add_done_callback(lambda f: self._on_imagined(f, stamp))
+        return True
+
+    @guarded('imagine')
+    def _on_imagined(self, future, stamp) -> None:
+        if self.pending is None or self.pending[0] != stamp:
+            return
+        self.pending = None
+        try:
+            grid = future.result().map
+        except Exception as exc:  # noqa: BLE001
+            grid = None
+            self.get_logger().warning(f'imagine call failed: {exc}')
+        if grid is None or grid.info.width == 0:
+            self.stats['imagine_failed'] += 1
+            self.get_logger().warning('imagine returned an empty map; exploring frontiers',
+                                      throttle_duration_sec=10)
+        else:
+            self.waypoint_xy = self._choose_waypoint(grid)
+            self.waypoint_steps = 0
+        if self.waypoint_xy is None:
+            self.no_waypoint_steps = self.params.config.retry_imagine_steps
+        self._step_after_imagine(stamp)
+
+    @guarded('imagine')
+    def _choose_waypoint(self, grid):
+        served = cv.stamp_to_ns(grid.header.stamp)
+        if served in self.waypoints:
+            return self.waypoints[served]
+        arrays = cv.grid_to_arrays(grid)
+        forbidden = pl.invalid_mask(arrays.geometry, self.invalid)
+        cell = pl.waypoint_from_probability(arrays.values.astype(np.float32), forbidden)
+        if cell is None:
+            return None
+        x, y = arrays.geometry.cell_to_world(*cell)
+        return (float(x), float(y))

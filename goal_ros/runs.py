@@ -1,0 +1,128 @@
+"""Run the node pipeline as separate processes with an in-process observer (demo, record,
+replay and the integration tests share this)."""
+
+from __future__ import annotations
+
+import logging
+import re
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+from goal_ros.launcher import PIPELINE, Launcher
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class RunResult:
+    results: List[dict]
+    actions: Dict[str, int]
+    topic_counts: Dict[str, int]
+    exit_codes: Dict[str, int]
+    logs: Dict[str, str]
+    timed_out: bool
+    wall_s: float
+    notes: List[str] = field(default_factory=list)
+
+
+# The simulator pipeline never drops a frame: reliable inputs end to end.
+PIPELINE_OVERRIDES = {'mapping_node': ["input_qos:='reliable'", 'use_label_image:=true'],
+                      'segmentation_node': ["input_qos:='reliable'"]}
+
+
+def sim_overrides(episodes: int, house: str, max_steps: int, width: int, height: int,
+                  house_side_m: float = 0.0, target: str = '') -> List[str]:
+    out = [f'n_episodes:={episodes}', f"house:='{house}'", f'max_steps:={max_steps}',
+           f'width:={width}', f'height:={height}', f'house_side_m:={float(house_side_m)}',
+           'episode_gap_s:=1.0', 'publish_labels:=true']
+    if target:
+        out.append(f'target:={target}')
+    return out
+
+
+class Pipeline:
+    """Launches nodes, spins an ``Observer`` in this process, stops everything on exit."""
+
+    def __init__(self, out_dir, domain_id: int, bag_path=None, bag_topics=None, rrd_path=None,
+                 params: Optional[str] = None):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import MultiThreadedExecutor
+        from goal_ros.observer import Observer
+        self.out_dir = Path(out_dir)
+        self.launcher = Launcher(self.out_dir / 'logs', domain_id, params)
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id, args=[])
+        self.observer = Observer(bag_path, bag_topics, rrd_path, context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor.add_node(self.observer)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+        self.t0 = time.monotonic()
+
+    def start(self, name: str, overrides: Sequence[str] = ()):
+        return self.launcher.start(name, overrides)
+
+    def start_pipeline(self, overrides: Dict[str, Sequence[str]] = None):
+        for name in PIPELINE:
+            self.start(name, (overrides or {}).get(name, ()))
+
+    def wait_ready(self, timeout_s: float = 180.0) -> bool:
+        """Wait until the pipeline is up: the imagine service, the planner and the mapper."""
+        from nav_msgs.srv import GetMap
+        client = self.observer.create_client(GetMap, 'imagine')
+        deadline = time.monotonic() + timeout_s
+        try:
+            while time.monotonic() < deadline:
+                if (client.service_is_ready() and self.observer.count_publishers('action') > 0
+                        and self.observer.count_subscribers('rgb/image') > 0
+                        and self.observer.count_subscribers('semantic_map') > 1):
+                    return True
+                if not all(self.launcher.alive().values()):
+                    return False
+                time.sleep(0.1)
+            return False
+        finally:
+            self.observer.destroy_client(client)
+
+    def wait_results(self, n: int, timeout_s: float) -> bool:
+        self.observer.expected = n
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if len(self.observer.results) >= n:
+                return True
+            dead = [k for k, v in self.launcher.alive().items() if not v]
+            if dead:
+                logger.error('node process(es) exited early: %s', ', '.join(dead))
+                return False
+            time.sleep(0.2)
+        return False
+
+    def finish(self, timed_out: bool = False) -> RunResult:
+        import signal
+        import rclpy
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut this short
+        codes = self.launcher.stop()
+        self.observer.close()
+        counts = dict(self.observer.recorder.counts) if self.observer.recorder else {}
+        self.executor.shutdown()
+        self.thread.join(timeout=10)
+        self.observer.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        logs = {p.name: p.log() for p in self.launcher.procs}
+        return RunResult(list(self.observer.results), dict(self.observer.actions), counts,
+                         codes, logs, timed_out, time.monotonic() - self.t0,
+                         model_notes(logs))
+
+
+def model_notes(logs: Dict[str, str]) -> List[str]:
+    """The nodes' one-line statements about which models they use or miss."""
+    notes = []
+    for name, text in logs.items():
+        for line in text.splitlines():
+            if re.search(r'model|imaginer:', line) and ('WARN' in line or 'INFO' in line):
+                notes.append(f'{name}: {line.split("]: ", 1)[-1].strip()}')
+    return notes

@@ -1,0 +1,69 @@
+"""Helpers for the ROS tests: unique domains, an in-process test node, waiting on predicates."""
+
+import itertools
+import os
+import threading
+import time
+
+import pytest
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+_COUNTER = itertools.count()
+
+
+def unique_domain_id() -> int:
+    """Distinct per test and per pytest process (1..100)."""
+    return 1 + (os.getpid() * 7 + next(_COUNTER)) % 100
+
+
+def wait_for(predicate, timeout_s: float = 30.0, period_s: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period_s)
+    return bool(predicate())
+
+
+class RosHarness:
+    """rclpy context + node + executor spinning in a thread, for one domain."""
+
+    def __init__(self, domain_id: int):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import MultiThreadedExecutor
+        self.domain_id = domain_id
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id, args=[])
+        self.node = rclpy.create_node('test_harness', context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        import rclpy
+        self.executor.shutdown()
+        self.thread.join(timeout=10)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def domain_id():
+    return unique_domain_id()
+
+
+@pytest.fixture
+def ros(domain_id):
+    h = RosHarness(domain_id)
+    yield h
+    h.close()
+
+
+@pytest.fixture
+def launcher(domain_id, tmp_path):
+    from goal_ros.launcher import Launcher
+    lx = Launcher(tmp_path / 'logs', domain_id)
+    yield lx
+    lx.stop(timeout_s=10)

@@ -1,0 +1,92 @@
+"""Node helpers without DDS: stamp sync, error reporting, label memory, planning masks."""
+
+import logging
+
+import numpy as np
+import pytest
+from std_msgs.msg import Header
+
+from goal_core.categories import get_category_set
+from goal_core.geometry import Pose2D
+from goal_core.maps import MapGeometry, SemanticMap
+from goal_ros import convert as cv
+from goal_ros import planning as pl
+from goal_ros.nodes.common import InputErrors, StampSync
+from goal_ros.nodes.segmentation_node import LabelMemory
+from goal_ros.viz import semantic_map_picture
+
+
+class _Msg:
+    def __init__(self, ns):
+        self.header = Header(stamp=cv.ns_to_stamp(ns))
+
+
+def test_stamp_sync_matches_exact_stamps_and_drops_old():
+    s = StampSync(('a', 'b'), queue=2)
+    assert s.add('a', _Msg(1)) is None
+    assert s.add('a', _Msg(2)) is None
+    done = s.add('b', _Msg(2))
+    assert done is not None and cv.stamp_to_ns(done[0].header.stamp) == 2
+    assert s.add('b', _Msg(1)) is None       # stamp 1 was dropped with the match at 2
+    for t in (3, 4, 5):
+        s.add('a', _Msg(t))
+    assert len(s._pending) <= 3
+
+
+def test_input_errors_log_once_per_cause(caplog):
+    log = logging.getLogger('t')
+    errs = InputErrors(log)
+    with caplog.at_level(logging.ERROR):
+        for _ in range(3):
+            errs.report('odom', cv.FrameError('bad frame'))
+        errs.report('odom', cv.PoseError('nan'))
+    assert len(caplog.records) == 2 and errs.total() == 4
+
+
+def test_label_memory_lookup_by_voxel():
+    mem = LabelMemory(0.05)
+    pts = np.array([[0.01, 0.01, 0.01], [1.0, 2.0, 0.5]], np.float32)
+    mem.store(pts, [3, 7], [0.9, 0.8])
+    labels, conf = mem.lookup(np.array([[0.02, 0.03, 0.04], [5, 5, 5], [1.01, 2.01, 0.51]]))
+    np.testing.assert_array_equal(labels, [3, -1, 7])
+    np.testing.assert_allclose(conf, [0.9, 0.0, 0.8], rtol=1e-6)
+
+
+def test_waypoint_from_probability_respects_forbidden():
+    prob = np.zeros((4, 5))
+    prob[1, 2], prob[3, 4] = 0.9, 0.5
+    forb = np.zeros((4, 5), bool)
+    assert pl.waypoint_from_probability(prob, forb) == (1, 2)
+    forb[1, 2] = True
+    assert pl.waypoint_from_probability(prob, forb) == (3, 4)
+    assert pl.waypoint_from_probability(np.zeros((2, 2)), np.zeros((2, 2), bool)) is None
+
+
+def test_disk_mask_and_grids():
+    geo = MapGeometry(20, 20, (0.0, 0.0), 0.1)
+    m = pl.disk_mask(geo, (1.0, 1.0), 0.2)
+    assert m[10, 10] and m.sum() in (9, 12, 13) and not m[0, 0]
+    values = np.zeros((20, 20), np.int8)
+    values[:, 15] = 100
+    g = pl.grids_from_values(values, geo, Pose2D(0.5, 0.5, 0.0),
+                             __import__('goal_core.planning.config',
+                                        fromlist=['PlannerConfig']).PlannerConfig())
+    assert g.occupied[:, 15].all() and g.agent_cell == (5, 5)
+    assert not g.traversible[:, 15].any()
+
+
+def test_picture_is_north_up():
+    sm = SemanticMap.empty(MapGeometry(3, 2), get_category_set('hm3d6'))
+    sm.data[1, 0, 0] = 1.0   # obstacle at the lowest row
+    pic = semantic_map_picture(sm)
+    assert pic.shape == (3, 2, 3)
+    assert tuple(pic[2, 0]) != tuple(pic[0, 0])   # drawn at the bottom of the picture
+
+
+@pytest.mark.ros
+def test_every_node_module_has_main():
+    import importlib
+    for n in ('mapping', 'segmentation', 'imagination', 'planner', 'sim'):
+        assert callable(importlib.import_module(f'goal_ros.nodes.{n}_node').main)
+    from goal_ros import bringup
+    assert callable(bringup.main)

@@ -1,0 +1,241 @@
+"""Multi-process tests over real DDS: each node is its own process, like `ros2 run`."""
+
+import array
+import json
+import signal
+
+import numpy as np
+import pytest
+
+from conftest import wait_for
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
+
+TINY_SIM = ['house_side_m:=5.0', "house:='2000000'", 'width:=96', 'height:=72',
+            'max_steps:=60', 'n_episodes:=1', 'episode_gap_s:=1.0', "target:='table'"]
+FAST_NODES = {'mapping_node': ['use_label_image:=true', "input_qos:='reliable'"],
+              'segmentation_node': ["label_source:='cloud'", "input_qos:='reliable'"],
+              'imagination_node': ['prior_only:=true'],
+              'planner_node': ['planner.stop_distance_m:=2.5']}
+
+
+def _start_pipeline(launcher, sim=True):
+    for name, overrides in FAST_NODES.items():
+        launcher.start(name, overrides)
+    if sim:
+        launcher.start('sim_node', TINY_SIM)
+
+
+def test_episode_reaches_stop(ros, launcher):
+    from std_msgs.msg import String
+    from goal_ros.nodes.sim_node import RESULTS_QOS
+    results, actions = [], []
+    ros.node.create_subscription(String, 'episode/result', lambda m: results.append(
+        json.loads(m.data)), RESULTS_QOS)
+    ros.node.create_subscription(String, 'action', lambda m: actions.append(m.data), 10)
+    _start_pipeline(launcher)
+    assert wait_for(lambda: results, 200), {p.name: p.log()[-2000:] for p in launcher.procs}
+    assert results[0]['stopped'], results
+    assert actions[-1] == 'stop' and len(actions) == results[0]['steps']
+    assert all(launcher.alive().values())
+    codes = launcher.stop(signal.SIGTERM)
+    assert set(codes.values()) == {0}, {p.name: p.log()[-1500:] for p in launcher.procs}
+
+
+def _semantic_inputs(stamp_ns=5):
+    from goal_core.categories import get_category_set
+    from goal_core.maps import MapGeometry, SemanticMap
+    from goal_ros import convert as cv
+    geo = MapGeometry(40, 50, (-1.0, -1.0), 0.05)
+    sm = SemanticMap.empty(geo, get_category_set())
+    sm.data[0, 10:30, 10:30] = 1.0
+    sm.data[1, 10:30, 30] = 1.0
+    sm.data[sm.categories.channel('bed'), 12:16, 12:16] = 1.0
+    return (cv.semantic_map_to_image(sm, 'map', stamp_ns),
+            cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, 'map', stamp_ns), geo)
+
+
+def _call(ros, client, timeout_s=30.0):
+    from nav_msgs.srv import GetMap
+    fut = client.call_async(GetMap.Request())
+    assert wait_for(fut.done, timeout_s)
+    return fut.result().map
+
+
+def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
+    from nav_msgs.msg import OccupancyGrid
+    from nav_msgs.srv import GetMap
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+    from goal_ros.nodes.common import LATCHED_QOS
+    proc = launcher.start('imagination_node', ['prior_only:=true'])
+    client = ros.node.create_client(GetMap, 'imagine')
+    assert client.wait_for_service(timeout_sec=60)
+    empty = _call(ros, client)                      # no map, no goal: empty, node stays up
+    assert empty.info.width == 0 and empty.header.frame_id == 'map'
+    pub_sem = ros.node.create_publisher(Image, 'semantic_map', LATCHED_QOS)
+    pub_map = ros.node.create_publisher(OccupancyGrid, 'map', LATCHED_QOS)
+    pub_goal = ros.node.create_publisher(String, 'goal_category', LATCHED_QOS)
+    sem, grid, geo = _semantic_inputs()
+    pub_sem.publish(sem)
+    pub_map.publish(grid)
+    pub_goal.publish(String(data='chair'))
+    assert wait_for(lambda: 'goal category: chair' in proc.log(), 20)
+    answer = None
+
+    def served():
+        nonlocal answer
+        answer = _call(ros, client)
+        return answer.info.width > 0
+    assert wait_for(served, 30, period_s=0.5), proc.log()[-3000:]
+    assert (answer.info.width, answer.info.height) == (geo.width, geo.height)
+    assert answer.info.origin.position.x == -1.0 and answer.header.stamp.nanosec == 5
+    vals = np.asarray(answer.data, np.int8)
+    assert vals.min() >= 0 and vals.max() <= 100
+    assert 'not served: no goal category' in proc.log()
+    assert proc.popen.poll() is None
+
+
+def _bad_messages():
+    """(topic, message, cause) for every subscribed topic and every kind of bad input."""
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import CameraInfo
+    from std_msgs.msg import String
+    from goal_core.geometry import Pose2D
+    from goal_ros import convert as cv
+    rgb = cv.array_to_image(np.zeros((4, 4, 3), np.uint8), 'rgb8', 'cam')
+    rgb.encoding = 'yuv422'                                          # wrong encoding
+    depth = cv.depth_m_to_image(np.ones((4, 4)), '32FC1', 'cam')
+    depth.data = array.array('B', bytes(depth.data)[:-3])            # truncated
+    info = CameraInfo(width=4, height=4)                             # uncalibrated
+    odom = cv.pose2d_to_odometry(Pose2D(0, 0, 0), 'world')           # unknown frame
+    odom_nan = cv.pose2d_to_odometry(Pose2D(0, 0, 0))
+    odom_nan.pose.pose.position.x = float('nan')                     # NaN
+    cloud = cv.arrays_to_cloud(np.zeros((5, 3)), 'map')
+    cloud.point_step = 8                                             # point_step mismatch
+    huge = cv.arrays_to_cloud(np.zeros((1, 3)), 'map')
+    huge.width, huge.row_step = 10 ** 9, 12 * 10 ** 9                # absurd size
+    sem, grid, _ = _semantic_inputs()
+    sem.encoding = '32FC5'                                           # wrong channel count
+    grid.info.width = 10 ** 8                                        # absurd size
+    wp = PoseStamped()
+    wp.header.frame_id = 'base_link'                                 # unknown frame
+    return [
+        ('mapping_node', 'rgb/image', rgb, 'ImageError: wrong encoding'),
+        ('mapping_node', 'depth/image', depth, 'ImageError: truncated'),
+        ('mapping_node', 'camera_info', info, 'CameraInfoError'),
+        ('mapping_node', 'odom', odom, 'FrameError'),
+        ('mapping_node', 'odom', odom_nan, 'PoseError'),
+        ('segmentation_node', 'cloud', cloud, 'point_step'),
+        ('segmentation_node', 'cloud', huge, 'absurd'),
+        ('imagination_node', 'semantic_map', sem, '32FC23'),
+        ('imagination_node', 'map', grid, 'absurd'),
+        ('imagination_node', 'goal_category', String(data='unicorn'), 'unknown category'),
+        ('planner_node', 'goal_category', String(data='unicorn'), 'unknown category'),
+        ('planner_node', 'semantic_map', sem, '32FC23'),
+        ('planner_node', 'map', grid, 'absurd'),
+        ('sim_node', 'action', String(data='fly'), "unknown action 'fly'"),
+        ('planner_node', 'waypoint', wp, 'FrameError'),
+        ('planner_node', 'odom', odom, 'FrameError'),
+    ]
+
+
+def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
+    from nav_msgs.srv import GetMap
+    from goal_ros.nodes.common import LATCHED_QOS
+    _start_pipeline(launcher, sim=False)
+    launcher.start('sim_node', TINY_SIM[:-1] + ['max_steps:=1000'])   # a live robot meanwhile
+    procs = {p.name: p for p in launcher.procs}
+    cases = _bad_messages()
+    pubs = {}
+    for _, topic, msg, _ in cases:
+        if topic not in pubs:
+            latched = topic in ('semantic_map', 'map', 'goal_category', 'waypoint')
+            pubs[topic] = ros.node.create_publisher(type(msg), topic,
+                                                    LATCHED_QOS if latched else 10)
+    readers = {t: len({n for n, tt, _, _ in cases if tt == t}) for t in pubs}
+    assert wait_for(lambda: all(p.get_subscription_count() >= readers[t]
+                                for t, p in pubs.items()), 60)
+    for node, topic, msg, cause in cases:
+        def logged():
+            return f'bad input on {topic}' in procs[node].log() and cause in procs[node].log()
+        for _ in range(20):   # latched readers keep one message: the live robot's may win
+            for _ in range(3):                   # repeated: still one log line per cause
+                pubs[topic].publish(msg)
+            if wait_for(logged, 1.0):
+                break
+        assert logged(), (node, topic, procs[node].log()[-1500:])
+    for node, topic, msg, cause in cases:
+        lines = [ln for ln in procs[node].log().splitlines()
+                 if f'bad input on {topic}:' in ln and cause in ln]
+        assert len(lines) == 1, (node, topic, lines)
+    assert all(launcher.alive().values())
+    client = ros.node.create_client(GetMap, 'imagine')     # still serving
+    assert client.wait_for_service(timeout_sec=20)
+    assert _call(ros, client).header.frame_id == 'map'
+    # clean shutdown: SIGINT for two, SIGTERM for two
+    for i, p in enumerate(launcher.procs):
+        p.popen.send_signal(signal.SIGINT if i % 2 else signal.SIGTERM)
+    codes = {p.name: p.popen.wait(timeout=20) for p in launcher.procs}
+    assert set(codes.values()) == {0}, codes
+    assert all('shutting down' in p.log() for p in launcher.procs)
+    assert not any('Traceback' in p.log() for p in launcher.procs), \
+        {p.name: p.log()[p.log().find('Traceback'):][:1500] for p in launcher.procs
+         if 'Traceback' in p.log()}
+
+
+def test_plan_to_service_plans_and_refuses_cleanly(ros, launcher):
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    from nav_msgs.srv import GetPlan
+    from sensor_msgs.msg import Image
+    from goal_core.geometry import Pose2D
+    from goal_ros import convert as cv
+    from goal_ros.nodes.common import LATCHED_QOS
+    proc = launcher.start('planner_node')
+    client = ros.node.create_client(GetPlan, 'plan_to')
+    assert client.wait_for_service(timeout_sec=60)
+
+    def call(goal_xy, frame='map'):
+        req = GetPlan.Request()
+        req.start = cv.pose2d_to_pose_stamped(Pose2D(-0.4, -0.4, 0.0))
+        req.goal = PoseStamped()
+        req.goal.header.frame_id = frame
+        req.goal.pose = cv.pose2d_to_pose(Pose2D(*goal_xy, 0.0))
+        req.tolerance = 0.1
+        fut = client.call_async(req)
+        assert wait_for(fut.done, 20)
+        return fut.result().plan
+    assert len(call((0.3, -0.4)).poses) == 0            # no map yet: empty plan, node up
+    sem, grid, geo = _semantic_inputs()
+    ros.node.create_publisher(Image, 'semantic_map', LATCHED_QOS).publish(sem)
+    ros.node.create_publisher(OccupancyGrid, 'map', LATCHED_QOS).publish(grid)
+    ros.node.create_publisher(Odometry, 'odom', 10)
+    plan = None
+
+    def planned():
+        nonlocal plan
+        plan = call((0.3, -0.4))
+        return len(plan.poses) > 1
+    assert wait_for(planned, 30, period_s=0.5), proc.log()[-2000:]
+    end = plan.poses[-1].pose.position
+    assert abs(end.x - 0.3) < 0.15 and abs(end.y + 0.4) < 0.15 and plan.header.frame_id == 'map'
+    assert len(call((0.3, -0.4), frame='world').poses) == 0   # unknown frame refused
+    assert "frame_id 'world'" in proc.log() and proc.popen.poll() is None
+
+
+def test_bringup_runs_everything_in_one_process(ros, launcher):
+    import json
+    from std_msgs.msg import String
+    from goal_ros.nodes.sim_node import RESULTS_QOS
+    results = []
+    ros.node.create_subscription(String, 'episode/result', lambda m: results.append(
+        json.loads(m.data)), RESULTS_QOS)
+    args = [f'-p sim_node:{o}' for o in TINY_SIM + ['max_steps:=8']]
+    args += [f'-p {n}:{o}' for n, items in FAST_NODES.items() for o in items]
+    launcher.params = ''
+    proc = launcher.start('bringup', extra=' '.join(args).split())
+    assert wait_for(lambda: results, 150), proc.log()[-3000:]
+    assert results[0]['steps'] <= 8
+    proc.popen.send_signal(signal.SIGINT)
+    assert proc.popen.wait(timeout=30) == 0
