@@ -29,6 +29,10 @@ def atomic_path(target: PathLike, suffix: str = '') -> Iterator[Path]:
                                dir=target.parent)
     os.close(fd)
     tmp_path = Path(tmp)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp makes 0600; give what open() would
+
     try:
         yield tmp_path
         with open(tmp_path, 'rb') as fh:
