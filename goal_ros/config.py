@@ -12,6 +12,10 @@ from typing import Tuple
 from goal_core.agent.config import GoalUpdateConfig, PolicyConfig
 from goal_core.perception.config import MappingConfig, ProjectionConfig
 from goal_core.planning.config import PlannerConfig
+from goal_core.embodiment import AgentConfig, CameraConfig
+
+_CAMERA = CameraConfig()  # defaults come from the robot body, defined once
+_AGENT = AgentConfig()
 
 
 @dataclass(frozen=True)
@@ -40,7 +44,7 @@ class MappingNodeConfig:
     map_frame: str = 'map'
     pose_frames: Tuple[str, ...] = ('map', 'odom')
     pose_source: str = 'odom'
-    camera_height_m: float = 0.88
+    camera_height_m: float = _CAMERA.height_m
     camera_tilt_deg: float = 0.0
     publish_period_s: float = 0.0
     max_published_points: int = 0
@@ -187,11 +191,11 @@ class SimNodeConfig:
     n_episodes: int = 1
     episode_seed: int = 0
     target: str = ''
-    max_steps: int = 500
-    success_distance_m: float = 1.0
-    width: int = 640
-    height: int = 480
-    hfov_deg: float = 79.0
+    max_steps: int = _AGENT.max_steps
+    success_distance_m: float = _AGENT.success_distance_m
+    width: int = _CAMERA.width
+    height: int = _CAMERA.height
+    hfov_deg: float = _CAMERA.hfov_deg
     depth_encoding: str = '32FC1'
     action_timeout_s: float = 60.0
     step_period_s: float = 0.5

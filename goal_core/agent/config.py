@@ -6,6 +6,9 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from goal_core.planning.config import PlannerConfig
+from goal_core.embodiment import CameraConfig
+
+_CAMERA = CameraConfig()  # defaults come from the robot body, defined once
 
 
 @dataclass(frozen=True)
@@ -81,4 +84,4 @@ class ObjectNavConfig:
     forget_target_radius_cells: int = 10
     field_refresh_steps: int = 10
     blind_zone_m: float = 1.45
-    camera_hfov_deg: float = 79.0
+    camera_hfov_deg: float = _CAMERA.hfov_deg

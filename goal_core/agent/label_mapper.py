@@ -17,6 +17,9 @@ from goal_core.categories import CategorySet, get_category_set
 from goal_core.geometry import CameraIntrinsics
 from goal_core.maps import (FIRST_CATEGORY_CHANNEL, FREE_CHANNEL, OBSTACLE_CHANNEL, MapGeometry,
                             SemanticMap)
+from goal_core.embodiment import CameraConfig
+
+_CAMERA = CameraConfig()  # defaults come from the robot body, defined once
 
 
 @dataclass(frozen=True)
@@ -33,7 +36,7 @@ class LabelMapperConfig:
     floor_max_z_m: float = 0.15
     obstacle_min_z_m: float = 0.1
     obstacle_max_z_m: float = 1.5
-    max_depth_m: float = 5.0
+    max_depth_m: float = _CAMERA.max_depth_m
 
 
 class LabelMapper:

@@ -15,16 +15,19 @@ import numpy as np
 
 from goal_core.geometry import Pose2D
 from goal_core.maps import OBSTACLE_CHANNEL, SemanticMap
+from goal_core.embodiment import CameraConfig
+
+_CAMERA = CameraConfig()  # defaults come from the robot body, defined once
 
 
 @dataclass(frozen=True)
 class VisibilityConfig:
-    hfov_deg: float = 79.0
-    range_m: float = 5.0
+    hfov_deg: float = _CAMERA.hfov_deg
+    range_m: float = _CAMERA.max_depth_m
     floor_min_m: float = 1.4
     ray_spacing_deg: float = 0.25
     step_cells: float = 0.5
-    occluder_min_top_m: float = 0.88
+    occluder_min_top_m: float = _CAMERA.height_m
 
 
 def visible_evidence(truth: SemanticMap, pose: Pose2D,

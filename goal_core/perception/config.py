@@ -7,6 +7,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Tuple
+from goal_core.embodiment import CameraConfig
+
+_CAMERA = CameraConfig()  # defaults come from the robot body, defined once
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,7 @@ class MappingConfig:
 
     voxel_size_m: float = 0.05
     min_depth_m: float = 0.5
-    max_depth_m: float = 5.0
+    max_depth_m: float = _CAMERA.max_depth_m
     pixel_stride: int = 2
     min_height_m: float = -0.5
     max_height_m: float = 3.5

@@ -6,6 +6,9 @@ YAML files and ROS parameters mirror these fields one to one (``goal_core.config
 from __future__ import annotations
 
 from dataclasses import dataclass
+from goal_core.embodiment import AgentConfig
+
+_AGENT = AgentConfig()  # defaults come from the robot body, defined once
 
 
 @dataclass(frozen=True)
@@ -37,7 +40,7 @@ class PlannerConfig:
         heading_slowdown_deg: linear speed falls to 0 at this heading error.
     """
 
-    agent_radius_m: float = 0.18
+    agent_radius_m: float = _AGENT.radius_m
     inflation_margin_m: float = 0.05
     obstacle_threshold: float = 0.5
     objects_are_obstacles: bool = True

@@ -11,6 +11,8 @@ from typing import Tuple
 from goal_core.embodiment import AgentConfig, CameraConfig
 from goal_core.maps import CELL_SIZE_M
 
+_AGENT = AgentConfig()  # defaults come from the robot body, defined once
+
 
 @dataclass(frozen=True)
 class HouseConfig:
@@ -36,7 +38,7 @@ class HouseConfig:
     door_keepout_depth_m: float = 0.9   # kept free of objects on both sides of a door
     extra_door_prob: float = 0.3        # loops between rooms that need no door
     object_density: float = 1.0         # multiplies the chance of every optional object
-    agent_radius_m: float = 0.18        # rooms stay navigable for this radius
+    agent_radius_m: float = _AGENT.radius_m  # rooms stay navigable for this radius
     max_layout_attempts: int = 60
 
 
