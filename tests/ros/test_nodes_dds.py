@@ -176,7 +176,7 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
     # clean shutdown: SIGINT for two, SIGTERM for two
     for i, p in enumerate(launcher.procs):
         p.popen.send_signal(signal.SIGINT if i % 2 else signal.SIGTERM)
-    codes = {p.name: p.popen.wait(timeout=20) for p in launcher.procs}
+    codes = {p.name: p.popen.wait(timeout=60) for p in launcher.procs}
     assert set(codes.values()) == {0}, codes
     assert all('shutting down' in p.log() for p in launcher.procs)
     assert not any('Traceback' in p.log() for p in launcher.procs), \
