@@ -106,13 +106,18 @@ def traversible(occupied, known, cfg, agent_cell, resolution_m, collision_mask=N
                                       agent_cell=agent_cell, resolution_m=resolution_m)
 
 
-def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, occupied):
+def wall_mask(semantic, cfg) -> np.ndarray:
+    """(H, W) bool obstacle cells of a semantic map that belong to no object category."""
+    from goal_core.planning.traversible import wall_mask as core_wall_mask
+    return core_wall_mask(semantic, cfg)
+
+
+def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls):
     """``PlanResult``; a degenerate field (scikit-fmm finds no goal boundary) plans again
-    without the FMM crop, then turns in place."""
-    import inspect
+    without the FMM crop, then turns in place. ``walls``: (H, W) bool cells goal regions
+    do not grow across (obstacles that are not objects; None: no such limit)."""
     from goal_core.planning.planner import plan_step as core_plan_step
-    names = inspect.signature(core_plan_step).parameters
-    extra = {k: occupied for k in ('walls', 'occupied') if k in names}
+    extra = {'walls': walls}
     try:
         return core_plan_step(trav, goal_mask, pose, geometry, cfg,
                               goal_is_target=goal_is_target, focus=focus, **extra)

@@ -23,6 +23,12 @@ class Grids:
     free: np.ndarray
     traversible: np.ndarray
     agent_cell: Cell
+    walls: Optional[np.ndarray] = None   # obstacles that are not objects (None: use occupied)
+
+    @property
+    def goal_walls(self) -> np.ndarray:
+        """What goal regions may not grow across: ``walls`` when known, else ``occupied``."""
+        return self.occupied if self.walls is None else self.walls
 
 
 def grids_from_values(values: np.ndarray, geometry: MapGeometry, pose, cfg,
@@ -84,11 +90,8 @@ def full_path(g: Grids, goal_mask: np.ndarray, cfg, max_cells: int = 4000) -> np
     """(K, 2) world metres from the agent down the geodesic field to the goal."""
     from goal_core.planning.local import descend
     from goal_core.planning.planner import distance_field
-    import inspect
-    names = inspect.signature(distance_field).parameters
-    extra = {k: g.occupied for k in ('walls', 'occupied') if k in names}
     try:
-        field = distance_field(g.traversible, goal_mask, g.geometry, cfg, **extra)
+        field = distance_field(g.traversible, goal_mask, g.geometry, cfg)
         cells = descend(field, g.agent_cell, max_cells)
     except ValueError:  # no goal boundary scikit-fmm can march from
         cells = np.asarray([g.agent_cell])

@@ -217,6 +217,7 @@ class PlannerNode(ImagineClientMixin, Node):
         arrays = cv.grid_to_arrays(grid)
         smap = cv.image_to_semantic_map(sem, arrays.geometry, self.categories)
         g = self._grids(arrays.values, arrays.geometry, pose)
+        g.walls = core.wall_mask(smap, cfg.planner) & g.occupied
         if not g.known.any() or not g.geometry.contains(*g.geometry.world_to_cell(pose.x, pose.y)):
             return self._turn(stamp, 'nothing mapped around the robot yet')
         target = smap.category(self.goal) > cfg.policy.target_threshold
@@ -277,7 +278,7 @@ class PlannerNode(ImagineClientMixin, Node):
 
     def _plan(self, g, pose, goal_mask, is_target: bool):
         return core.plan_step(g.traversible, goal_mask, pose, g.geometry,
-                              self.params.config.planner, is_target, g.known, g.occupied)
+                              self.params.config.planner, is_target, g.known, g.goal_walls)
 
     def _act(self, stamp, g, pose, goal_mask, is_target: bool, mode: str, result=None) -> None:
         cfg = self.params.config

@@ -90,3 +90,38 @@ def test_every_node_module_has_main():
         assert callable(importlib.import_module(f'goal_ros.nodes.{n}_node').main)
     from goal_ros import bringup
     assert callable(bringup.main)
+
+
+def test_planner_stops_beside_a_target_across_other_furniture():
+    """The stop region grows across object cells (a counter in front of the target) but
+    not across walls: the node derives ``walls`` from the semantic map, not from every
+    occupied cell."""
+    from goal_core.planning.config import PlannerConfig
+    from goal_ros import core
+    cats = get_category_set('hm3d6')
+    geo = MapGeometry(60, 60)
+    sm = SemanticMap.empty(geo, cats)
+    target, other = cats.channel('bed'), cats.channel('sofa')
+    sm.data[target, 25:36, 10:15] = 1.0          # the target
+    sm.data[other, 5:56, 15:20] = 1.0            # a long sofa right in front of it
+    sm.data[1] = sm.data[2:].max(axis=0)         # obstacle channel: every object cell
+    sm.data[0] = (sm.data[1] == 0).astype(np.float32)
+    values = np.where(sm.data[1] > 0, 100, 0).astype(np.int8)
+    pose = Pose2D(*geo.cell_to_world(30, 30), 0.0)   # 0.8 m from the bed, beyond the sofa
+    cfg = PlannerConfig()
+    g = pl.grids_from_values(values, geo, pose, cfg)
+    goal = sm.data[target] > 0
+    assert g.walls is None and g.goal_walls is g.occupied
+    blocked = core.plan_step(g.traversible, goal, pose, geo, cfg, True, g.known, g.goal_walls)
+    assert not blocked.stop                      # every occupied cell counted as a wall
+    g.walls = core.wall_mask(sm, cfg) & g.occupied
+    assert not g.walls.any()                     # only furniture here, no walls
+    result = core.plan_step(g.traversible, goal, pose, geo, cfg, True, g.known, g.goal_walls)
+    assert result.stop
+    sm.data[1, :, 21] = 1.0                      # a real wall between the sofa and the robot
+    values[:, 21] = 100
+    g = pl.grids_from_values(values, geo, pose, cfg)
+    g.walls = core.wall_mask(sm, cfg) & g.occupied
+    assert g.walls[:, 21].all()
+    assert not core.plan_step(g.traversible, goal, pose, geo, cfg, True, g.known,
+                              g.goal_walls).stop
