@@ -8,7 +8,9 @@ overall: the median distance from the waypoint to the nearest true cell of the t
 counts as a miss), the confident rate, the same for the plain argmax whatever its
 value ("argmax", i.e. without the confidence threshold) and the AUROC of the target channel over the
 unobserved cells of the house. Methods: GOAL, GOAL w/o LLM, independent coupling (the
-shipped checkpoints that exist) and the prior field alone.
+shipped checkpoints that exist) and the prior field alone; plus the yardstick
+``random_in_house`` (a random unobserved cell of the *true* house: it knows the house's
+extent, so it is a reference for "somewhere in the house", not a method).
 
     .venv/bin/python benchmarks/imagination_quality.py --houses 20 --n-steps 32
     .venv/bin/python benchmarks/imagination_quality.py --steps-sweep 1,2,4,8,16,32,96 --methods goal
@@ -29,6 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from goal_core.maps import FIRST_CATEGORY_CHANNEL, SemanticMap  # noqa: E402
 
+REFERENCE = 'random_in_house'   # yardstick: a random unobserved cell of the true house
+REFERENCE_SEED = 20261213
 MODELS = {'goal': 'models/imagination_goal.pt',
           'goal_no_llm': 'models/imagination_goal_no_llm.pt',
           'independent_coupling': 'models/imagination_independent.pt'}
@@ -66,6 +70,9 @@ def load_methods(names, n_steps: int):
         if name == 'prior_only':
             out[name] = PriorOnlyImaginer()
             continue
+        if name == REFERENCE:
+            out[name] = None
+            continue
         try:
             path = find_asset(MODELS[name])
         except FileNotFoundError:
@@ -95,6 +102,9 @@ def evaluate(dataset, methods, n_steps: int, max_samples: int = None):
             continue
         for name, m in methods.items():
             imagined = None
+            if name == REFERENCE:
+                rows.extend(_reference_rows(i, targets, cats, full, house, res))
+                continue
             for k in targets:
                 ch = FIRST_CATEGORY_CHANNEL + k
                 t0 = time.monotonic()
@@ -114,12 +124,30 @@ def evaluate(dataset, methods, n_steps: int, max_samples: int = None):
                 ok = top >= thr and top > 0
                 d_forced = nearest_distance_m(cell, full[ch], res) if top > 0 else None
                 d = d_forced if ok else None
-                rows.append({'method': name, 'category': cats.names[k], 'dist_m': d,
+                rows.append({'method': name, 'sample': i, 'category': cats.names[k], 'dist_m': d,
                              'top': top,
                              'dist_forced_m': d_forced,
                              'hit1': bool(ok and d <= 1.0), 'hit2': bool(ok and d <= 2.0),
                              'auroc': auroc(prob[house], full[ch][house])})
     return rows, {k: float(np.mean(v)) for k, v in timing.items()}
+
+
+def _reference_rows(i, targets, cats, full, house, res):
+    """A uniformly random unobserved cell of the TRUE house (seeded by the sample index).
+
+    Not a method (it knows the house's extent): a yardstick for how much better than
+    'somewhere in the house' a proposal is. Its target channel is flat, so AUROC = 0.5."""
+    rng = np.random.default_rng([REFERENCE_SEED, i])
+    cells = np.argwhere(house)
+    out = []
+    for k in targets:
+        ch = FIRST_CATEGORY_CHANNEL + k
+        cell = tuple(cells[rng.integers(len(cells))])
+        d = nearest_distance_m(cell, full[ch], res)
+        out.append({'method': REFERENCE, 'sample': i, 'category': cats.names[k], 'dist_m': d,
+                    'top': 1.0,
+                    'dist_forced_m': d, 'hit1': d <= 1.0, 'hit2': d <= 2.0, 'auroc': 0.5})
+    return out
 
 
 def summarise(rows, key=None):
@@ -133,6 +161,8 @@ def summarise(rows, key=None):
         df = [r['dist_forced_m'] for r in rs if r['dist_forced_m'] is not None]
         out[g] = {'n': len(rs), 'median_dist_m': float(np.median(ds)) if ds else float('nan'),
                   'median_forced_m': float(np.median(df)) if df else float('nan'),
+                  'hit1_forced': float(np.mean([(r['dist_forced_m'] is not None
+                                                 and r['dist_forced_m'] <= 1.0) for r in rs])),
                   'hit2_forced': float(np.mean([(r['dist_forced_m'] is not None
                                                  and r['dist_forced_m'] <= 2.0) for r in rs])),
                   'hit1': float(np.mean([r['hit1'] for r in rs])),
@@ -147,6 +177,8 @@ def calibration(rows, thresholds=(0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)):
     among those (tune on VAL seeds only)."""
     lines = ['| method | threshold | confident | hit@2m among confident |', '|---|---|---|---|']
     for m in sorted({r['method'] for r in rows}):
+        if m == REFERENCE:
+            continue
         rs = [r for r in rows if r['method'] == m and r['dist_forced_m'] is not None]
         for t in thresholds:
             conf = [r for r in rs if r['top'] >= t]
@@ -155,15 +187,59 @@ def calibration(rows, thresholds=(0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)):
     return '\n'.join(lines)
 
 
+def _forced_hit(r, metres):
+    return r['dist_forced_m'] is not None and r['dist_forced_m'] <= metres
+
+
+PAIRED_METRICS = {
+    'argmax hit@1m': lambda r: float(_forced_hit(r, 1.0)),
+    'argmax hit@2m': lambda r: float(_forced_hit(r, 2.0)),
+    'hit@2m (thresholded)': lambda r: float(r['hit2']),
+    'AUROC': lambda r: r['auroc'],
+}
+
+
+def paired_differences(rows, methods, baseline='prior_only', reps=2000, seed=0):
+    """Method minus baseline on the same (map, category) pairs, with a 95% bootstrap CI that
+    resamples whole maps (pairs of one map are not independent)."""
+    by = defaultdict(dict)
+    for r in rows:
+        by[r['method']][(r['sample'], r['category'])] = r
+    lines = ['| method | metric | method | prior field | difference [95% CI] |',
+             '|---|---|---|---|---|']
+    rng = np.random.default_rng(seed)
+    for m in methods:
+        if m not in by or baseline not in by:
+            continue
+        keys = sorted(set(by[m]) & set(by[baseline]))
+        samples = np.array([k[0] for k in keys])
+        maps = np.unique(samples)
+        for name, fn in PAIRED_METRICS.items():
+            a = np.array([fn(by[m][k]) for k in keys], float)
+            b = np.array([fn(by[baseline][k]) for k in keys], float)
+            ok = ~(np.isnan(a) | np.isnan(b))
+            a, b, smp = a[ok], b[ok], samples[ok]
+            per_map = {s: np.flatnonzero(smp == s) for s in maps}
+            diffs = []
+            for _ in range(reps):
+                idx = np.concatenate([per_map[s] for s in rng.choice(maps, len(maps))])
+                diffs.append(a[idx].mean() - b[idx].mean())
+            lo, hi = np.percentile(diffs, [2.5, 97.5])
+            lines.append(f'| {m} | {name} | {a.mean():.3f} | {b.mean():.3f} | '
+                         f'{a.mean() - b.mean():+.3f} [{lo:+.3f}, {hi:+.3f}] |')
+    return '\n'.join(lines)
+
+
 def markdown(summary, title):
     lines = [f'### {title}', '',
              '| method | group | pairs | median dist (m) | hit@1m | hit@2m | confident | '
-             'AUROC | argmax median (m) | argmax hit@2m |',
-             '|---|---|---|---|---|---|---|---|---|---|']
+             'AUROC | argmax median (m) | argmax hit@1m | argmax hit@2m |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     for (m, g), s in sorted(summary.items(), key=lambda kv: (kv[0][1] != 'all', kv[0][1], kv[0][0])):
         lines.append(f"| {m} | {g} | {s['n']} | {s['median_dist_m']:.2f} | {s['hit1']:.3f} | "
                      f"{s['hit2']:.3f} | {s['confident']:.2f} | {s['auroc']:.3f} | "
-                     f"{s['median_forced_m']:.2f} | {s['hit2_forced']:.3f} |")
+                     f"{s['median_forced_m']:.2f} | {s['hit1_forced']:.3f} | "
+                     f"{s['hit2_forced']:.3f} |")
     return '\n'.join(lines)
 
 
@@ -174,7 +250,8 @@ def main(argv=None) -> int:
     ap.add_argument('--houses', type=int, default=20)
     ap.add_argument('--samples-per-house', type=int, default=2)
     ap.add_argument('--max-samples', type=int, default=None)
-    ap.add_argument('--methods', default='goal,goal_no_llm,independent_coupling,prior_only')
+    ap.add_argument('--methods',
+                    default='goal,goal_no_llm,independent_coupling,prior_only,' + REFERENCE)
     ap.add_argument('--n-steps', type=int, default=32)
     ap.add_argument('--steps-sweep', default='', help='e.g. 1,2,4,8,16,32,96 (overall only)')
     ap.add_argument('--json', help='write all numbers here')
@@ -216,6 +293,9 @@ def main(argv=None) -> int:
         print(markdown(overall, 'overall'))
         print()
         print(markdown(per_cat, 'per category'))
+        if 'prior_only' in names:
+            print('\n### against the prior field (paired bootstrap over maps)\n')
+            print(paired_differences(rows, [m for m in names if m != 'prior_only']))
         if args.calibrate:
             print('\n### threshold calibration\n')
             print(calibration(rows))

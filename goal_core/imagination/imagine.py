@@ -71,15 +71,19 @@ class Imaginer:
 
     @classmethod
     def from_checkpoint(cls, path=None, cfg: ImaginationConfig = None) -> 'Imaginer':
-        """Load our weights file, a training checkpoint or an official GOAL checkpoint."""
+        """Load our weights file, a training checkpoint or an official GOAL checkpoint.
+
+        Without ``cfg`` the file's training crop (``coupling.crop_expand``) and calibrated
+        ``waypoint_threshold`` are used; an official checkpoint gets the defaults."""
         if path is None:
             from goal_core.assets import find_asset
             path = find_asset(DEFAULT_MODEL)
         w = extract_state_dict(read_checkpoint(path), path)
-        kind, src_std = 'dependent', 1.0
+        kind, src_std, crop_expand = 'dependent', 1.0, ImaginationConfig().crop_expand
         if w.config:
             tcfg = from_dict(ImaginationTrainConfig, w.config)
             kind, src_std = tcfg.coupling.kind, tcfg.coupling.source_std
+            crop_expand = tcfg.coupling.crop_expand       # infer with the training crop
             dit_cfg = tcfg.model.dit_config(kind)
         else:
             dit_cfg = infer_dit_config(w.state_dict)
@@ -87,8 +91,10 @@ class Imaginer:
         model = build_model(dit_cfg)
         check_compatible(model, w.state_dict, path)
         model.load_state_dict({k: v.float() for k, v in w.state_dict.items()})
-        if cfg is None and 'waypoint_threshold' in w.meta:   # calibrated on val seeds
-            cfg = ImaginationConfig(waypoint_threshold=float(w.meta['waypoint_threshold']))
+        if cfg is None:
+            cfg = ImaginationConfig(crop_expand=crop_expand)
+            if 'waypoint_threshold' in w.meta:                # calibrated on val seeds
+                cfg.waypoint_threshold = float(w.meta['waypoint_threshold'])
         return cls(model, cfg, kind, src_std, name=w.meta.get('name', str(path)))
 
     def _velocity(self, cond):

@@ -5,7 +5,7 @@ import torch
 
 from goal_core.imagination.checkpoint import (CheckpointError, infer_dit_config, load_into,
                                               save_weights)
-from goal_core.imagination.dit import DiT, model_config
+from goal_core.imagination.dit import DiT, build_model, model_config
 from goal_core.imagination.imagine import Imaginer
 
 
@@ -75,3 +75,18 @@ def test_infer_config_and_shipped_file_roundtrip(tmp_path):
     assert im.cfg.waypoint_threshold == 0.12 and im.name == 'x'
     w = im.model.state_dict()['blocks.0.attn.qkv.weight']
     assert torch.allclose(w, src.state_dict()['blocks.0.attn.qkv.weight'].half().float())
+
+
+def test_shipped_file_carries_its_crop_and_threshold(tmp_path):
+    from goal_core.config import to_dict
+    from goal_core.imagination.config import ImaginationConfig, ImaginationTrainConfig
+    cfg = ImaginationTrainConfig()
+    cfg.model.name = 'DiT-tiny/8-32'
+    cfg.coupling.crop_expand = 3.0
+    src = build_model(cfg.model.dit_config('dependent'))
+    save_weights(tmp_path / 'w.pt', src.state_dict(), config=to_dict(cfg), half=True,
+                 meta={'waypoint_threshold': 0.2})
+    im = Imaginer.from_checkpoint(tmp_path / 'w.pt')
+    assert im.cfg.crop_expand == 3.0 and im.cfg.waypoint_threshold == 0.2
+    im = Imaginer.from_checkpoint(tmp_path / 'w.pt', ImaginationConfig())   # explicit wins
+    assert im.cfg.crop_expand == 1.4 and im.cfg.waypoint_threshold == 0.3
