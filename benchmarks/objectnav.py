@@ -135,6 +135,7 @@ def report(run_dir: Path, policies, args, skipped) -> str:
             f'confidence threshold {args.confidence_threshold} (None = the imaginer\'s flag).\n')
     if skipped:
         head += f'\nSkipped (weights not shipped): {", ".join(skipped)}.\n'
+    head += weights_line(run_dir)
     text = head + '\n' + results_table(by_policy) + '\n## SR by shortest-path length\n\n' + \
         difficulty_table(by_policy) + '\n## Loop speed (ms per agent step)\n\n' + \
         speed_table(by_policy)
@@ -148,6 +149,16 @@ def report(run_dir: Path, policies, args, skipped) -> str:
     atomic_write_text(out, text)
     atomic_write_text(run_dir / 'summary.md', text)
     return text + f'\n(written to {out})\n'
+
+
+def weights_line(run_dir: Path) -> str:
+    """The imagination weights this run used (its pinned copies), by SHA-256 prefix."""
+    import hashlib
+    files = sorted((run_dir / 'weights').glob('*.pt'))
+    if not files:
+        return ''
+    items = [f'`{f.name}` {hashlib.sha256(f.read_bytes()).hexdigest()[:12]}' for f in files]
+    return '\nImagination weights (pinned copies, SHA-256 prefix): ' + ', '.join(items) + '.\n'
 
 
 def verdict(by_policy) -> str:
