@@ -150,6 +150,11 @@ def _reference_rows(i, targets, cats, full, house, res):
     return out
 
 
+def _forced_hit(r, metres) -> bool:
+    """The argmax waypoint (whatever its value) lies within ``metres`` of the target."""
+    return r['dist_forced_m'] is not None and r['dist_forced_m'] <= metres
+
+
 def summarise(rows, key=None):
     groups = defaultdict(list)
     for r in rows:
@@ -161,10 +166,8 @@ def summarise(rows, key=None):
         df = [r['dist_forced_m'] for r in rs if r['dist_forced_m'] is not None]
         out[g] = {'n': len(rs), 'median_dist_m': float(np.median(ds)) if ds else float('nan'),
                   'median_forced_m': float(np.median(df)) if df else float('nan'),
-                  'hit1_forced': float(np.mean([(r['dist_forced_m'] is not None
-                                                 and r['dist_forced_m'] <= 1.0) for r in rs])),
-                  'hit2_forced': float(np.mean([(r['dist_forced_m'] is not None
-                                                 and r['dist_forced_m'] <= 2.0) for r in rs])),
+                  'hit1_forced': float(np.mean([_forced_hit(r, 1.0) for r in rs])),
+                  'hit2_forced': float(np.mean([_forced_hit(r, 2.0) for r in rs])),
                   'hit1': float(np.mean([r['hit1'] for r in rs])),
                   'hit2': float(np.mean([r['hit2'] for r in rs])),
                   'confident': len(ds) / len(rs),
@@ -185,10 +188,6 @@ def calibration(rows, thresholds=(0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)):
             prec = np.mean([r['dist_forced_m'] <= 2.0 for r in conf]) if conf else float('nan')
             lines.append(f'| {m} | {t} | {len(conf) / max(1, len(rs)):.2f} | {prec:.3f} |')
     return '\n'.join(lines)
-
-
-def _forced_hit(r, metres):
-    return r['dist_forced_m'] is not None and r['dist_forced_m'] <= metres
 
 
 PAIRED_METRICS = {

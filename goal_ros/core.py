@@ -117,15 +117,14 @@ def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls
     without the FMM crop, then turns in place. ``walls``: (H, W) bool cells goal regions
     do not grow across (obstacles that are not objects; None: no such limit)."""
     from goal_core.planning.planner import plan_step as core_plan_step
-    extra = {'walls': walls}
     try:
         return core_plan_step(trav, goal_mask, pose, geometry, cfg,
-                              goal_is_target=goal_is_target, focus=focus, **extra)
+                              goal_is_target=goal_is_target, focus=focus, walls=walls)
     except ValueError as exc:
         logger.warning('plan_step failed (%s); planning without the crop', exc)
     try:
         return core_plan_step(trav, goal_mask, pose, geometry, cfg,
-                              goal_is_target=goal_is_target, focus=None, **extra)
+                              goal_is_target=goal_is_target, focus=None, walls=walls)
     except ValueError:
         from goal_core.planning.actions import VelocityCommand
         from goal_core.planning.local import ShortTermGoal
