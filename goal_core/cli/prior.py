@@ -4,12 +4,14 @@
 ``goal prior query --categories chair,table,bed --out my_prior.json`` asks an
 OpenAI-compatible endpoint (``--url``/``--model``/``--api-key`` or the environment
 variables ``GOAL_LLM_URL``, ``GOAL_LLM_MODEL``, ``GOAL_LLM_API_KEY``; ``OPENAI_BASE_URL``,
-``OPENAI_MODEL``, ``OPENAI_API_KEY`` are read as fall-backs).
+``OPENAI_MODEL``, ``OPENAI_API_KEY`` are read as fall-backs). Answers are saved to
+``OUT.partial.json`` as they arrive; after a failure, the same command resumes from them.
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 
 def register(subparsers) -> None:
@@ -99,10 +101,15 @@ def run_query(args) -> int:
     cats = ([c.strip() for c in args.categories.split(',') if c.strip()] if args.categories
             else list(get_category_set(args.category_set).names))
     ep = Endpoint(url, model, key, timeout_s=args.timeout)
+    partial = Path(f'{args.out}.partial.json')     # answers so far: a re-run resumes from it
+    if partial.exists():
+        print(f'resuming from the answers saved in {partial}')
     try:
-        prior = query_prior(ep, cats, args.retries, progress=progress)
+        prior = query_prior(ep, cats, args.retries, progress=progress, partial_path=partial)
     except (PriorQueryError, ValueError) as exc:
-        raise SystemExit(f'goal prior query: {exc}')
+        kept = f' (answers so far kept in {partial}; rerun to resume)' if partial.exists() else ''
+        raise SystemExit(f'goal prior query: {exc}{kept}')
     save_prior(prior, args.out)
+    partial.unlink(missing_ok=True)
     print(f'wrote {args.out} ({len(cats)} categories, {model})')
     return 0
