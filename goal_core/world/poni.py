@@ -19,11 +19,19 @@ object cell when ``objects_are_obstacles`` (the default, like our generated maps
 furniture is an obstacle); object channels unchanged. Rows stay rows: PONI's row axis is
 Habitat's world z, mapped onto our +y (a mirror image of the Habitat scene, harmless for
 training).
+
+The files come from elsewhere and are not trusted. ``.pbz2`` samples are unpickled by a
+restricted unpickler that builds only numpy arrays/scalars and plain containers (anything
+else, e.g. a callable that would run code, is refused), after decompressing at most
+``MAX_SAMPLE_BYTES``. ``.h5`` datasets are checked (integer labels, each side at most
+``MAX_FLOOR_SIDE`` cells, at most ``MAX_FLOOR_CELLS`` cells, side arrays of the same shape)
+before anything is read. Every malformed file raises ``PoniFormatError``.
 """
 
 from __future__ import annotations
 
 import bz2
+import io
 import json
 import pickle
 from dataclasses import dataclass
@@ -38,6 +46,9 @@ from goal_core.maps import CELL_SIZE_M, MapGeometry, SemanticMap
 
 PONI_CHANNELS = 23
 PONI_MAP_CELLS = 480
+MAX_SAMPLE_BYTES = 64 << 20        # decompressed .pbz2 (PONI's are ~12 MB)
+MAX_FLOOR_SIDE = 4000              # cells per side of an .h5 floor map (200 m at 5 cm)
+MAX_FLOOR_CELLS = 9_000_000        # cells of an .h5 floor map (3000 x 3000)
 
 
 class PoniFormatError(ValueError):
@@ -81,29 +92,128 @@ def centred_geometry(height: int, width: int, resolution_m: float = CELL_SIZE_M)
                        resolution_m)
 
 
+def _np_reconstruct(cls, shape, dtype):
+    """``ndarray.__reduce__``'s constructor, for ndarray only; the real shape comes with the
+    data in ``__setstate__`` (which checks it against the bytes given)."""
+    if cls is not np.ndarray:
+        raise pickle.UnpicklingError(f'array subclass {cls!r} not allowed')
+    return _NP_MULTIARRAY._reconstruct(np.ndarray, (0,), dtype)
+
+
+try:
+    from numpy._core import multiarray as _NP_MULTIARRAY
+    from numpy._core import numeric as _NP_NUMERIC
+except ImportError:  # numpy < 2
+    from numpy.core import multiarray as _NP_MULTIARRAY
+    from numpy.core import numeric as _NP_NUMERIC
+
+_SAFE_GLOBALS = {}
+for _mod in ('numpy.core', 'numpy._core'):
+    _SAFE_GLOBALS[(f'{_mod}.multiarray', '_reconstruct')] = _np_reconstruct
+    _SAFE_GLOBALS[(f'{_mod}.multiarray', 'scalar')] = _NP_MULTIARRAY.scalar
+    _SAFE_GLOBALS[(f'{_mod}.numeric', '_frombuffer')] = _NP_NUMERIC._frombuffer
+_SAFE_GLOBALS.update({('numpy', 'ndarray'): np.ndarray, ('numpy', 'dtype'): np.dtype,
+                      ('_codecs', 'encode'): __import__('codecs').encode,
+                      ('builtins', 'set'): set, ('builtins', 'frozenset'): frozenset,
+                      ('builtins', 'bytearray'): bytearray, ('builtins', 'complex'): complex})
+
+
+class _SafeUnpickler(pickle.Unpickler):
+    """Builds numpy arrays/scalars and plain containers; refuses every other global."""
+
+    def find_class(self, module, name):
+        try:
+            return _SAFE_GLOBALS[(module, name)]
+        except KeyError:
+            raise pickle.UnpicklingError(f'{module}.{name} not allowed in a PONI sample '
+                                         '(only numpy arrays and plain containers)') from None
+
+
+def safe_unpickle(data: bytes):
+    """Unpickle ``data`` allowing only numpy arrays/scalars and plain containers."""
+    return _SafeUnpickler(io.BytesIO(data)).load()
+
+
+def _decompress_limited(path: Path, limit: int) -> bytes:
+    """bz2-decompress ``path``, refusing output beyond ``limit`` bytes (a bomb stops early)."""
+    if path.stat().st_size > limit:
+        raise PoniFormatError(f'{path}: {path.stat().st_size} bytes compressed, more than '
+                              f'{limit}')
+    out, size = [], 0
+    dec = bz2.BZ2Decompressor()
+    with open(path, 'rb') as fh:
+        while True:
+            if dec.eof:          # multi-stream files: a new decompressor for the rest
+                rest = dec.unused_data
+                dec = bz2.BZ2Decompressor()
+                if not rest and not (rest := fh.read(1 << 20)):
+                    break
+                chunk = dec.decompress(rest, max_length=limit + 1 - size)
+            elif dec.needs_input:
+                data = fh.read(1 << 20)
+                if not data:
+                    raise EOFError('compressed data ended before the end-of-stream marker')
+                chunk = dec.decompress(data, max_length=limit + 1 - size)
+            else:
+                chunk = dec.decompress(b'', max_length=limit + 1 - size)
+            size += len(chunk)
+            if size > limit:
+                raise PoniFormatError(f'{path}: decompresses to more than {limit} bytes')
+            out.append(chunk)
+    return b''.join(out)
+
+
+def _map_array(doc: Dict, key: str) -> np.ndarray:
+    v = doc[key]
+    if isinstance(v, np.ndarray) and v.dtype.kind in 'biuf':
+        return v
+    kind = v.dtype if isinstance(v, np.ndarray) else type(v).__name__
+    raise PoniFormatError(f'{key}: expected a bool/numeric array, got {kind}')
+
+
 def read_poni_sample(path, objects_are_obstacles: bool = True) -> PoniSample:
-    """Read one PONI ``.pbz2`` training sample."""
+    """Read one PONI ``.pbz2`` training sample (restricted unpickling, size-limited)."""
     path = Path(path)
     try:
-        with bz2.open(path, 'rb') as fh:
-            doc = pickle.load(fh)  # noqa: S301 -- PONI's format is a pickle; read trusted files only
-    except (OSError, EOFError, pickle.UnpicklingError) as exc:
+        doc = safe_unpickle(_decompress_limited(path, MAX_SAMPLE_BYTES))
+    except PoniFormatError:
+        raise
+    except pickle.UnpicklingError as exc:
+        raise PoniFormatError(f'{path}: {exc}') from None
+    except (OSError, EOFError, ValueError) as exc:
         raise PoniFormatError(f'{path}: not a bz2-compressed pickle: {exc}') from None
+    except Exception as exc:  # noqa: BLE001 -- a crafted pickle raises anything
+        raise PoniFormatError(f'{path}: not a PONI pickle ({type(exc).__name__}: {exc})') from None
     if not isinstance(doc, dict):
         raise PoniFormatError(f'{path}: expected a dict, got {type(doc).__name__}')
     for key in ('in_semmap', 'semmap'):
         if key not in doc:
             raise PoniFormatError(f'{path}: missing key {key!r}')
     try:
-        full = poni_to_semantic(doc['semmap'], objects_are_obstacles=objects_are_obstacles)
-        part = poni_to_semantic(doc['in_semmap'], objects_are_obstacles=objects_are_obstacles)
+        full_a, part_a = _map_array(doc, 'semmap'), _map_array(doc, 'in_semmap')
+        if full_a.shape != part_a.shape:
+            raise PoniFormatError(f'in_semmap {part_a.shape} and semmap {full_a.shape} must '
+                                  'have the same shape')
+        full = poni_to_semantic(full_a, objects_are_obstacles=objects_are_obstacles)
+        part = poni_to_semantic(part_a, objects_are_obstacles=objects_are_obstacles)
+        xyz, heading = doc.get('world_xyz'), doc.get('world_heading')
+        try:
+            xyz = None if xyz is None else np.asarray(xyz, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            raise PoniFormatError(f'world_xyz: expected 3 numbers, got {xyz!r:.80}') from None
+        try:
+            heading = None if heading is None else float(
+                np.asarray(heading, dtype=np.float64).reshape(()))
+        except (TypeError, ValueError):
+            raise PoniFormatError(f'world_heading: expected a number, got {heading!r:.80}') \
+                from None
     except PoniFormatError as exc:
         raise PoniFormatError(f'{path}: {exc}') from None
-    xyz = doc.get('world_xyz')
-    heading = doc.get('world_heading')
-    return PoniSample(part, full, str(doc.get('scene_name', path.parent.name)),
-                      None if xyz is None else np.asarray(xyz, dtype=np.float64),
-                      None if heading is None else float(np.asarray(heading).ravel()[0]))
+    except (MemoryError, TypeError, ValueError) as exc:
+        raise PoniFormatError(f'{path}: malformed maps ({type(exc).__name__}: {exc})') from None
+    name = doc.get('scene_name', path.parent.name)
+    return PoniSample(part, full, name if isinstance(name, str) else path.parent.name,
+                      xyz, heading)
 
 
 def write_poni_sample(path, in_semmap: np.ndarray, semmap: np.ndarray, scene_name: str = '',
@@ -130,26 +240,72 @@ def read_poni_h5(path, floor: Optional[str] = None, info_json=None,
     import h5py
     path = Path(path)
     scene = path.stem
-    with h5py.File(path, 'r') as f:
-        floors = sorted(k for k in f.keys() if isinstance(f[k], h5py.Group))
-        if not floors:
-            raise PoniFormatError(f'{path}: no floor groups')
-        floor = floors[0] if floor is None else str(floor)
-        if floor not in f:
-            raise PoniFormatError(f'{path}: no floor {floor!r}; floors: {", ".join(floors)}')
-        g = f[floor]
-        if 'map_semantic' not in g:
-            raise PoniFormatError(f'{path}: {floor}/map_semantic missing')
-        labels = np.asarray(g['map_semantic'], dtype=np.int64)
-        ids = {k: int(np.asarray(f[k])) for k in ('floor_sem_id', 'wall_sem_id') if k in f}
-        instances = np.asarray(g['map_instance']) if 'map_instance' in g else None
-        heights = np.asarray(g['map_heights'], np.float32) if 'map_heights' in g else None
-    if labels.ndim != 2:
-        raise PoniFormatError(f'{path}: {floor}/map_semantic must be 2-D, got {labels.shape}')
-    onehot = labels_to_onehot(labels, ids.get('floor_sem_id', 1), ids.get('wall_sem_id', 2))
-    geometry = _h5_geometry(labels.shape, scene, info_json or path.parent / 'semmap_GT_info.json')
-    return PoniFloorMap(poni_to_semantic(onehot, geometry, objects_are_obstacles), instances,
-                        heights, scene, floor)
+    try:
+        f = h5py.File(path, 'r')
+    except OSError as exc:
+        raise PoniFormatError(f'{path}: not an HDF5 file ({exc})') from None
+    try:
+        with f:
+            floors = sorted(k for k in f.keys() if isinstance(f[k], h5py.Group))
+            if not floors:
+                raise PoniFormatError(f'{path}: no floor groups')
+            floor = floors[0] if floor is None else str(floor)
+            if floor not in f:
+                raise PoniFormatError(f'{path}: no floor {floor!r}; floors: {", ".join(floors)}')
+            g = f[floor]
+            shape = _check_h5_labels(g, floor)
+            labels = np.asarray(g['map_semantic'], dtype=np.int64)
+            ids = {k: _h5_scalar(f, k) for k in ('floor_sem_id', 'wall_sem_id') if k in f}
+            instances = (np.asarray(_h5_side(g, 'map_instance', shape, floor))
+                         if 'map_instance' in g else None)
+            heights = (np.asarray(_h5_side(g, 'map_heights', shape, floor), np.float32)
+                       if 'map_heights' in g else None)
+            onehot = labels_to_onehot(labels, ids.get('floor_sem_id', 1),
+                                      ids.get('wall_sem_id', 2))
+            geometry = _h5_geometry(labels.shape, scene,
+                                    info_json or path.parent / 'semmap_GT_info.json')
+            semantic = poni_to_semantic(onehot, geometry, objects_are_obstacles)
+    except PoniFormatError as exc:
+        msg = str(exc)
+        raise PoniFormatError(msg if msg.startswith(str(path)) else f'{path}: {msg}') from None
+    except (OSError, KeyError, TypeError, ValueError, MemoryError) as exc:
+        raise PoniFormatError(f'{path}: malformed PONI floor map ({type(exc).__name__}: '
+                              f'{exc})') from None
+    return PoniFloorMap(semantic, instances, heights, scene, floor)
+
+
+def _check_h5_labels(g, floor: str):
+    """Shape of ``map_semantic``, checked (2-D, integer, within the size bounds) unread."""
+    import h5py
+    if 'map_semantic' not in g or not isinstance(g['map_semantic'], h5py.Dataset):
+        raise PoniFormatError(f'{floor}/map_semantic missing')
+    ds = g['map_semantic']
+    if len(ds.shape) != 2:
+        raise PoniFormatError(f'{floor}/map_semantic must be 2-D, got {ds.shape}')
+    if ds.dtype.kind not in 'iu':
+        raise PoniFormatError(f'{floor}/map_semantic must hold integer labels, got {ds.dtype}')
+    h, w = ds.shape
+    if max(h, w) > MAX_FLOOR_SIDE or h * w > MAX_FLOOR_CELLS:
+        raise PoniFormatError(f'{floor}/map_semantic of {h} x {w} cells is too large (at most '
+                              f'{MAX_FLOOR_SIDE} per side and {MAX_FLOOR_CELLS} in all)')
+    return ds.shape
+
+
+def _h5_side(g, key: str, shape, floor: str):
+    import h5py
+    ds = g[key]
+    if not isinstance(ds, h5py.Dataset) or ds.shape != shape or ds.dtype.kind not in 'biuf':
+        raise PoniFormatError(f'{floor}/{key}: expected a numeric {shape} array like '
+                              f'map_semantic, got {getattr(ds, "shape", "a group")}')
+    return ds
+
+
+def _h5_scalar(f, key: str) -> int:
+    import h5py
+    ds = f[key]
+    if not isinstance(ds, h5py.Dataset) or ds.size != 1 or ds.dtype.kind not in 'iu':
+        raise PoniFormatError(f'{key}: expected one integer')
+    return int(np.asarray(ds).reshape(()))
 
 
 def labels_to_onehot(labels: np.ndarray, floor_id: int = 1, wall_id: int = 2) -> np.ndarray:
