@@ -41,6 +41,8 @@ def _register_imagination(sub) -> None:
     p.add_argument('--steps', type=int, help='stop at this step (the schedule keeps train.steps)')
     p.add_argument('--fresh', action='store_true',
                    help='ignore an existing checkpoint in the run directory (it is overwritten)')
+    p.add_argument('--force', action='store_true',
+                   help='resume even though the checkpoint was made with another config')
     p.add_argument('--export', metavar='PT', help='after training write EMA weights (fp16) here')
     p.add_argument('--export-only', action='store_true',
                    help='do not train: export the EMA weights of the run\'s checkpoint')
@@ -86,8 +88,8 @@ def run_imagination(args) -> int:
     ckpt = Path(cfg.train.out_dir) / CKPT_NAME
     if ckpt.exists() and not args.fresh:
         try:
-            trainer.load(ckpt)
-        except CheckpointError as exc:
+            trainer.load(ckpt, force=args.force)
+        except (CheckpointError, ValueError) as exc:
             raise SystemExit(f'goal train imagination: {exc} (use --fresh to start over)')
         print(f'resumed from {ckpt} at step {trainer.step}')
     if not args.export_only:

@@ -30,6 +30,7 @@ from goal_core.imagination.coupling import interpolate, make_coupling, sample_ti
 from goal_core.imagination.data import BatchStream, make_batch
 from goal_core.imagination.dit import build_model, count_parameters
 from goal_core.imagination.optim import EMA, make_optimizer, make_scheduler
+from goal_core.training_io import check_resume_config, claim_run_dir
 
 logger = logging.getLogger(__name__)
 
@@ -142,11 +143,13 @@ class Trainer:
         atomic_save_with(path, lambda tmp: torch.save(st, tmp))
         return path
 
-    def load(self, path=None) -> None:
+    def load(self, path=None, force: bool = False) -> None:
         path = Path(path or self.out_dir / CKPT_NAME)
         st = read_checkpoint(path)
         if st.get('format') != 'goal-imagination-train-v1':
             raise CheckpointError(f'{path}: not a training checkpoint (no resumable state)')
+        check_resume_config(st.get('config'), to_dict(self.cfg), path, force,
+                            ignore=('train.out_dir',))
         self.model.load_state_dict(st['model'])
         self.ema.model.load_state_dict(st['ema_model'])
         self.ema.updates = int(st['ema_updates'])
@@ -167,6 +170,7 @@ class Trainer:
         total = steps if steps is not None else tr.steps
         metrics_path = self.out_dir / METRICS_NAME
         if self.rank == 0:
+            claim_run_dir(self.out_dir)      # one run per directory; killed saves' temps go
             _truncate_metrics(metrics_path, self.step)
         bar = progress(total=total, initial=self.step, desc='train') if progress else None
         history, t0 = [], time.monotonic()

@@ -37,6 +37,8 @@ def register_train(sub) -> None:
     p.add_argument('--init', default=None,
                    help='start from these weights (a fresh run only; ignored when resuming)')
     p.add_argument('--build-only', action='store_true', help='only render the clouds')
+    p.add_argument('--force', action='store_true',
+                   help='resume even though last.pt was made with another config')
     p.set_defaults(func=run_train)
 
 
@@ -67,7 +69,11 @@ def run_train(args) -> int:
                          checkpoint_every=args.checkpoint_every, threads=args.threads,
                          model=UNetConfig(base_channels=args.base_channels))
     trainer = SegTrainer(cfg, train, val, Path(args.work_dir))
-    if not trainer.resume() and args.init:
+    try:
+        resumed = trainer.resume(force=args.force)
+    except ValueError as exc:            # training_io.ResumeConfigError
+        raise SystemExit(f'goal train segmentation: {exc}')
+    if not resumed and args.init:
         trainer.init_from(Path(args.init))
     command = 'goal train segmentation ' + ' '.join(
         f'--{k.replace("_", "-")} {v}' for k, v in sorted(vars(args).items())

@@ -23,9 +23,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from goal_core.atomic import atomic_write_text
 from goal_core.config import to_dict
 from goal_core.perception.config import SegTrainConfig
+from goal_core.training_io import check_resume_config, claim_run_dir, trim_metrics
 from goal_core.perception.labels import IGNORE_LABEL, LABEL_NAMES, NUM_CLASSES
 from goal_core.perception.lovasz import lovasz_softmax
 from goal_core.perception.metrics import confusion_matrix, iou_from_confusion
@@ -138,14 +138,13 @@ class SegTrainer:
     def metrics_path(self) -> Path:
         return self.work_dir / 'metrics.jsonl'
 
-    def resume(self) -> bool:
-        """Load ``last.pt`` if it exists (and was made with the same config)."""
+    def resume(self, force: bool = False) -> bool:
+        """Load ``last.pt`` if it exists (and was made with the same config, or ``force``)."""
+        claim_run_dir(self.work_dir)         # one run per directory; killed saves' temps go
         if not self.last_path.exists():
             return False
         state = load_checkpoint(self.last_path)
-        if state.get('train_config') != to_dict(self.cfg):
-            raise ValueError(f'{self.last_path} was trained with another config; '
-                             'use a new work dir or delete it')
+        check_resume_config(state.get('train_config'), to_dict(self.cfg), self.last_path, force)
         self.model.load_state_dict(state['state_dict'])
         self.opt.load_state_dict(state['optimizer'])
         self.step = int(state['step'])
@@ -166,11 +165,7 @@ class SegTrainer:
         logger.info('initialised from %s (step %s)', path, state['meta'].get('step'))
 
     def _trim_metrics(self) -> None:
-        if not self.metrics_path.exists():
-            return
-        lines = [ln for ln in self.metrics_path.read_text().splitlines()
-                 if ln.strip() and json.loads(ln)['step'] <= self.step]
-        atomic_write_text(self.metrics_path, ''.join(ln + '\n' for ln in lines))
+        trim_metrics(self.metrics_path, self.step)      # tolerates a line torn by a kill
 
     def _log(self, record: dict) -> None:
         self.metrics_path.parent.mkdir(parents=True, exist_ok=True)
