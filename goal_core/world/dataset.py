@@ -9,17 +9,24 @@ Each shard holds ``meta`` (uint8 UTF-8 JSON: houses with map shape and origin, s
 house index, seed, sample index and mask kind), ``full_<j>`` (``np.packbits`` of house j's
 (C, H, W) bool map) and ``mask_<i>`` (``np.packbits`` of sample i's (H, W) bool visibility
 mask). The partial map is ``full & mask``. Every file is written atomically; a shard that
-exists with matching seeds is skipped on a rerun, so an interrupted build resumes.
+exists with matching seeds is skipped on a rerun, so an interrupted build resumes. The
+manifest records each shard's SHA-256; on resume a shard is kept only if it still matches
+(one the manifest has not recorded yet has every member's CRC checked), else it is rebuilt.
+One build owns a directory at a time (``goal_core.training_io.run_dir_lock``): a second,
+concurrent build is refused, so clearing a killed build's temporary files never touches
+the files of a live one.
 Sample ``k`` with mask kind ``m`` of house ``seed`` draws from
 ``default_rng([seed, k, MASK_KINDS.index(m)])``: the data do not depend on workers or sharding.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import multiprocessing as mp
 import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
@@ -31,6 +38,7 @@ from goal_core.config import from_dict, to_dict
 from goal_core.maps import MapGeometry, channel_names
 from goal_core.categories import get_category_set
 from goal_core.seeds import check_split
+from goal_core.training_io import RunDirBusy, run_dir_lock
 from goal_core.world.config import MASK_KINDS, DatasetConfig
 from goal_core.world.house import generate_house
 from goal_core.world.layout import LayoutError
@@ -105,13 +113,21 @@ def build_shard(path, seeds: Sequence[int], cfg: DatasetConfig) -> Dict:
             'houses': houses, 'samples': samples, 'skipped_seeds': skipped}
     arrays['meta'] = np.frombuffer(json.dumps(meta).encode('utf-8'), dtype=np.uint8)
     atomic_save_with(path, lambda p: np.savez_compressed(p, **arrays), suffix='.npz')
-    return _shard_entry(Path(path).name, meta)
+    return _shard_entry(Path(path), meta)
 
 
-def _shard_entry(name: str, meta: Dict) -> Dict:
-    return {'file': name, 'seeds': [meta['seeds'][0], meta['seeds'][-1]],
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, 'rb') as fh:
+        for block in iter(lambda: fh.read(1 << 20), b''):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _shard_entry(path: Path, meta: Dict, sha256: str = None) -> Dict:
+    return {'file': path.name, 'seeds': [meta['seeds'][0], meta['seeds'][-1]],
             'num_seeds': len(meta['seeds']), 'num_houses': len(meta['houses']),
-            'num_samples': len(meta['samples'])}
+            'num_samples': len(meta['samples']), 'sha256': sha256 or file_sha256(path)}
 
 
 def read_shard_meta(path) -> Dict:
@@ -153,16 +169,22 @@ def build_dataset(out_dir, seeds: Sequence[int], samples_per_house: int = None,
     if split is not None:
         check_split(seeds, split)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with run_dir_lock(out):  # one build per directory; a killed build's temp files go
+            return _build_locked(out, cfg, split, seeds, workers, progress)
+    except RunDirBusy as exc:
+        raise DatasetError(str(exc)) from None
+
+
+def _build_locked(out: Path, cfg: DatasetConfig, split, seeds: List[int], workers: int,
+                  progress) -> Dict:
     n = cfg.houses_per_shard
     chunks = [seeds[i:i + n] for i in range(0, len(seeds), n)]
-    manifest = _start_manifest(out, cfg, split, seeds)
-    for stale in list(out.glob('.shard_*')) + list(out.glob(f'.{MANIFEST}.*')):
-        stale.unlink()          # temp files of a killed build (one build per directory)
+    manifest, recorded = _start_manifest(out, cfg, split, seeds)
     entries: Dict[int, Dict] = {}
     todo = []
     for k, chunk in enumerate(chunks):
-        entry = _existing_shard(out / shard_name(k), chunk)
+        entry = _existing_shard(out / shard_name(k), chunk, recorded.get(shard_name(k)))
         if entry is not None:
             entries[k] = entry
         else:
@@ -195,10 +217,25 @@ def _run_jobs(jobs, workers: int):
         yield from pool.imap_unordered(_job, jobs)
 
 
-def _existing_shard(path: Path, chunk: List[int]) -> Optional[Dict]:
+def _existing_shard(path: Path, chunk: List[int], recorded: Optional[Dict]) -> Optional[Dict]:
+    """The manifest entry of a shard already on disk, or None to (re)build it: a shard that
+    no longer matches its recorded SHA-256, or (not recorded yet) has a member failing its
+    CRC, is rebuilt."""
     if not path.exists():
         return None
     try:
+        digest = file_sha256(path)
+        if recorded and recorded.get('sha256'):
+            if digest != recorded['sha256']:
+                logger.warning('%s does not match its checksum in the manifest; rebuilding',
+                               path)
+                return None
+        else:
+            with zipfile.ZipFile(path) as z:
+                bad = z.testzip()
+            if bad is not None:
+                logger.warning('%s: member %s is corrupt; rebuilding', path, bad)
+                return None
         meta = read_shard_meta(path)
     except Exception as exc:  # unreadable: rebuild it
         logger.warning('%s unreadable (%s); rebuilding', path, exc)
@@ -206,7 +243,7 @@ def _existing_shard(path: Path, chunk: List[int]) -> Optional[Dict]:
     if meta.get('seeds') != chunk:
         raise DatasetError(f'{path} holds seeds {meta.get("seeds", [])[:3]}..., expected '
                            f'{chunk[:3]}...; use a fresh output directory')
-    return _shard_entry(path.name, meta)
+    return _shard_entry(path, meta, digest)
 
 
 def _start_manifest(out: Path, cfg: DatasetConfig, split, seeds: List[int]) -> Dict:
@@ -222,14 +259,21 @@ def _start_manifest(out: Path, cfg: DatasetConfig, split, seeds: List[int]) -> D
                 'channels': list(channel_names(cats)), 'shards': [], 'num_samples': 0,
                 'complete': False}
     path = out / MANIFEST
+    recorded = {}
     if path.exists():
-        old = json.loads(path.read_text())
+        try:
+            old = json.loads(path.read_text())
+        except (ValueError, RecursionError) as exc:
+            raise DatasetError(f'{path}: unreadable manifest ({exc}); use a fresh output '
+                               'directory') from None
         for key in ('config', 'seeds', 'split', 'generator_version'):
             if old.get(key) != manifest[key]:
                 raise DatasetError(f'{out} was built with a different {key}; resume needs the '
                                    'same arguments, or use a fresh output directory')
+        recorded = {e['file']: e for e in old.get('shards', [])
+                    if isinstance(e, dict) and isinstance(e.get('file'), str)}
     atomic_write_json(path, manifest)
-    return manifest
+    return manifest, recorded
 
 
 def _write_manifest(out: Path, manifest: Dict, entries: Dict[int, Dict], n_shards: int) -> Dict:
