@@ -4,16 +4,26 @@
 (MCAP or sqlite3, bag version 9); ``BagPlayer`` publishes a bag's raw bytes in bag-time
 order like ``ros2 bag play`` (rate, loop, /clock, start offset, topic filter, remapping),
 offering the QoS each topic was recorded with.
+
+Bags from elsewhere are not trusted: a type name is resolved only within the installed
+message packages (``MESSAGE_PACKAGES``, plus those a sourced ROS distribution registers),
+never by importing a module the bag names; a topic of an unknown type is skipped with a
+warning; a corrupt chunk ends ``play()`` with a ``BagError``. The recorder never lets a
+failed write escape into the executor, and ``close()`` always writes ``metadata.yaml``
+(rosbags writes it only there), so a bag closed on SIGINT/SIGTERM/error is readable.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
+import logging
+import re
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Mapping, Sequence
+from typing import Dict, FrozenSet, List, Mapping, Sequence
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -45,17 +55,49 @@ LATCHED = {'goal_category', 'semantic_map', 'semantic_map/image', 'map', 'imagin
            'waypoint', 'plan', 'episode/result'}
 
 
+logger = logging.getLogger(__name__)
+
+# Message packages whose types a bag may name (ROS 2 common interfaces and rcl's own).
+MESSAGE_PACKAGES = frozenset({
+    'action_msgs', 'actionlib_msgs', 'builtin_interfaces', 'diagnostic_msgs', 'geometry_msgs',
+    'lifecycle_msgs', 'nav_msgs', 'rcl_interfaces', 'rosgraph_msgs', 'sensor_msgs',
+    'shape_msgs', 'statistics_msgs', 'std_msgs', 'stereo_msgs', 'tf2_msgs', 'trajectory_msgs',
+    'type_description_interfaces', 'unique_identifier_msgs', 'visualization_msgs'})
+_MSGTYPE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
+
+
 class BagError(RuntimeError):
     """A bag that cannot be opened, written or played."""
 
 
-def message_class(msgtype: str):
-    """``'sensor_msgs/msg/Image'`` -> the rclpy message class."""
+@functools.lru_cache(maxsize=1)
+def installed_message_packages() -> FrozenSet[str]:
+    """``MESSAGE_PACKAGES`` plus the interface packages a sourced ROS install registers."""
+    extra = set()
     try:
-        pkg, kind, name = msgtype.split('/')
-        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-    except (ValueError, ImportError, AttributeError):
+        from ament_index_python import get_resources
+        extra = set(get_resources('rosidl_interfaces'))
+    except Exception:  # noqa: BLE001 -- no ament index (pip-installed ROS): the fixed list
+        pass
+    return MESSAGE_PACKAGES | {p for p in extra if re.fullmatch(r'[a-z][a-z0-9_]*', p)}
+
+
+def message_class(msgtype: str):
+    """``'sensor_msgs/msg/Image'`` -> the rclpy message class.
+
+    Only ``<package>/msg/<Name>`` of an installed message package resolves; the module
+    imported is always ``<package>.msg`` of such a package, never a name taken as given."""
+    m = _MSGTYPE.match(msgtype) if isinstance(msgtype, str) else None
+    if m is None or m.group(1) not in installed_message_packages():
+        raise BagError(f'unknown message type {msgtype!r} (not a message of an installed '
+                       'message package)')
+    try:
+        cls = getattr(importlib.import_module(f'{m.group(1)}.msg'), m.group(2))
+    except (ImportError, AttributeError):
         raise BagError(f'unknown message type {msgtype!r}') from None
+    if not (isinstance(cls, type) and hasattr(cls, 'get_fields_and_field_types')):
+        raise BagError(f'unknown message type {msgtype!r} (not a message class)')
+    return cls
 
 
 def _rosbags_qos(latched: bool):
@@ -97,6 +139,7 @@ class BagRecorder:
         self._conns = {}
         self._subs = []
         self._closed = False
+        self.errors = 0
         from goal_ros.nodes.common import LATCHED_QOS, SENSOR_QOS
         for topic, msgtype in topics.items():
             name = _resolved(node, topic)
@@ -114,17 +157,33 @@ class BagRecorder:
             with self._lock:
                 if self._closed:
                     return
-                self._writer.write(self._conns[name], time.time_ns(), raw)
+                try:
+                    self._writer.write(self._conns[name], time.time_ns(), raw)
+                except Exception as exc:  # noqa: BLE001 -- a failed write must not stop the run
+                    self.errors += 1
+                    if self.errors in (1, 10) or self.errors % 1000 == 0:
+                        logger.error('%s: writing %s failed (%d so far): %s', self.path, name,
+                                     self.errors, exc)
+                    return
                 self.counts[name] += 1
         return write
 
     def close(self) -> None:
+        """Stop recording and write ``metadata.yaml`` (safe to call twice, after rclpy
+        shut down, or from a signal's cleanup)."""
         with self._lock:
-            if not self._closed:
-                self._closed = True
-                for sub in self._subs:
+            if self._closed:
+                return
+            self._closed = True
+            for sub in self._subs:
+                try:
                     self._node.destroy_subscription(sub)
+                except Exception:  # noqa: BLE001 -- context already shut down
+                    pass
+            try:
                 self._writer.close()
+            except Exception as exc:  # noqa: BLE001
+                raise BagError(f'{self.path}: closing the bag failed: {exc}') from exc
 
 
 @dataclass
@@ -156,17 +215,34 @@ class BagPlayer:
         except Exception as exc:  # noqa: BLE001 -- rosbags raises several types
             raise BagError(f'cannot open bag {self.path}: {exc}') from None
         wanted = {t.lstrip('/') for t in options.topics}
-        self.connections = [c for c in self.reader.connections
-                            if not wanted or c.topic.lstrip('/') in wanted]
-        if not self.connections:
+        chosen = [c for c in self.reader.connections
+                  if not wanted or c.topic.lstrip('/') in wanted]
+        if not chosen:
+            self.reader.close()
             raise BagError(f'{self.path}: none of the topics {sorted(wanted)} is in the bag '
                            f'({sorted(c.topic for c in self.reader.connections)})')
+        self.skipped: Dict[str, str] = {}     # topic -> message type nobody here knows
+        self.connections, classes = [], {}
+        for c in chosen:
+            try:
+                classes[c.topic] = message_class(c.msgtype)
+            except BagError:
+                self.skipped[c.topic] = c.msgtype
+                continue
+            self.connections.append(c)
+        for topic, msgtype in self.skipped.items():
+            logger.warning('%s: skipping topic %s of unknown message type %s', self.path,
+                           topic, msgtype)
+        if not self.connections:
+            self.reader.close()
+            raise BagError(f'{self.path}: no topic of a known message type to play '
+                           f'(skipped {self.skipped})')
         self.publishers = {}
         for c in self.connections:
             if c.topic not in self.publishers:
                 out = options.remap.get(c.topic, options.remap.get(c.topic.lstrip('/'), c.topic))
                 self.publishers[c.topic] = node.create_publisher(
-                    message_class(c.msgtype), out, self._qos(c))
+                    classes[c.topic], out, self._qos(c))
         self.clock_pub = None
         if options.clock:
             from rosgraph_msgs.msg import Clock
@@ -195,7 +271,18 @@ class BagPlayer:
         return False
 
     def play(self) -> int:
-        """Blocks until the bag is played (``loop`` plays until ``stop()``); returns count."""
+        """Blocks until the bag is played (``loop`` plays until ``stop()``); returns count.
+
+        Raises ``BagError`` when the bag turns out corrupt (what was published stays so)."""
+        try:
+            return self._play()
+        except BagError:
+            raise
+        except Exception as exc:  # noqa: BLE001 -- rosbags raises ReaderError, ValueError, ...
+            raise BagError(f'{self.path}: corrupt or unreadable bag after {self.published} '
+                           f'messages ({type(exc).__name__}: {exc})') from None
+
+    def _play(self) -> int:
         start = self.reader.start_time + int(self.options.start_offset_s * 1e9)
         while not self.stopped.is_set():
             t0_wall = time.monotonic()
@@ -218,7 +305,10 @@ class BagPlayer:
         self.stopped.set()
 
     def close(self) -> None:
-        self.reader.close()
+        try:
+            self.reader.close()
+        except Exception as exc:  # noqa: BLE001 -- closing a corrupt bag
+            logger.warning('%s: closing the reader: %s', self.path, exc)
 
 
 def bag_topics(path) -> Dict[str, int]:
@@ -234,7 +324,19 @@ def read_messages(path, topic: str) -> List:
     from rosbags.rosbag2 import Reader
     out = []
     with Reader(Path(path)) as reader:
-        conns = [c for c in reader.connections if c.topic.lstrip('/') == topic.lstrip('/')]
+        conns, classes = [], {}
+        for c in reader.connections:
+            if c.topic.lstrip('/') != topic.lstrip('/'):
+                continue
+            try:
+                classes[c.id] = message_class(c.msgtype)
+            except BagError:
+                logger.warning('%s: skipping topic %s of unknown message type %s', path,
+                               c.topic, c.msgtype)
+                continue
+            conns.append(c)
+        if not conns:
+            return out
         for conn, _, raw in reader.messages(connections=conns):
-            out.append(deserialize_message(bytes(raw), message_class(conn.msgtype)))
+            out.append(deserialize_message(bytes(raw), classes[conn.id]))
     return out

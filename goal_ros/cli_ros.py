@@ -5,13 +5,20 @@
 * ``goal record``: drives sim_node episodes through the nodes; MCAP bag of the sensor topics.
 * ``goal replay BAG``: plays any rosbag2 (sqlite3 or MCAP) into the nodes like ``ros2 bag
   play`` and can record the nodes' outputs to a second bag.
+
+Ctrl-C, SIGTERM or an error at any point (while the nodes start, while episodes run, while
+a bag plays) stops the nodes and closes the bags, so what is left is a bag that ``goal
+replay`` and rosbags read: interrupted runs exit with 130, failed ones with 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
+
+INTERRUPTED = 130       # exit status after SIGINT/SIGTERM (the shell's 128 + SIGINT)
 
 
 def _common_sim(p: argparse.ArgumentParser, episodes: int, max_steps: int) -> None:
@@ -104,29 +111,44 @@ def _pipeline_overrides(args=None):
     return out
 
 
+def _interrupted(what: str) -> None:
+    print(f'interrupted: {what}', flush=True)
+
+
 def run_record(args) -> int:
     from goal_ros.bags import SENSOR_TOPICS, BagError
-    from goal_ros.runs import Pipeline
+    from goal_ros.runs import Pipeline, interrupts_raise
     out = Path(args.out)
     if out.exists():
         raise SystemExit(f'{out} exists; choose a new bag folder')
     topics = dict(SENSOR_TOPICS, waypoint='geometry_msgs/msg/PoseStamped',
                   action='std_msgs/msg/String')
-    try:
-        pipe = Pipeline(out.parent / f'.{out.name}-logs', _domain(args), out, topics)
-    except BagError as exc:
-        raise SystemExit(str(exc))
-    pipe.start_pipeline(_pipeline_overrides(args))
-    if not pipe.wait_ready():
-        print('warning: the nodes did not all come up; starting the simulator anyway')
-    pipe.start('sim_node', _sim_overrides(args))
-    ok = pipe.wait_results(args.episodes, args.timeout)
-    run = pipe.finish(not ok)
+    with interrupts_raise():
+        try:
+            pipe = Pipeline(out.parent / f'.{out.name}-logs', _domain(args), out, topics)
+        except BagError as exc:
+            raise SystemExit(str(exc))
+        except KeyboardInterrupt:
+            _interrupted(f'before recording started; {out} is closed')
+            return INTERRUPTED
+        ok, interrupted = False, False
+        try:
+            pipe.start_pipeline(_pipeline_overrides(args))
+            if not pipe.wait_ready():
+                print('warning: the nodes did not all come up; starting the simulator anyway')
+            pipe.start('sim_node', _sim_overrides(args))
+            ok = pipe.wait_results(args.episodes, args.timeout)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:               # errors too: the nodes stop and the bag is closed first
+            run = pipe.finish(not ok)
+    if interrupted:
+        _interrupted(f'stopped the nodes and closed the bag {out}')
     print(f'recorded {sum(run.topic_counts.values())} messages to {out} '
           f'({len(run.results)} episode(s), {run.wall_s:.0f} s)')
     for topic, n in sorted(run.topic_counts.items()):
         print(f'  {topic}: {n}')
-    return 0 if ok else 1
+    return INTERRUPTED if interrupted else (0 if ok else 1)
 
 
 def _parse_remaps(items):
@@ -142,42 +164,58 @@ def _parse_remaps(items):
 
 def run_replay(args) -> int:
     from goal_ros.bags import OUTPUT_TOPICS, BagError, BagPlayer, PlayOptions
-    from goal_ros.runs import Pipeline
+    from goal_ros.runs import Pipeline, interrupts_raise
     bag = Path(args.bag)
     if not bag.exists():
         raise SystemExit(f'{bag}: no such bag')
     record = Path(args.record) if args.record else None
     if record is not None and record.exists():
         raise SystemExit(f'{record} exists; choose a new bag folder')
-    pipe = Pipeline((record or bag).parent / f'.{(record or bag).name}-replay-logs',
-                    _domain(args), record, OUTPUT_TOPICS if record else None)
-    try:
-        player = BagPlayer(pipe.observer, bag, PlayOptions(
-            rate=args.rate, loop=args.loop, clock=args.clock, start_offset_s=args.start_offset,
-            topics=args.topics, remap=_parse_remaps(args.remap)))
-    except BagError as exc:
-        pipe.finish()
-        raise SystemExit(str(exc))
-    if not args.no_nodes:
-        pipe.start_pipeline(_pipeline_overrides(args))
-        if not pipe.wait_ready():
-            print('warning: the nodes did not all come up; playing anyway')
-        if not player.wait_for_subscribers((), 30.0):
-            print('warning: some bag topics have no subscriber; playing anyway')
-        if record is not None:
-            _wait_for_publishers(pipe.observer, ('semantic_map', 'map'), 30.0)
-    try:
-        n = player.play()
-        time.sleep(args.linger if not args.no_nodes else 0.0)
-    except KeyboardInterrupt:
-        n = player.published
-    player.close()
-    run = pipe.finish()
+    remaps = _parse_remaps(args.remap)
+    with interrupts_raise():
+        try:
+            pipe = Pipeline((record or bag).parent / f'.{(record or bag).name}-replay-logs',
+                            _domain(args), record, OUTPUT_TOPICS if record else None)
+        except BagError as exc:
+            raise SystemExit(str(exc))
+        except KeyboardInterrupt:
+            _interrupted('before playing')
+            return INTERRUPTED
+        player, error, interrupted = None, None, False
+        try:
+            player = BagPlayer(pipe.observer, bag, PlayOptions(
+                rate=args.rate, loop=args.loop, clock=args.clock,
+                start_offset_s=args.start_offset, topics=args.topics, remap=remaps))
+            if not args.no_nodes:
+                pipe.start_pipeline(_pipeline_overrides(args))
+                if not pipe.wait_ready():
+                    print('warning: the nodes did not all come up; playing anyway')
+                if not player.wait_for_subscribers((), 30.0):
+                    print('warning: some bag topics have no subscriber; playing anyway')
+                if record is not None:
+                    _wait_for_publishers(pipe.observer, ('semantic_map', 'map'), 30.0)
+            player.play()
+            time.sleep(args.linger if not args.no_nodes else 0.0)
+        except BagError as exc:      # unreadable or corrupt bag: a clean stop, then the error
+            error = exc
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            if player is not None:
+                player.stop()
+                player.close()
+            run = pipe.finish()
+    n = player.published if player is not None else 0
+    if interrupted:
+        _interrupted('stopped playing' + (f'; closed {record}' if record else ''))
     print(f'played {n} messages from {bag} at rate {args.rate}')
     if record is not None:
         print(f"recorded the nodes' outputs to {record}:")
         for topic, k in sorted(run.topic_counts.items()):
             print(f'  {topic}: {k}')
+    if error is not None:
+        print(f'goal replay: {error}', file=sys.stderr)
+        return 1
     return 0
 
 
@@ -191,7 +229,7 @@ def _wait_for_publishers(node, topics, timeout_s: float) -> None:
 
 def run_demo(args) -> int:
     from goal_ros.bags import OUTPUT_TOPICS, SENSOR_TOPICS
-    from goal_ros.runs import Pipeline
+    from goal_ros.runs import Pipeline, interrupts_raise
     out = Path(args.out or f'runs/demo-{time.strftime("%Y%m%d-%H%M%S")}')
     out.mkdir(parents=True, exist_ok=True)
     topics = dict(SENSOR_TOPICS)
@@ -201,32 +239,47 @@ def run_demo(args) -> int:
     if bag.exists():
         raise SystemExit(f'{bag} exists; use a new --out folder')
     print(f'GOAL demo: {args.episodes} episode(s) in house {args.house}, 5 processes over DDS '
-          f'(domain {_domain(args)}); output in {out}/')
-    pipe = Pipeline(out, _domain(args), bag, topics, rrd)
+          f'(domain {_domain(args)}); output in {out}/', flush=True)
     args.set = [f'imagination_node:n_steps:={args.euler_steps}'] + list(args.set)
-    pipe.start_pipeline(_pipeline_overrides(args))
-    if not pipe.wait_ready():
-        print('warning: the nodes did not all come up; starting the simulator anyway')
-    pipe.start('sim_node', _sim_overrides(args))
-    try:
-        ok = pipe.wait_results(args.episodes, args.timeout)
-    except KeyboardInterrupt:
-        ok = False
-    run = pipe.finish(not ok)
+    with interrupts_raise():
+        try:
+            pipe = Pipeline(out, _domain(args), bag, topics, rrd)
+        except KeyboardInterrupt:
+            _interrupted('before the demo started')
+            return INTERRUPTED
+        ok, interrupted = False, False
+        try:
+            pipe.start_pipeline(_pipeline_overrides(args))
+            if not pipe.wait_ready():
+                print('warning: the nodes did not all come up; starting the simulator anyway')
+            pipe.start('sim_node', _sim_overrides(args))
+            ok = pipe.wait_results(args.episodes, args.timeout)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            run = pipe.finish(not ok)
+    if interrupted:
+        _interrupted('stopped the nodes; the bag and the recording are closed')
     _print_demo(run, out, bag, rrd)
-    return 0 if ok else 1
+    return INTERRUPTED if interrupted else (0 if ok else 1)
+
+
+def _num(r: dict, key: str) -> float:
+    v = r.get(key)
+    return float(v) if isinstance(v, (int, float)) else float('nan')
 
 
 def _print_demo(run, out, bag, rrd) -> None:
     print('\n| episode | target | success | SPL | DTS (m) | steps |')
     print('|---|---|---|---|---|---|')
     for r in run.results:
-        print(f"| {r['episode_id']} | {r['target']} | {r['success']} | {r['spl']:.2f} | "
-              f"{r['dts_m']:.2f} | {r['steps']} |")
+        print(f"| {r.get('episode_id', '?')} | {r.get('target', '?')} | "
+              f"{r.get('success', '?')} | {_num(r, 'spl'):.2f} | {_num(r, 'dts_m'):.2f} | "
+              f"{r.get('steps', '?')} |")
     n = max(len(run.results), 1)
-    sr = sum(r['success'] for r in run.results) / n
-    spl = sum(r['spl'] for r in run.results) / n
-    dts = sum(r['dts_m'] for r in run.results) / n
+    sr = sum(_num(r, 'success') for r in run.results) / n
+    spl = sum(_num(r, 'spl') for r in run.results) / n
+    dts = sum(_num(r, 'dts_m') for r in run.results) / n
     print(f'\nSR {sr:.2f}  SPL {spl:.2f}  DTS {dts:.2f} m  over {len(run.results)} episode(s), '
           f'{run.wall_s:.0f} s wall (CPU)')
     c = run.topic_counts

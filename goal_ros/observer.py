@@ -1,13 +1,18 @@
 """The demo's observer: an in-process node that records a bag, counts what every node did,
-collects episode results and (optionally) logs a rerun recording."""
+collects episode results and (optionally) logs a rerun recording.
+
+Every callback is guarded (``guarded``): a malformed message (bad JSON, an image of an
+unknown encoding, ...) is logged and counted in ``callback_errors``, never raised into the
+executor, so one bad message cannot end the spin thread and stall a demo or a recording."""
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import threading
 from collections import Counter
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -17,6 +22,31 @@ from goal_ros.nodes.common import RELIABLE_QOS
 from goal_ros.nodes.sim_node import RESULTS_QOS
 
 logger = logging.getLogger(__name__)
+
+def guarded(fn: Callable, errors: Counter) -> Callable:
+    """Wrap a subscription callback: exceptions are counted in ``errors`` (by callback name)
+    and logged (the first three, then every 100th), never propagated into the executor."""
+    name = getattr(fn, '__qualname__', repr(fn))
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 -- that is the point
+            errors[name] += 1
+            n = errors[name]
+            if n <= 3 or n % 100 == 0:
+                logger.error('%s: bad message ignored (%d so far): %s: %s', name, n,
+                             type(exc).__name__, exc)
+            return None
+    return call
+
+
+def check_result(result) -> dict:
+    """An episode result must be a JSON object (readers use ``.get`` for its fields)."""
+    if not isinstance(result, dict):
+        raise ValueError(f'episode/result is {type(result).__name__}, not an object')
+    return result
 
 
 class Observer(Node):
@@ -30,13 +60,16 @@ class Observer(Node):
         self.first_waypoint = None
         self.done = threading.Event()
         self.expected = 0
+        self.errors: Counter = Counter()     # callback -> bad messages ignored
         self.recorder = BagRecorder(self, bag_path, bag_topics) if bag_path else None
         self.rerun = _RerunLog(self, rrd_path) if rrd_path else None
-        self.create_subscription(String, 'episode/result', self._on_result, RESULTS_QOS)
-        self.create_subscription(String, 'action', self._on_action, RELIABLE_QOS)
+        self.create_subscription(String, 'episode/result',
+                                 guarded(self._on_result, self.errors), RESULTS_QOS)
+        self.create_subscription(String, 'action', guarded(self._on_action, self.errors),
+                                 RELIABLE_QOS)
 
     def _on_result(self, msg: String) -> None:
-        self.results.append(json.loads(msg.data))
+        self.results.append(check_result(json.loads(msg.data)))
         if self.expected and len(self.results) >= self.expected:
             self.done.set()
 
@@ -44,10 +77,16 @@ class Observer(Node):
         self.actions[msg.data] += 1
 
     def close(self) -> None:
-        if self.recorder is not None:
-            self.recorder.close()
-        if self.rerun is not None:
-            self.rerun.close()
+        """Close the bag (always, even if the rerun recording fails) and the recording."""
+        try:
+            if self.rerun is not None:
+                try:
+                    self.rerun.close()
+                except Exception as exc:  # noqa: BLE001 -- the bag matters more
+                    logger.error('closing the rerun recording failed: %s', exc)
+        finally:
+            if self.recorder is not None:
+                self.recorder.close()
 
 
 class _RerunLog:
@@ -65,13 +104,16 @@ class _RerunLog:
         from sensor_msgs.msg import Image
         from goal_ros.nodes.common import LATCHED_QOS, SENSOR_QOS
         self.rr = rr
+        errors = getattr(node, 'errors', Counter())
         self.rec = rr.RecordingStream('goal_demo')
         self.rec.save(str(path))
         self.rec.log('map', rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        node.create_subscription(Image, 'rgb/image', self._on_rgb, SENSOR_QOS)
-        node.create_subscription(Image, 'semantic_map/image', self._on_picture, LATCHED_QOS)
-        node.create_subscription(Path, 'plan', self._on_plan, LATCHED_QOS)
-        node.create_subscription(PoseStamped, 'waypoint', self._on_waypoint, LATCHED_QOS)
+        for msg_type, topic, cb, qos in (
+                (Image, 'rgb/image', self._on_rgb, SENSOR_QOS),
+                (Image, 'semantic_map/image', self._on_picture, LATCHED_QOS),
+                (Path, 'plan', self._on_plan, LATCHED_QOS),
+                (PoseStamped, 'waypoint', self._on_waypoint, LATCHED_QOS)):
+            node.create_subscription(msg_type, topic, guarded(cb, errors), qos)
         self.n_rgb = 0
 
     def _time(self, stamp) -> None:

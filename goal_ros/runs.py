@@ -1,10 +1,16 @@
 """Run the node pipeline as separate processes with an in-process observer (demo, record,
-replay and the integration tests share this)."""
+replay and the integration tests share this).
+
+rclpy installs no signal handlers here (``SignalHandlerOptions.NO``): the CLI turns SIGINT
+and SIGTERM into ``KeyboardInterrupt`` in the main thread (``interrupts_raise``) and always
+calls ``Pipeline.finish``, which stops the nodes and closes the bag whatever failed first."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import re
+import signal
 import threading
 import time
 from dataclasses import dataclass, field
@@ -43,6 +49,29 @@ def sim_overrides(episodes: int, house: str, max_steps: int, width: int, height:
     return out
 
 
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM (or SIGHUP) received; handled like Ctrl-C."""
+
+
+@contextlib.contextmanager
+def interrupts_raise():
+    """Within the block, SIGTERM and SIGHUP raise ``Interrupted`` (a ``KeyboardInterrupt``)
+    in the main thread, like SIGINT does, so ``finally`` clauses run; restored after."""
+    def handler(signum, frame):
+        raise Interrupted(signal.Signals(signum).name)
+    old = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            old[sig] = signal.signal(sig, handler)
+        except (ValueError, OSError):      # not the main thread
+            pass
+    try:
+        yield
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
 class Pipeline:
     """Launches nodes, spins an ``Observer`` in this process, stops everything on exit."""
 
@@ -51,16 +80,27 @@ class Pipeline:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import MultiThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
         from goal_ros.observer import Observer
         self.out_dir = Path(out_dir)
         self.launcher = Launcher(self.out_dir / 'logs', domain_id, params)
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id, args=[])
-        self.observer = Observer(bag_path, bag_topics, rrd_path, context=self.context)
-        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
-        self.executor.add_node(self.observer)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.observer = None
+        self._finished = None
+        rclpy.init(context=self.context, domain_id=domain_id, args=[],
+                   signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            self.observer = Observer(bag_path, bag_topics, rrd_path, context=self.context)
+            self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+            self.executor.add_node(self.observer)
+            self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+            self.thread.start()
+        except BaseException:       # an error or a signal half-way: leave a closed bag
+            if self.observer is not None:
+                self.observer.close()
+                self.observer.destroy_node()
+            rclpy.try_shutdown(context=self.context)
+            raise
         self.t0 = time.monotonic()
 
     def start(self, name: str, overrides: Sequence[str] = ()):
@@ -102,20 +142,39 @@ class Pipeline:
         return False
 
     def finish(self, timed_out: bool = False) -> RunResult:
-        import signal
+        """Stop the nodes, close the bag and the recording, shut rclpy down (once; each step
+        runs even if an earlier one failed, and SIGINT/SIGTERM cannot cut it short)."""
         import rclpy
-        signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut this short
-        codes = self.launcher.stop()
-        self.observer.close()
+        if self._finished is not None:
+            return self._finished
+        previous = {}
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            try:
+                previous[sig] = signal.signal(sig, signal.SIG_IGN)
+            except (ValueError, OSError):
+                pass
+        codes = {}
+        try:
+            try:
+                codes = self.launcher.stop()
+            finally:
+                try:
+                    self.observer.close()
+                finally:
+                    self.executor.shutdown()
+                    self.thread.join(timeout=10)
+                    self.observer.destroy_node()
+                    rclpy.try_shutdown(context=self.context)
+        finally:
+            for sig, h in previous.items():
+                if sig != signal.SIGINT:    # a second Ctrl-C stays ignored until exit
+                    signal.signal(sig, h)
         counts = dict(self.observer.recorder.counts) if self.observer.recorder else {}
-        self.executor.shutdown()
-        self.thread.join(timeout=10)
-        self.observer.destroy_node()
-        rclpy.try_shutdown(context=self.context)
         logs = {p.name: p.log() for p in self.launcher.procs}
-        return RunResult(list(self.observer.results), dict(self.observer.actions), counts,
-                         codes, logs, timed_out, time.monotonic() - self.t0,
-                         model_notes(logs))
+        self._finished = RunResult(list(self.observer.results), dict(self.observer.actions),
+                                   counts, codes, logs, timed_out, time.monotonic() - self.t0,
+                                   model_notes(logs))
+        return self._finished
 
 
 def model_notes(logs: Dict[str, str]) -> List[str]:
