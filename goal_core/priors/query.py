@@ -19,6 +19,7 @@ object's answer is saved (atomically) as it arrives and a re-run asks only the r
 
 from __future__ import annotations
 
+import http.client
 import json
 import logging
 import math
@@ -96,6 +97,10 @@ _OPENER = urllib.request.build_opener(_RefuseRedirect)
 
 def _read_body(resp, deadline: float, url: str) -> bytes:
     """The response body, at most ``MAX_BODY_BYTES``, read before ``deadline`` (monotonic)."""
+    declared = resp.headers.get('Content-Length', '')
+    if declared.isdigit() and int(declared) > MAX_BODY_BYTES:
+        raise PriorQueryError(f'{url}: response larger than {MAX_BODY_BYTES} bytes '
+                              f'(Content-Length {declared}); refused')
     chunks, size = [], 0
     while True:
         if time.monotonic() > deadline:
@@ -145,7 +150,7 @@ def chat(ep: Endpoint, messages: List[dict]) -> str:
             last = f'HTTP {exc.code}: {detail!r}'
             if exc.code not in (408, 429) and exc.code < 500:
                 raise PriorQueryError(f'{url}: {last}') from None
-        except (urllib.error.URLError, TimeoutError, ConnectionError, OSError) as exc:
+        except (urllib.error.URLError, http.client.HTTPException, OSError) as exc:
             last = str(exc) or type(exc).__name__
         except (ValueError, RecursionError) as exc:   # bad JSON/UTF-8, missing or null content
             last = f'bad response: {exc}'

@@ -50,6 +50,9 @@ class Handler(BaseHTTPRequestHandler):
         mode = Handler.mode
         if mode == 'redirect':
             return self._reply(b'', 307, [('Location', Handler.target)])
+        if mode == 'garbage':          # not HTTP at all
+            self.wfile.write(b'SSH-2.0-OpenSSH_9.6\r\n\r\n')
+            return
         if mode == 'null':
             return self._reply(json.dumps(
                 {'choices': [{'message': {'role': 'assistant', 'content': None}}]}).encode())
@@ -109,6 +112,12 @@ def test_null_content_is_a_clean_error(servers):
     Handler.mode = 'null'
     with pytest.raises(PriorQueryError, match='content'):
         query_prior(_ep(servers()), CATS, retries=1)
+
+
+def test_a_server_that_does_not_speak_http_is_a_clean_error(servers):
+    Handler.mode = 'garbage'
+    with pytest.raises(PriorQueryError, match='giving up after 2 attempts'):
+        chat(_ep(servers()), [{'role': 'user', 'content': 'hi'}])
 
 
 def test_redirect_target_never_gets_the_key(servers):
