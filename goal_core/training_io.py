@@ -58,7 +58,8 @@ def _acquire(directory: Path) -> bool:
     except BlockingIOError:
         os.close(fd)
         raise RunDirBusy(f'{directory} is in use by another process (it holds '
-                         f'{directory / LOCK_NAME}); wait for it or use another directory') from None
+                         f'{directory / LOCK_NAME}); wait for it or use another '
+                         'directory') from None
     os.ftruncate(fd, 0)
     os.write(fd, f'{os.getpid()}\n'.encode())
     _HELD[key] = fd

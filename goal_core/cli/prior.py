@@ -91,7 +91,8 @@ def run_query(args) -> int:
     from goal_core.categories import get_category_set
     from goal_core.cli.common import progress
     from goal_core.priors.matrices import save_prior
-    from goal_core.priors.query import Endpoint, PriorQueryError, query_prior
+    from goal_core.priors.query import (Endpoint, PartialAnswersError, PriorQueryError,
+                                        query_prior)
     url = args.url or _env('GOAL_LLM_URL', 'OPENAI_BASE_URL')
     model = args.model or _env('GOAL_LLM_MODEL', 'OPENAI_MODEL')
     key = args.api_key or _env('GOAL_LLM_API_KEY', 'OPENAI_API_KEY') or ''
@@ -107,7 +108,8 @@ def run_query(args) -> int:
     try:
         prior = query_prior(ep, cats, args.retries, progress=progress, partial_path=partial)
     except (PriorQueryError, ValueError) as exc:
-        kept = f' (answers so far kept in {partial}; rerun to resume)' if partial.exists() else ''
+        kept = (f' (answers so far kept in {partial}; rerun to resume)'
+                if partial.exists() and not isinstance(exc, PartialAnswersError) else '')
         raise SystemExit(f'goal prior query: {exc}{kept}')
     save_prior(prior, args.out)
     partial.unlink(missing_ok=True)

@@ -68,6 +68,10 @@ class PriorQueryError(RuntimeError):
     """The endpoint failed, or some pairs never got a valid answer (they are listed)."""
 
 
+class PartialAnswersError(PriorQueryError):
+    """A saved-answers file that is unreadable or belongs to another query."""
+
+
 @dataclass
 class Endpoint:
     url: str                 # base URL, e.g. https://api.openai.com/v1 (or the full .../chat/completions)
@@ -311,19 +315,19 @@ def _save_partial(path, cats: List[str], ep: Endpoint, answers: Dict) -> None:
 def load_partial(path, cats: Sequence[str], ep: Endpoint) -> Dict[str, Dict[str, Tuple]]:
     """Answers saved by an earlier run of the same query (``{}`` if ``path`` is absent).
 
-    Raises ``PriorQueryError`` for a file that is not ours or belongs to another query."""
+    Raises ``PartialAnswersError`` for a file that is not ours or belongs to another query."""
     path = Path(path)
     if not path.exists():
         return {}
     try:
         doc = json.loads(path.read_text())
     except (OSError, ValueError, RecursionError) as exc:
-        raise PriorQueryError(f'{path}: unreadable saved answers ({exc}); delete it to '
+        raise PartialAnswersError(f'{path}: unreadable saved answers ({exc}); delete it to '
                               'start over') from None
     if not isinstance(doc, dict) or doc.get('format') != PARTIAL_FORMAT:
-        raise PriorQueryError(f'{path}: not a {PARTIAL_FORMAT} file; delete it to start over')
+        raise PartialAnswersError(f'{path}: not a {PARTIAL_FORMAT} file; delete it to start over')
     if doc.get('categories') != list(cats) or doc.get('model') != ep.model:
-        raise PriorQueryError(f'{path} holds answers for another query (model '
+        raise PartialAnswersError(f'{path} holds answers for another query (model '
                               f'{doc.get("model")!r}, categories {doc.get("categories")}); '
                               'delete it or choose another --out')
     out = {}
@@ -342,7 +346,7 @@ def load_partial(path, cats: Sequence[str], ep: Endpoint) -> Dict[str, Dict[str,
                 break
             vals[o] = (d, c)
         if not ok:
-            raise PriorQueryError(f'{path}: saved answers for {central!r} are malformed; '
+            raise PartialAnswersError(f'{path}: saved answers for {central!r} are malformed; '
                                   'delete the file to start over')
         out[central] = vals
     return out
