@@ -25,13 +25,13 @@ import torch.nn.functional as F
 
 from goal_core.config import to_dict
 from goal_core.perception.config import SegTrainConfig
-from goal_core.training_io import check_resume_config, claim_run_dir, trim_metrics
 from goal_core.perception.labels import IGNORE_LABEL, LABEL_NAMES, NUM_CLASSES
 from goal_core.perception.lovasz import lovasz_softmax
 from goal_core.perception.metrics import confusion_matrix, iou_from_confusion
 from goal_core.perception.seg_data import LabelledCloud
 from goal_core.perception.segmenter import Segmenter, load_checkpoint, save_checkpoint
 from goal_core.perception.sparse_unet import SparseUNet, voxelize
+from goal_core.training_io import check_resume_config, claim_run_dir, trim_metrics
 
 logger = logging.getLogger(__name__)
 
