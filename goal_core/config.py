@@ -28,7 +28,7 @@ def to_dict(cfg: Any) -> Dict[str, Any]:
         if dataclasses.is_dataclass(v):
             v = to_dict(v)
         elif isinstance(v, tuple):
-            v = list(v)
+            v = [list(x) if isinstance(x, tuple) else x for x in v]   # nested tuples too
         out[f.name] = v
     return out
 

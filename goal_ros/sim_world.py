@@ -35,9 +35,9 @@ def load_scene(spec: str, side_m: float = 0.0):
     if side_m > 0:
         from goal_core.world.config import HouseConfig
         from goal_core.world.house import generate_house
-        return generate_house(int(spec), HouseConfig(width_range_m=(side_m, side_m),
-                                                     depth_range_m=(side_m, side_m),
-                                                     rooms_range=(1, 2)))
+        return generate_house(int(spec), HouseConfig.v2(width_range_m=(side_m, side_m),
+                                                        depth_range_m=(side_m, side_m),
+                                                        rooms_range=(1, 2)))
     try:
         from goal_core.world.scene_io import scene_from_seed_or_file
         return scene_from_seed_or_file(spec)

@@ -14,22 +14,50 @@ from goal_core.maps import CELL_SIZE_M
 _AGENT = AgentConfig()  # defaults come from the robot body, defined once
 
 
+HOUSE_SHAPES = ('rect', 'L', 'T', 'U', 'H', 'E', 'Z', 'cross')
+
+
 @dataclass(frozen=True)
 class HouseConfig:
     """How ``generate_house`` lays out a house.
 
-    Lengths are metres. The footprint is drawn uniformly in the width/depth ranges and
-    split into rooms by recursive guillotine cuts snapped to ``grid_m``.
+    Lengths are metres, areas square metres. ``version`` picks the generator:
+
+    * 3 (default, MP3D scale): a footprint of one to five rectangular *wings* (shapes in
+      ``HOUSE_SHAPES``: L, T, U, H, E, Z, cross and a rare plain rectangle) of total area
+      drawn log-normally (median ``footprint_area_median_m2``, clipped to
+      ``footprint_area_range_m2``); a corridor along every wing, joined at the wing
+      junctions; the strips beside the corridors and the wing ends cut into rooms.
+    * 2: one rectangle ``width_range_m x depth_range_m`` split by guillotine cuts, with an
+      optional corridor (``hallway_prob``); ``HouseConfig.v2()`` gives its exact defaults.
+
+    ``rooms_range`` and ``m2_per_room`` (corridors count as rooms) apply to both versions;
+    the fields marked v2 or v3 only to one.
     """
 
-    width_range_m: Tuple[float, float] = (6.0, 20.0)
-    depth_range_m: Tuple[float, float] = (6.0, 15.0)
-    rooms_range: Tuple[int, int] = (3, 12)
-    m2_per_room: float = 17.0           # target mean room area; sets the room count
+    version: int = 3
+    rooms_range: Tuple[int, int] = (6, 25)
+    m2_per_room: float = 18.0           # target mean room area; sets the room count (v3:
+                                        # of the rooms besides the corridors)
     min_room_side_m: float = 1.8
     grid_m: float = 0.1
+    # v3: footprint
+    footprint_area_range_m2: Tuple[float, float] = (80.0, 600.0)
+    footprint_area_median_m2: float = 250.0
+    footprint_area_sigma: float = 0.5   # of log(area)
+    shape_weights: Tuple[Tuple[str, float], ...] = (
+        ('L', 0.22), ('T', 0.14), ('U', 0.18), ('H', 0.1), ('E', 0.1), ('Z', 0.1),
+        ('cross', 0.08), ('rect', 0.08))
+    wing_width_range_m: Tuple[float, float] = (6.0, 10.5)   # across a wing
+    min_arm_length_m: float = 4.0       # how far a wing sticks out of the main one
+    corridor_width_range_m: Tuple[float, float] = (1.4, 1.8)
+    end_room_prob: float = 0.7          # a corridor stops at a room spanning the wing's end
+    # v2: footprint
+    width_range_m: Tuple[float, float] = (6.0, 20.0)
+    depth_range_m: Tuple[float, float] = (6.0, 15.0)
     hallway_prob: float = 0.6           # chance of carving a corridor in houses of >= 6 rooms
     hallway_width_range_m: Tuple[float, float] = (1.2, 1.6)
+    # both
     wall_height_m: float = 2.5
     wall_thickness_m: float = 0.1
     door_width_m: float = 0.9
@@ -40,6 +68,33 @@ class HouseConfig:
     object_density: float = 1.0         # multiplies the chance of every optional object
     agent_radius_m: float = _AGENT.radius_m  # rooms stay navigable for this radius
     max_layout_attempts: int = 60
+
+    def __post_init__(self):
+        if self.version not in (2, 3):
+            raise ValueError(f'HouseConfig.version must be 2 or 3, got {self.version!r}')
+        lo, hi = self.rooms_range
+        if not 1 <= lo <= hi:
+            raise ValueError(f'HouseConfig.rooms_range must be 1 <= lo <= hi, got {self.rooms_range}')
+        alo, ahi = self.footprint_area_range_m2
+        if not 0 < alo <= ahi:
+            raise ValueError('HouseConfig.footprint_area_range_m2 must be 0 < lo <= hi, got '
+                             f'{self.footprint_area_range_m2}')
+        unknown = [s for s, _ in self.shape_weights if s not in HOUSE_SHAPES]
+        if unknown or not any(w > 0 for _, w in self.shape_weights) or \
+                any(w < 0 for _, w in self.shape_weights):
+            raise ValueError(f'HouseConfig.shape_weights: need shapes from {HOUSE_SHAPES} with '
+                             f'non-negative weights, some positive; got {self.shape_weights}')
+
+    @classmethod
+    def v2(cls, **overrides) -> 'HouseConfig':
+        """The version-2 generator with its own defaults (single-rectangle houses, 3-12 rooms)."""
+        return cls(**{'version': 2, 'rooms_range': (3, 12), 'm2_per_room': 17.0, **overrides})
+
+    @classmethod
+    def small(cls, **overrides) -> 'HouseConfig':
+        """Version-3 houses at the small end (80-140 m^2, 6-9 rooms), for fast tests."""
+        return cls(**{'footprint_area_range_m2': (80.0, 140.0), 'footprint_area_median_m2': 105.0,
+                      'rooms_range': (6, 9), **overrides})
 
 
 @dataclass(frozen=True)

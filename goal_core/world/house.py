@@ -19,6 +19,7 @@ from scipy import ndimage
 from goal_core.maps import CELL_SIZE_M, MapGeometry
 from goal_core.world.config import HouseConfig, MapConfig
 from goal_core.world.furnish import furnish_room, support_of
+from goal_core.world.floorplan import plan_wings_layout
 from goal_core.world.layout import plan_layout
 from goal_core.world.maps import is_obstacle, navigable_from_free, object_corners, \
     polygon_mask, rect_mask
@@ -27,7 +28,8 @@ from goal_core.world.scene import Door, ObjectInstance, Room, Scene
 
 logger = logging.getLogger(__name__)
 
-GENERATOR_VERSION = 2   # 1: development builds before 2026-12-13 08:40 UTC
+GENERATOR_VERSION = 3   # the default; HouseConfig.version = 2 still reproduces version 2
+# 1: development builds before 2026-12-13 08:40 UTC; 2: single-rectangle houses (3-12 rooms)
 DOOR_APPROACH_M = 0.35   # a door counts as reachable from a room through this point
 
 
@@ -37,7 +39,7 @@ def generate_house(seed: int, cfg: HouseConfig = None) -> Scene:
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
         raise ValueError(f'house seed must be a non-negative integer, got {seed!r}')
     rng = np.random.default_rng(int(seed))
-    layout = plan_layout(rng, cfg)
+    layout = plan_wings_layout(rng, cfg) if cfg.version == 3 else plan_layout(rng, cfg)
     objects: List[ObjectInstance] = []
     next_id = 0
     for room in layout.rooms:
@@ -51,8 +53,8 @@ def generate_house(seed: int, cfg: HouseConfig = None) -> Scene:
     return Scene(layout.width_m, layout.depth_m, layout.rooms, layout.doors, objects,
                  wall_height_m=cfg.wall_height_m, wall_thickness_m=cfg.wall_thickness_m,
                  seed=int(seed), category_set='mp3d21', name=f'house_{int(seed)}',
-                 metadata={'generator': 'goal_core.world.house', 'version': GENERATOR_VERSION,
-                           'room_kinds': [r.kind for r in layout.rooms]})
+                 metadata={'generator': 'goal_core.world.house', 'version': cfg.version,
+                           'shape': layout.shape, 'room_kinds': [r.kind for r in layout.rooms]})
 
 
 def door_approach_points(room: Room, doors: List[Door]) -> List[tuple]:

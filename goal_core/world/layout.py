@@ -49,6 +49,7 @@ class Layout:
     depth_m: float
     rooms: List[Room]
     doors: List[Door]
+    shape: str = 'rect'     # footprint shape (``config.HOUSE_SHAPES``)
 
 
 @dataclass(frozen=True)
@@ -194,28 +195,38 @@ def _connected_nbrs(nbrs: Dict[int, set], nodes: set) -> bool:
     return seen == nodes
 
 
-def _program(rng, n_free: int) -> List[str]:
-    """The multiset of room kinds for ``n_free`` non-corridor rooms."""
+def _program(rng, n_free: int, extra_weights: Dict[str, float] = None,
+             extra_max: Dict[str, int] = None) -> List[str]:
+    """The multiset of room kinds for ``n_free`` non-corridor rooms (extras drawn by
+    ``extra_weights`` up to ``extra_max`` each; defaults: the version-2 tables)."""
+    extra_weights = extra_weights or _EXTRA_WEIGHTS
+    extra_max = extra_max or _EXTRA_MAX
     if n_free <= 3:
         base = ['living_room', 'kitchen', 'bedroom'] if rng.random() < 0.5 else \
             ['living_room', 'bedroom', 'bathroom']
         return base[:n_free]
     kinds = ['living_room', 'kitchen', 'bedroom', 'bathroom']
-    counts: Dict[str, int] = {k: 0 for k in _EXTRA_WEIGHTS}
+    counts: Dict[str, int] = {k: 0 for k in extra_weights}
     while len(kinds) < n_free:
-        names = [k for k in _EXTRA_WEIGHTS if counts[k] < _EXTRA_MAX[k]]
-        w = np.array([_EXTRA_WEIGHTS[k] for k in names])
+        names = [k for k in extra_weights if counts[k] < extra_max[k]]
+        if not names:
+            raise LayoutError(f'no room kinds left for {n_free} rooms; raise the extra caps')
+        w = np.array([extra_weights[k] for k in names])
         k = names[rng.choice(len(names), p=w / w.sum())]
         counts[k] += 1
         kinds.append(k)
     return kinds
 
 
-def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge]):
-    """Type the rooms: hill-climb over swaps of a size-sorted assignment; None if rules fail."""
+def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge], program=None):
+    """Type the rooms: hill-climb over swaps of a size-sorted assignment; None if rules fail.
+
+    ``program(rng, areas_m2 of the non-corridor rooms) -> kinds`` draws the room kinds
+    (default: ``_program`` by count only)."""
     free = [i for i, r in enumerate(rects) if r not in corridors]
     kinds: List[str] = ['hallway' if r in corridors else '' for r in rects]
-    program = _program(rng, len(free))
+    program = program(rng, [_rect_area(rects[i]) for i in free]) if program else \
+        _program(rng, len(free))
     areas = {i: (rects[i][2] - rects[i][0]) * (rects[i][3] - rects[i][1]) for i in free}
     order = sorted(free, key=lambda i: -areas[i] * rng.uniform(0.8, 1.25))
     mean_area = {k: np.mean(_AREA_M2[k]) for k in ROOM_KINDS}
@@ -236,6 +247,16 @@ def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge]):
         else:
             kinds[a], kinds[b] = kinds[b], kinds[a]
     return kinds if cost < 100.0 else None
+
+
+def _rect_area(r: Rect) -> float:
+    return (r[2] - r[0]) * (r[3] - r[1])
+
+
+def area_misfit(kind: str, area_m2: float) -> float:
+    """Log-ratio of ``area_m2`` to the kind's preferred area range (0 inside it)."""
+    lo, hi = _AREA_M2[kind]
+    return math.log(lo / area_m2) if area_m2 < lo else math.log(area_m2 / hi) if area_m2 > hi else 0.0
 
 
 def _kind_cost(kinds: List[str], rects: List[Rect], nbrs: Dict[int, set]) -> float:
@@ -267,7 +288,9 @@ def _pair_cost(a: str, b: str) -> float:
 def _place_doors(rng, rooms: List[Room], edges: List[_Edge], cfg: HouseConfig) -> List[Door]:
     kinds = [r.kind for r in rooms]
     core = [e for e in edges if kinds[e.a] not in LEAF_KINDS and kinds[e.b] not in LEAF_KINDS]
-    weighted = sorted(core, key=lambda e: _pair_cost(kinds[e.a], kinds[e.b]) + rng.random())
+    # Corridor junctions first, so the corridors form one network (version 3).
+    weighted = sorted(core, key=lambda e: _pair_cost(kinds[e.a], kinds[e.b]) + rng.random()
+                      - 10.0 * (kinds[e.a] == kinds[e.b] == 'hallway'))
     parent = list(range(len(rooms)))
 
     def find(u):
@@ -293,6 +316,11 @@ def _place_doors(rng, rooms: List[Room], edges: List[_Edge], cfg: HouseConfig) -
 
 
 def _door_on(rng, e: _Edge, kinds: List[str], cfg: HouseConfig) -> Door:
+    if kinds[e.a] == kinds[e.b] == 'hallway':   # corridor junction: a full-width opening
+        mid = round((e.lo + e.hi) / 2, 4)
+        center = (mid, e.fixed) if e.axis == 'x' else (e.fixed, mid)
+        return Door((e.a, e.b), (round(center[0], 4), round(center[1], 4)),
+                    round(e.hi - e.lo - cfg.wall_thickness_m, 4), e.axis)
     width = cfg.door_width_m
     if frozenset((kinds[e.a], kinds[e.b])) in _GOOD_PAIRS and rng.random() < cfg.wide_opening_prob:
         width = _snap(rng.uniform(1.2, 1.6), cfg.grid_m)

@@ -77,3 +77,50 @@ def save_semantic_png(sem: SemanticMap, path, title: str = '',
     atomic_save_with(path, lambda p: fig.savefig(p, format='png'), suffix='.png')
     plt.close(fig)
     return path
+
+
+_ROOM_ABBREV = {'living_room': 'LIV', 'kitchen': 'KIT', 'dining_room': 'DIN', 'bedroom': 'BED',
+                'bathroom': 'BATH', 'office': 'OFF', 'hallway': 'HALL', 'gym': 'GYM',
+                'closet': 'CL'}
+
+
+def save_houses_png(houses: Sequence, path, ncols: int = 3, label_rooms: bool = True) -> Path:
+    """Write a PNG of several houses side by side.
+
+    ``houses``: ``(title, Scene, GroundTruthMap)`` triples; each panel shows the semantic map
+    (rows flipped so +y is up), door centres as small dark-red ticks and, with
+    ``label_rooms``, each room's kind abbreviated at its centre.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    n = len(houses)
+    if n == 0:
+        raise ValueError('save_houses_png needs at least one house')
+    ncols = max(1, min(ncols, n))
+    nrows = (n + ncols - 1) // ncols
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6 * ncols, 6 * nrows), dpi=100,
+                             squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.axis('off')
+    for ax, (title, scene, gt) in zip(axes.ravel(), houses):
+        sem = gt.semantic
+        x0, x1, y0, y1 = sem.geometry.extent_m
+        ax.imshow(np.flipud(semantic_to_rgb(sem)), extent=(x0, x1, y0, y1),
+                  interpolation='nearest')
+        for d in scene.doors:
+            ax.plot(*d.center, marker='|' if d.axis == 'x' else '_', color='darkred',
+                    markersize=5)
+        if label_rooms:
+            for r in scene.rooms:
+                ax.text(*r.center, _ROOM_ABBREV.get(r.kind, r.kind[:4]), fontsize=6,
+                        ha='center', va='center', color='navy')
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel('x (m)', fontsize=7)
+        ax.tick_params(labelsize=6)
+    fig.tight_layout()
+    path = Path(path)
+    atomic_save_with(path, lambda p: fig.savefig(p, format='png'), suffix='.png')
+    plt.close(fig)
+    return path

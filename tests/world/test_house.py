@@ -1,40 +1,145 @@
-"""House generator: determinism, floor-plan rules, furnishing rules, reachability."""
+"""House generator: determinism, floor-plan rules, furnishing rules, reachability.
 
+The ``houses`` fixture holds version-3 (default) houses; version 2 is checked for exact
+reproduction of its known answers.
+"""
+
+import hashlib
+import json
 import math
+from collections import deque
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from goal_core.categories import MP3D21
 from goal_core.planning.fmm import geodesic_distance
-from goal_core.world.config import HouseConfig
-from goal_core.world.house import generate_house
+from goal_core.world.config import HOUSE_SHAPES, HouseConfig
+from goal_core.world.house import DOOR_APPROACH_M, GENERATOR_VERSION, generate_house
 from goal_core.world.layout import LEAF_HOSTS, LEAF_KINDS, ROOM_KINDS
+from goal_core.world.scene_io import scene_to_dict
 
 
 def test_same_seed_same_house_and_different_seeds_differ():
     a, b, c = generate_house(123), generate_house(123), generate_house(124)
     assert a == b
     assert a != c
+    assert a.metadata['version'] == GENERATOR_VERSION == 3
 
 
-def test_footprint_is_tiled_by_rooms_in_range(houses):
+def _digest(scene) -> str:
+    d = scene_to_dict(scene)
+    d.pop('metadata', None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def test_version_2_is_reproduced_exactly():
+    """Digests of version-2 houses made by the code before version 3 existed."""
+    assert _digest(generate_house(123, HouseConfig.v2())) == '95e4e0797b32d744'
+    assert _digest(generate_house(2000000, HouseConfig.v2())) == '451e16990df3dd86'
+    v2 = generate_house(123, HouseConfig.v2())
+    assert v2.metadata['version'] == 2
+    assert sum(r.area_m2 for r in v2.rooms) == pytest.approx(v2.width_m * v2.depth_m)
+
+
+def _check_tiling(scene):
+    for r in scene.rooms:
+        assert r.kind in ROOM_KINDS
+        assert 0 <= r.x0 < r.x1 <= scene.width_m + 1e-9
+        assert 0 <= r.y0 < r.y1 <= scene.depth_m + 1e-9
+        for q in scene.rooms:        # no two rooms overlap
+            if q.id != r.id:
+                ox = min(r.x1, q.x1) - max(r.x0, q.x0)
+                oy = min(r.y1, q.y1) - max(r.y0, q.y0)
+                assert ox <= 1e-9 or oy <= 1e-9, (r, q)
+
+
+def test_rooms_tile_a_footprint_in_range(houses):
     cfg = HouseConfig()
+    lo, hi = cfg.footprint_area_range_m2
+    areas, counts = [], []
     for seed, (scene, _) in houses.items():
-        assert cfg.width_range_m[0] - 0.1 <= scene.width_m <= cfg.width_range_m[1] + 0.1
-        assert cfg.depth_range_m[0] - 0.1 <= scene.depth_m <= cfg.depth_range_m[1] + 0.1
-        assert cfg.rooms_range[0] <= len(scene.rooms) <= cfg.rooms_range[1]
-        total = sum(r.area_m2 for r in scene.rooms)
-        assert total == pytest.approx(scene.width_m * scene.depth_m, abs=1e-6), seed
-        for r in scene.rooms:
-            assert r.kind in ROOM_KINDS
-            assert 0 <= r.x0 < r.x1 <= scene.width_m + 1e-9
-            assert 0 <= r.y0 < r.y1 <= scene.depth_m + 1e-9
-            for q in scene.rooms:        # no two rooms overlap
-                if q.id != r.id:
-                    ox = min(r.x1, q.x1) - max(r.x0, q.x0)
-                    oy = min(r.y1, q.y1) - max(r.y0, q.y0)
-                    assert ox <= 1e-9 or oy <= 1e-9
+        _check_tiling(scene)
+        area = sum(r.area_m2 for r in scene.rooms)
+        assert 0.95 * lo <= area <= 1.05 * hi, seed
+        assert cfg.rooms_range[0] <= len(scene.rooms) <= cfg.rooms_range[1], seed
+        areas.append(area)
+        counts.append(len(scene.rooms))
+    # MP3D scale (docs/world.md has the distribution over 200 val seeds).
+    assert np.median(areas) >= 170 and max(areas) >= 300
+    assert np.median(counts) >= 9 and max(counts) >= 15
+
+
+def test_every_shape_is_drawn_and_only_rect_fills_its_bounding_box():
+    for shape in HOUSE_SHAPES:
+        cfg = HouseConfig(shape_weights=((shape, 1.0),), footprint_area_median_m2=420.0,
+                          footprint_area_sigma=0.1)
+        for seed in (1, 2):
+            scene = generate_house(seed, cfg)
+            assert scene.metadata['shape'] == shape
+            _check_tiling(scene)
+            area = sum(r.area_m2 for r in scene.rooms)
+            box = scene.width_m * scene.depth_m
+            if shape == 'rect':
+                assert area == pytest.approx(box)
+            else:   # the wings leave at least one arm's worth of the box empty
+                assert box - area >= cfg.min_arm_length_m * cfg.wing_width_range_m[0], \
+                    (shape, seed, area, box)
+
+
+def test_small_preset_is_small():
+    for seed in range(4):
+        scene = generate_house(seed, HouseConfig.small())
+        assert 0.95 * 80 <= sum(r.area_m2 for r in scene.rooms) <= 1.05 * 140
+        assert 6 <= len(scene.rooms) <= 9
+
+
+def test_bad_configs_are_refused():
+    with pytest.raises(ValueError, match='version'):
+        HouseConfig(version=4)
+    with pytest.raises(ValueError, match='shape_weights'):
+        HouseConfig(shape_weights=(('O', 1.0),))
+
+
+def _door_graph(scene):
+    nbrs = {r.id: set() for r in scene.rooms}
+    for d in scene.doors:
+        a, b = d.rooms
+        nbrs[a].add(b)
+        nbrs[b].add(a)
+    return nbrs
+
+
+def test_corridors_join_the_wings_and_some_rooms_lie_behind_others(houses):
+    behind = 0
+    for seed, (scene, _) in houses.items():
+        kind = {r.id: r.kind for r in scene.rooms}
+        halls = [i for i, k in kind.items() if k == 'hallway']
+        arms = {'rect': 0, 'L': 1, 'T': 1, 'U': 2, 'Z': 2, 'cross': 2, 'H': 4, 'E': 3}
+        assert len(halls) >= 1, seed
+        assert len(halls) <= 1 + arms[scene.metadata['shape']], seed
+        nbrs = _door_graph(scene)
+        # The corridors form one network through corridor-to-corridor openings.
+        seen, todo = {halls[0]}, [halls[0]]
+        while todo:
+            for q in nbrs[todo.pop()]:
+                if kind[q] == 'hallway' and q not in seen:
+                    seen.add(q)
+                    todo.append(q)
+        assert seen == set(halls), seed
+        # Door steps from the corridors: rooms at 2 or more are reached through others.
+        depth = {h: 0 for h in halls}
+        queue = deque(halls)
+        while queue:
+            u = queue.popleft()
+            for q in nbrs[u]:
+                if q not in depth:
+                    depth[q] = depth[u] + 1
+                    queue.append(q)
+        assert set(depth) == set(kind), seed
+        behind += sum(v >= 2 for v in depth.values())
+    assert behind >= len(houses)
 
 
 def test_room_kinds_vary_and_essentials_exist(houses):
@@ -87,6 +192,25 @@ def test_every_room_is_reachable_and_door_centres_navigable(houses):
             assert nav[r, c], f'seed {seed}: door at {d.center} blocked'
 
 
+def test_door_approaches_are_navigable_on_both_sides_in_one_component(houses):
+    for seed, (scene, gt) in houses.items():
+        labels, _ = ndimage.label(gt.navigable)
+        comps = set()
+        for d in scene.doors:
+            for rid in d.rooms:
+                room = scene.room(rid)
+                x, y = d.center
+                if d.axis == 'x':
+                    y += DOOR_APPROACH_M if room.center[1] > y else -DOOR_APPROACH_M
+                else:
+                    x += DOOR_APPROACH_M if room.center[0] > x else -DOOR_APPROACH_M
+                assert gt.rooms[gt.geometry.world_to_cell(x, y)] == rid, (seed, d)
+                lab = labels[gt.geometry.world_to_cell(x, y)]
+                assert lab > 0, f'seed {seed}: approach to {d} in room {rid} not navigable'
+                comps.add(int(lab))
+        assert len(comps) == 1, f'seed {seed}: door approaches in {len(comps)} components'
+
+
 def test_objects_are_valid_and_inside_their_rooms(houses):
     for seed, (scene, _) in houses.items():
         ids = [o.id for o in scene.objects]
@@ -98,6 +222,27 @@ def test_objects_are_valid_and_inside_their_rooms(houses):
             assert o.center[2] + o.size[2] / 2 <= scene.wall_height_m + 1e-6
             room = scene.room(o.room)
             assert room.x0 <= o.center[0] <= room.x1 and room.y0 <= o.center[1] <= room.y1
+
+
+# Where the furnishing rules put the room-specific categories (docs/world.md, Houses 5).
+ROOM_OF = {'toilet': {'bathroom'}, 'shower': {'bathroom'}, 'bathtub': {'bathroom'},
+           'bed': {'bedroom'}, 'counter': {'kitchen'}, 'stool': {'kitchen'},
+           'gym_equipment': {'gym'}, 'fireplace': {'living_room'},
+           'sofa': {'living_room', 'office'}, 'sink': {'bathroom', 'kitchen'}}
+
+
+def test_room_specific_objects_are_in_rooms_of_their_kind(houses):
+    seen = set()
+    for seed, (scene, _) in houses.items():
+        for o in scene.objects:
+            if o.category in ROOM_OF:
+                assert scene.room(o.room).kind in ROOM_OF[o.category], (seed, o)
+                seen.add(o.category)
+        kinds = {r.kind for r in scene.rooms}
+        cats = {o.category for o in scene.objects}
+        assert 'bedroom' not in kinds or 'bed' in cats, seed
+        assert 'bathroom' not in kinds or 'toilet' in cats, seed
+    assert seen >= {'toilet', 'bed', 'counter', 'sofa', 'sink'}
 
 
 def _nearest(objs, cat, others):
