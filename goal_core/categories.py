@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Dict, Optional, Tuple
 
+from goal_core.channels import FIRST_CATEGORY_CHANNEL
+
 MP3D21: Tuple[str, ...] = (
     'chair', 'table', 'picture', 'cabinet', 'cushion', 'sofa', 'bed', 'chest_of_drawers',
     'plant', 'sink', 'toilet', 'stool', 'towel', 'tv_monitor', 'shower', 'bathtub',
@@ -61,7 +63,6 @@ class CategorySet:
 
     def channel(self, category: str) -> int:
         """Semantic-map channel of ``category`` (``FIRST_CATEGORY_CHANNEL + index``)."""
-        from goal_core.maps import FIRST_CATEGORY_CHANNEL
         return FIRST_CATEGORY_CHANNEL + self.index(category)
 
 

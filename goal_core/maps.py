@@ -23,12 +23,10 @@ from typing import Tuple
 import numpy as np
 
 from goal_core.categories import CategorySet, get_category_set
+from goal_core.channels import (FIRST_CATEGORY_CHANNEL, FREE_CHANNEL,  # noqa: F401 (re-exported)
+                                NON_CATEGORY_CHANNELS, OBSTACLE_CHANNEL)
 
 CELL_SIZE_M = 0.05
-FREE_CHANNEL = 0
-OBSTACLE_CHANNEL = 1
-FIRST_CATEGORY_CHANNEL = 2
-NON_CATEGORY_CHANNELS = ('free', 'obstacle')
 
 
 @dataclass(frozen=True)

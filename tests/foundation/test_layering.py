@@ -72,3 +72,67 @@ def test_detector_catches_a_violation(tmp_path):
                  'import importlib\nimportlib.import_module("nav_msgs.msg")\nimport numpy\n')
     found = [m for _, m in _imports(f) if _is_forbidden(m)]
     assert found == ['rclpy', 'sensor_msgs.msg', 'goal_ros', 'nav_msgs.msg']
+
+
+# Import cycles inside goal_core that are known and owned elsewhere (remove once untied).
+KNOWN_CYCLES = {frozenset({'goal_core.imagination.conditional', 'goal_core.imagination.dit'})}
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = path.relative_to(root).with_suffix('').parts
+    return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+
+
+def _import_cycles(files, root: Path = REPO):
+    """Strongly connected groups (size > 1) of the goal_core import graph, lazy imports included."""
+    mods = {_module_name(p, root): p for p in files}
+    graph = {m: set() for m in mods}
+    for m, p in mods.items():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                graph[m] |= {t for t in [node.module] + [f'{node.module}.{a.name}' for a in node.names]
+                             if t in mods}
+            elif isinstance(node, ast.Import):
+                graph[m] |= {a.name for a in node.names if a.name in mods}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                group.add(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                out.append(frozenset(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_goal_core_has_no_import_cycles():
+    cycles = [c for c in _import_cycles(core_files()) if c not in KNOWN_CYCLES]
+    assert not cycles, f'import cycles in goal_core: {[sorted(c) for c in cycles]}'
+
+
+def test_cycle_detector_catches_a_cycle(tmp_path):
+    pkg = tmp_path / 'goal_core'
+    pkg.mkdir()
+    (pkg / 'a.py').write_text('from goal_core.b import x\n')
+    (pkg / 'b.py').write_text('def f():\n    from goal_core import a\n')
+    (pkg / 'c.py').write_text('import goal_core.a\n')
+    found = _import_cycles(sorted(pkg.glob('*.py')), root=tmp_path)
+    assert found == [frozenset({'goal_core.a', 'goal_core.b'})]
