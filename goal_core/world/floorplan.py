@@ -259,6 +259,57 @@ def _program_v3(rng, areas: List[float]) -> List[str]:
     return kinds
 
 
+def _hops(n: int, edges) -> np.ndarray:
+    """(n, n) fewest shared-wall steps between rooms (n + 1 where unreachable)."""
+    nbrs = [[] for _ in range(n)]
+    for e in edges:
+        nbrs[e.a].append(e.b)
+        nbrs[e.b].append(e.a)
+    out = np.full((n, n), n + 1, dtype=np.int32)
+    for s0 in range(n):
+        out[s0, s0] = 0
+        frontier, d = [s0], 0
+        while frontier:
+            d += 1
+            nxt = []
+            for u in frontier:
+                for q in nbrs[u]:
+                    if out[s0, q] > d:
+                        out[s0, q] = d
+                        nxt.append(q)
+            frontier = nxt
+    return out
+
+
+PUBLIC_KINDS = ('living_room', 'kitchen', 'dining_room')
+PRIVATE_KINDS = ('bedroom', 'bathroom', 'closet')
+
+
+def _zoning_cost(hops: np.ndarray, weight: float = 0.5):
+    """Soft zoning for the room typing: the living room, kitchen and dining room close
+    together (a day zone), every bathroom near a bedroom, bedrooms near each other (a
+    night zone). Counted in shared-wall steps beyond the first."""
+    def cost(kinds: List[str]) -> float:
+        by: dict = {}
+        for i, k in enumerate(kinds):
+            by.setdefault(k, []).append(i)
+        c = 0.0
+        public = [by[k][0] for k in PUBLIC_KINDS if k in by]
+        for a in range(len(public)):
+            for b in range(a + 1, len(public)):
+                c += max(0, hops[public[a], public[b]] - 1)
+        beds = by.get('bedroom', [])
+        if beds:
+            for i in by.get('bathroom', []):
+                c += 0.5 * max(0, int(hops[i, beds].min()) - 2)
+            for i in beds:
+                others = [j for j in beds if j != i]
+                if others:
+                    c += 0.5 * max(0, int(hops[i, others].min()) - 2)
+        return weight * c
+    return cost
+
+
 def plan_wings_layout(rng: np.random.Generator, cfg: HouseConfig) -> Layout:
     """Draw a version-3 plan (module docstring); retries until the rules hold."""
     for attempt in range(cfg.max_layout_attempts):
@@ -283,7 +334,8 @@ def plan_wings_layout(rng: np.random.Generator, cfg: HouseConfig) -> Layout:
         edges = _edges(rects, cfg)
         if not _connected(len(rects), edges, set(range(len(rects)))):
             continue
-        kinds = _assign_kinds(rng, rects, corridors, edges, program=_program_v3)
+        kinds = _assign_kinds(rng, rects, corridors, edges, program=_program_v3,
+                              extra_cost=_zoning_cost(_hops(len(rects), edges)))
         if kinds is None:
             continue
         rooms = [Room(i, k, *r) for i, (k, r) in enumerate(zip(kinds, rects))]

@@ -72,9 +72,10 @@ def _fill_large_room(c: FurnishContext, kind: str) -> None:
             c.p.against_wall('gym_equipment', c.size((0.5, 1.2), (0.5, 1.8), (0.5, 1.6)))
 
 
-def furnish_room(placer: RoomPlacer, kind: str, density: float = 1.0) -> None:
-    """Place the objects of a ``kind`` room through ``placer``."""
-    ctx = FurnishContext(placer, density)
+def furnish_room(placer: RoomPlacer, kind: str, density: float = 1.0, version: int = 3) -> None:
+    """Place the objects of a ``kind`` room through ``placer`` (rules of generator
+    ``version``: 3 adds bathroom vanity counters and footstools)."""
+    ctx = FurnishContext(placer, density, version)
     FURNISHERS[kind](ctx)
     if density > 0:
         _fill_large_room(ctx, kind)

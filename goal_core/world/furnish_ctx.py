@@ -14,10 +14,11 @@ OPPOSITE = {'S': 'N', 'N': 'S', 'W': 'E', 'E': 'W'}
 class FurnishContext:
     """A room placer plus the random helpers the rules share."""
 
-    def __init__(self, placer: RoomPlacer, density: float):
+    def __init__(self, placer: RoomPlacer, density: float, version: int = 3):
         self.p = placer
         self.rng = placer.rng
         self.density = density
+        self.version = version      # generator version: rules added in 3 are skipped in 2
 
     def chance(self, prob: float) -> bool:
         return self.rng.random() < min(1.0, prob * self.density)

@@ -45,7 +45,7 @@ def generate_house(seed: int, cfg: HouseConfig = None) -> Scene:
     for room in layout.rooms:
         placer = RoomPlacer(room, layout.doors, cfg.wall_thickness_m, cfg.door_keepout_depth_m,
                             rng, next_id, cfg.wall_height_m)
-        furnish_room(placer, room.kind, cfg.object_density)
+        furnish_room(placer, room.kind, cfg.object_density, cfg.version)
         _keep_doors_reachable(placer, cfg)
         objects.extend(placer.objects)
         next_id = placer.next_id
@@ -109,17 +109,20 @@ def _keep_doors_reachable(placer: RoomPlacer, cfg: HouseConfig) -> None:
             return
         victim = blockers[-1]
         dependents = [o for o in placer.objects if support_of(placer.objects, o) == victim.id]
-        for o in dependents + [victim] + _orphaned_toilets(placer.objects, victim):
+        gone = dependents + [victim]
+        for o in gone + _orphaned_toilets(placer.objects, gone):
             placer.remove(o)
         logger.debug('room %d: dropped %s to keep doors reachable', placer.room.id,
                      victim.category)
 
 
-def _orphaned_toilets(objects: List[ObjectInstance], removed: ObjectInstance):
-    """Toilets that lose their only sink within 1.5 m when ``removed`` goes (toilets by sinks)."""
-    if removed.category != 'sink':
+def _orphaned_toilets(objects: List[ObjectInstance], removed: List[ObjectInstance]):
+    """Toilets that lose their last sink within 1.5 m when ``removed`` go (toilets by sinks)."""
+    gone = [o for o in removed if o.category == 'sink']
+    if not gone:
         return []
-    sinks = [o for o in objects if o.category == 'sink' and o.id != removed.id]
-    return [t for t in objects if t.category == 'toilet'
-            and math.dist(t.center[:2], removed.center[:2]) <= 1.5
+    ids = {o.id for o in removed}
+    sinks = [o for o in objects if o.category == 'sink' and o.id not in ids]
+    return [t for t in objects if t.category == 'toilet' and t.id not in ids
+            and any(math.dist(t.center[:2], g.center[:2]) <= 1.5 for g in gone)
             and not any(math.dist(t.center[:2], q.center[:2]) <= 1.5 for q in sinks)]

@@ -218,11 +218,13 @@ def _program(rng, n_free: int, extra_weights: Dict[str, float] = None,
     return kinds
 
 
-def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge], program=None):
+def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge], program=None,
+                  extra_cost=None):
     """Type the rooms: hill-climb over swaps of a size-sorted assignment; None if rules fail.
 
     ``program(rng, areas_m2 of the non-corridor rooms) -> kinds`` draws the room kinds
-    (default: ``_program`` by count only)."""
+    (default: ``_program`` by count only); ``extra_cost(kinds) -> float`` adds soft terms
+    to the typing cost (version 3: zoning)."""
     free = [i for i, r in enumerate(rects) if r not in corridors]
     kinds: List[str] = ['hallway' if r in corridors else '' for r in rects]
     program = program(rng, [_rect_area(rects[i]) for i in free]) if program else \
@@ -233,7 +235,9 @@ def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge], pr
     for i, k in zip(order, sorted(program, key=lambda k: -mean_area[k])):
         kinds[i] = k
     nbrs = _neighbours(len(rects), edges)
-    cost = _kind_cost(kinds, rects, nbrs)
+    total = (lambda k: _kind_cost(k, rects, nbrs) + extra_cost(k)) if extra_cost else \
+        (lambda k: _kind_cost(k, rects, nbrs))
+    cost = total(kinds)
     for _ in range(40 * len(free)):
         if len(free) < 2:
             break
@@ -241,7 +245,7 @@ def _assign_kinds(rng, rects: List[Rect], corridors: set, edges: List[_Edge], pr
         if kinds[a] == kinds[b]:
             continue
         kinds[a], kinds[b] = kinds[b], kinds[a]
-        c = _kind_cost(kinds, rects, nbrs)
+        c = total(kinds)
         if c <= cost:
             cost = c
         else:

@@ -31,8 +31,14 @@ def living_room(c: FurnishContext):
                                    side, gap=c.rng.uniform(0.2, 0.5))
                 if chair is not None and c.chance(0.5):
                     c.p.on_top(chair, 'cushion', c.size((0.35, 0.45), (0.35, 0.45), (0.12, 0.18)))
+                if chair is not None and c.version >= 3 and c.chance(0.35):   # a footstool
+                    c.p.in_front(chair, 'stool', c.size((0.4, 0.55), (0.4, 0.55), (0.35, 0.45)),
+                                 c.rng.uniform(0.25, 0.45))
     if c.chance(0.3):
-        c.p.against_wall('fireplace', c.size((1.2, 1.8), (0.4, 0.6), (1.0, 1.3)))
+        fire = c.p.against_wall('fireplace', c.size((1.2, 1.8), (0.4, 0.6), (1.0, 1.3)))
+        if fire is not None and c.version >= 3 and c.chance(0.6):   # a picture above it
+            c.mounted_near(fire, 'picture', c.rng.uniform(0.6, 1.2), c.rng.uniform(0.4, 0.8),
+                           c.rng.uniform(1.7, 1.9), max_dist=0.8)
     if c.chance(0.6):
         c.cabinet()
     c.pictures(c.count(1, 3))

@@ -16,7 +16,8 @@ def bathroom(c: FurnishContext):
     if area > 5.0 and c.chance(0.6):
         tub = c.p.against_wall('bathtub', c.size((1.5, 1.7), (0.7, 0.8), (0.5, 0.6)), corner=True)
         wet.append(tub)
-    if not [w for w in wet if w is not None] or c.chance(0.3):
+    both = 0.5 if c.version >= 3 else 0.3      # v3: more bathrooms with a tub and a shower
+    if not [w for w in wet if w is not None] or c.chance(both):
         s = round(float(c.rng.uniform(0.8, 1.0)), 2)
         wet.append(c.p.against_wall('shower', (s, s, round(float(c.rng.uniform(2.0, 2.2)), 2)),
                                     corner=True))
@@ -45,7 +46,10 @@ def _toilet_and_sink(c: FurnishContext) -> Optional[ObjectInstance]:
         if toilet is None:
             continue
         for side in c.rng.permutation([-1, 1]):
-            sink = c.p.beside(toilet, 'sink', size, int(side), gap=c.rng.uniform(0.15, 0.35))
+            if c.version >= 3 and c.rng.random() < 0.5:
+                sink = _vanity_beside(c, toilet, int(side))
+            else:
+                sink = c.p.beside(toilet, 'sink', size, int(side), gap=c.rng.uniform(0.15, 0.35))
             if sink is not None:
                 return sink
         c.p.remove(toilet)
@@ -61,6 +65,19 @@ def _toilet_and_sink(c: FurnishContext) -> Optional[ObjectInstance]:
     if toilet is not None:      # no sink fits near it: no toilet either (toilets sit by sinks)
         c.p.remove(toilet)
     return None
+
+
+def _vanity_beside(c: FurnishContext, toilet: ObjectInstance, side: int) -> Optional[ObjectInstance]:
+    """A vanity counter beside ``toilet`` with a basin on top (version 3); returns the basin."""
+    counter = c.p.beside(toilet, 'counter', c.size((0.6, 1.2), (0.48, 0.56), (0.82, 0.9)), side,
+                         gap=c.rng.uniform(0.15, 0.35))
+    if counter is None:
+        return None
+    sink = c.p.on_top(counter, 'sink', c.size((0.4, 0.5), (0.35, 0.42), (0.12, 0.18)),
+                      c.rng.uniform(-0.15, 0.15) * counter.size[0], 0.0)
+    if sink is None:
+        c.p.remove(counter)
+    return sink
 
 
 def bedroom(c: FurnishContext):

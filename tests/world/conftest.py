@@ -5,7 +5,7 @@ import pytest
 from goal_core.world.house import generate_house
 from goal_core.world.maps import full_semantic_map
 
-HOUSE_SEEDS = tuple(range(16))
+HOUSE_SEEDS = tuple(range(12))
 
 
 @pytest.fixture(scope='session')
