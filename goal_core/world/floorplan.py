@@ -289,23 +289,32 @@ def _zoning_cost(hops: np.ndarray, weight: float = 0.5):
     """Soft zoning for the room typing: the living room, kitchen and dining room close
     together (a day zone), every bathroom near a bedroom, bedrooms near each other (a
     night zone). Counted in shared-wall steps beyond the first."""
+    rows = hops.tolist()     # plain ints: this runs a few hundred times per house
+
     def cost(kinds: List[str]) -> float:
-        by: dict = {}
+        public, beds, baths = [], [], []
+        seen = set()
         for i, k in enumerate(kinds):
-            by.setdefault(k, []).append(i)
+            if k in PUBLIC_KINDS and k not in seen:
+                seen.add(k)
+                public.append(i)
+            elif k == 'bedroom':
+                beds.append(i)
+            elif k == 'bathroom':
+                baths.append(i)
         c = 0.0
-        public = [by[k][0] for k in PUBLIC_KINDS if k in by]
         for a in range(len(public)):
-            for b in range(a + 1, len(public)):
-                c += max(0, hops[public[a], public[b]] - 1)
-        beds = by.get('bedroom', [])
+            ra = rows[public[a]]
+            for b in public[a + 1:]:
+                c += max(0, ra[b] - 1)
         if beds:
-            for i in by.get('bathroom', []):
-                c += 0.5 * max(0, int(hops[i, beds].min()) - 2)
-            for i in beds:
-                others = [j for j in beds if j != i]
-                if others:
-                    c += 0.5 * max(0, int(hops[i, others].min()) - 2)
+            for i in baths:
+                r = rows[i]
+                c += 0.5 * max(0, min(r[j] for j in beds) - 2)
+            if len(beds) > 1:
+                for i in beds:
+                    r = rows[i]
+                    c += 0.5 * max(0, min(r[j] for j in beds if j != i) - 2)
         return weight * c
     return cost
 
