@@ -280,3 +280,11 @@ def test_object_density_zero_keeps_only_core_furniture():
 def test_bad_seed_is_refused():
     with pytest.raises(ValueError, match='non-negative integer'):
         generate_house(-3)
+
+
+def test_house_config_round_trips_through_json():
+    from goal_core.config import from_dict, to_dict
+    cfg = HouseConfig(shape_weights=(('U', 2.0), ('H', 1.0)))
+    doc = json.loads(json.dumps(to_dict(cfg)))
+    assert doc['shape_weights'] == [['U', 2.0], ['H', 1.0]]
+    assert from_dict(HouseConfig, doc) == cfg
