@@ -67,6 +67,7 @@ class HouseConfig:
     extra_door_prob: float = 0.3        # loops between rooms that need no door
     object_density: float = 1.0         # multiplies the chance of every optional object
     agent_radius_m: float = _AGENT.radius_m  # rooms stay navigable for this radius
+    passage_margin_m: float = 0.1       # v3: doors connect, no pocket cut off, for radius + this
     max_layout_attempts: int = 60
 
     def __post_init__(self):

@@ -31,6 +31,8 @@ logger = logging.getLogger(__name__)
 GENERATOR_VERSION = 3   # the default; HouseConfig.version = 2 still reproduces version 2
 # 1: development builds before 2026-12-13 08:40 UTC; 2: single-rectangle houses (3-12 rooms)
 DOOR_APPROACH_M = 0.35   # a door counts as reachable from a room through this point
+V3_APPROACH_M = 0.5      # the same for the wider version-3 check
+MIN_POCKET_M2 = 0.25     # version 3: no free region this large is cut off inside a room
 
 
 def generate_house(seed: int, cfg: HouseConfig = None) -> Scene:
@@ -57,8 +59,9 @@ def generate_house(seed: int, cfg: HouseConfig = None) -> Scene:
                            'shape': layout.shape, 'room_kinds': [r.kind for r in layout.rooms]})
 
 
-def door_approach_points(room: Room, doors: List[Door]) -> List[tuple]:
-    """For each door of ``room``, a point ``DOOR_APPROACH_M`` inside the room."""
+def door_approach_points(room: Room, doors: List[Door],
+                         approach_m: float = DOOR_APPROACH_M) -> List[tuple]:
+    """For each door of ``room``, a point ``approach_m`` inside the room."""
     pts = []
     cx, cy = room.center
     for d in doors:
@@ -66,16 +69,20 @@ def door_approach_points(room: Room, doors: List[Door]) -> List[tuple]:
             continue
         x, y = d.center
         if d.axis == 'x':
-            y += DOOR_APPROACH_M if cy > y else -DOOR_APPROACH_M
+            y += approach_m if cy > y else -approach_m
         else:
-            x += DOOR_APPROACH_M if cx > x else -DOOR_APPROACH_M
+            x += approach_m if cx > x else -approach_m
         pts.append((x, y))
     return pts
 
 
 def room_doors_connected(room: Room, doors: List[Door], objects: List[ObjectInstance],
-                         wall_thickness_m: float, radius_m: float) -> bool:
-    """Whether every door of ``room`` is reachable from every other inside the room."""
+                         wall_thickness_m: float, radius_m: float,
+                         min_pocket_m2: float = 0.0,
+                         approach_m: float = DOOR_APPROACH_M) -> bool:
+    """Whether every door of ``room`` is reachable from every other inside the room for an
+    agent of ``radius_m``; with ``min_pocket_m2`` > 0 also that no free region of at least
+    that area is cut off from the doors (8-connected cells)."""
     res = CELL_SIZE_M
     geo = MapGeometry(int(round((room.y1 - room.y0) / res)) + 8,
                       int(round((room.x1 - room.x0) / res)) + 8,
@@ -87,19 +94,31 @@ def room_doors_connected(room: Room, doors: List[Door], objects: List[ObjectInst
         if is_obstacle(o, cfg):
             polygon_mask(object_corners(o, res), geo, free, False)
     nav = navigable_from_free(free, radius_m, res)
-    labels, _ = ndimage.label(nav)
+    labels, n = ndimage.label(nav, structure=np.ones((3, 3), bool) if min_pocket_m2 > 0 else None)
     seen = set()
-    for x, y in door_approach_points(room, doors):
+    for x, y in door_approach_points(room, doors, approach_m):
         r, c = geo.world_to_cell(x, y)
         if not geo.contains(r, c) or labels[r, c] == 0:
             return False
         seen.add(int(labels[r, c]))
-    return len(seen) <= 1
+    if len(seen) > 1:
+        return False
+    if min_pocket_m2 > 0 and n > 1:
+        sizes = np.bincount(labels.ravel())[1:] * res * res
+        big = {k + 1 for k in np.flatnonzero(sizes >= min_pocket_m2)}
+        return big <= seen if seen else len(big) <= 1
+    return True
 
 
 def _keep_doors_reachable(placer: RoomPlacer, cfg: HouseConfig) -> None:
+    """Drop the last-placed floor objects until the room's doors connect (version 3: for
+    an agent ``passage_margin_m`` wider than its radius, with no pocket of free floor
+    cut off from them)."""
     args = (placer.room, placer.doors)
     kw = dict(wall_thickness_m=cfg.wall_thickness_m, radius_m=cfg.agent_radius_m)
+    if cfg.version >= 3:
+        kw.update(radius_m=cfg.agent_radius_m + cfg.passage_margin_m,
+                  min_pocket_m2=MIN_POCKET_M2, approach_m=V3_APPROACH_M)
     while not room_doors_connected(*args, placer.objects, **kw):
         blockers = [o for o in placer.objects if is_obstacle(o)
                     and support_of(placer.objects, o) is None]

@@ -210,6 +210,22 @@ def test_door_approaches_are_navigable_on_both_sides_in_one_component(houses):
         assert len(comps) == 1, f'seed {seed}: door approaches in {len(comps)} components'
 
 
+def test_wider_agent_still_reaches_every_room_without_cut_off_pockets(houses):
+    """Version 3 keeps passages for radius + passage_margin_m: at that clearance the free
+    floor is one region up to scraps (what trajectory walkers and planners with a safety
+    margin need)."""
+    cfg = HouseConfig()
+    for seed, (scene, gt) in houses.items():
+        clear = ndimage.distance_transform_edt(gt.navigable) * gt.geometry.resolution_m
+        labels, _ = ndimage.label(clear > cfg.passage_margin_m, structure=np.ones((3, 3), bool))
+        sizes = np.bincount(labels.ravel())[1:] * gt.geometry.resolution_m ** 2
+        main = int(np.argmax(sizes)) + 1
+        second = np.sort(sizes)[-2] if len(sizes) > 1 else 0.0
+        assert second < 0.5, f'seed {seed}: a {second:.2f} m^2 region is cut off'
+        for room in scene.rooms:
+            assert ((labels == main) & (gt.rooms == room.id)).any(), (seed, room)
+
+
 def test_objects_are_valid_and_inside_their_rooms(houses):
     for seed, (scene, _) in houses.items():
         ids = [o.id for o in scene.objects]

@@ -8,6 +8,7 @@ import pytest
 from goal_core.categories import MP3D21
 from goal_core.embodiment import AgentConfig, CameraConfig
 from goal_core.seeds import SEED_RANGES
+from goal_core.world.config import HouseConfig
 from goal_core.world.episodes import sample_episodes
 from goal_core.world.house import generate_house
 from goal_core.world.maps import full_semantic_map
@@ -16,11 +17,12 @@ from goal_core.world.render import Renderer
 from goal_core.world.trajectories import random_trajectory
 
 VAL_SEED = SEED_RANGES['val'][0] + 17
+SMALL = HouseConfig.small()     # version-3 houses at the small end keep these tests fast
 
 
 @pytest.fixture(scope='module')
 def house():
-    scene = generate_house(VAL_SEED)
+    scene = generate_house(VAL_SEED, SMALL)
     return scene, full_semantic_map(scene)
 
 
@@ -31,7 +33,7 @@ def test_episodes_in_a_generated_house(house):
     assert [e.episode_id for e in eps] == [f'{VAL_SEED}-{k}' for k in range(8)]
     present = {o.category for o in scene.objects}
     assert all(e.target in present and math.isfinite(e.geodesic_m) for e in eps)
-    again = sample_episodes(generate_house(VAL_SEED), 8, np.random.default_rng(0))
+    again = sample_episodes(generate_house(VAL_SEED, SMALL), 8, np.random.default_rng(0))
     assert again == eps
 
 
