@@ -43,6 +43,13 @@ def test_version_2_is_reproduced_exactly():
     assert sum(r.area_m2 for r in v2.rooms) == pytest.approx(v2.width_m * v2.depth_m)
 
 
+def test_version_3_is_pinned():
+    """Known answers of the default generator: a change here changes every benchmark house
+    and dataset; bump GENERATOR_VERSION (and keep the old one reachable) instead."""
+    assert _digest(generate_house(1000000)) == '3be9fd58e28619d0'
+    assert _digest(generate_house(2000000)) == 'f4a4b6a8114437f2'
+
+
 def _check_tiling(scene):
     for r in scene.rooms:
         assert r.kind in ROOM_KINDS
