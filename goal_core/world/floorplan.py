@@ -336,6 +336,8 @@ def plan_wings_layout(rng: np.random.Generator, cfg: HouseConfig) -> Layout:
                 continue
         n_free = _room_count(rng, sum(_area(b) for b in plan.blocks), len(plan.corridors), cfg)
         rects = plan.corridors + _fill_blocks(rng, plan.blocks, n_free, cfg)
+        if not cfg.rooms_range[0] <= len(rects) <= cfg.rooms_range[1]:
+            continue    # more blocks than rooms allowed (or blocks too small to cut)
         ox, oy = min(r[0] for r in rects), min(r[1] for r in rects)
         rects = [(round(r[0] - ox, 6), round(r[1] - oy, 6), round(r[2] - ox, 6),
                   round(r[3] - oy, 6)) for r in rects]
