@@ -22,12 +22,21 @@ def register_train(sub) -> None:
     p.add_argument('--train-houses', type=int, default=30, help="houses from the 'train' seeds")
     p.add_argument('--val-houses', type=int, default=4, help="houses from the 'val' seeds")
     p.add_argument('--steps-per-trajectory', type=int, default=60)
+    p.add_argument('--trajectories', type=int, default=3, help='trajectories (clouds) per train house')
+    p.add_argument('--image-size', default='160x120', help='rendered WxH of the training frames')
+    p.add_argument('--pixel-stride', type=int, default=1, help='mapping pixel stride of the data')
     p.add_argument('--work-dir', default='runs/segmentation', help='last.pt + metrics.jsonl')
     p.add_argument('--out', default='models/segmentation_spunet16.pt', help='exported weights')
     p.add_argument('--steps', type=int, default=1500)
     p.add_argument('--batch-size', type=int, default=2)
     p.add_argument('--crop-points', type=int, default=30_000)
     p.add_argument('--base-channels', type=int, default=16)
+    p.add_argument('--features', default='xyz,rgb',
+                   help='per-voxel inputs, comma separated (xyz, rgb, normal, height)')
+    p.add_argument('--object-crop-fraction', type=float, default=0.5,
+                   help='share of training crops centred on an object voxel')
+    p.add_argument('--class-weight-power', type=float, default=0.5,
+                   help='CE class weights ~ frequency^-power (0 = unweighted)')
     p.add_argument('--lr', type=float, default=0.05)
     p.add_argument('--eval-every', type=int, default=300)
     p.add_argument('--checkpoint-every', type=int, default=25)
@@ -38,6 +47,25 @@ def register_train(sub) -> None:
                    help='start from these weights (a fresh run only; ignored when resuming)')
     p.add_argument('--build-only', action='store_true', help='only render the clouds')
     p.set_defaults(func=run_train)
+
+
+def _saved_miou(path: Path) -> float:
+    """Validation mIoU stored in an exported checkpoint, -inf when there is none."""
+    if not path.exists():
+        return float('-inf')
+    from goal_core.perception.segmenter import load_checkpoint
+    value = load_checkpoint(path)['meta'].get('val_object_miou')
+    return float(value) if value is not None else float('-inf')
+
+
+def _image_size(text: str):
+    try:
+        w, h = (int(v) for v in text.lower().split('x'))
+    except ValueError:
+        raise SystemExit(f'--image-size must look like 160x120, got {text!r}') from None
+    if w < 16 or h < 16:
+        raise SystemExit(f'--image-size too small: {text}')
+    return w, h
 
 
 def run_train(args) -> int:
@@ -51,11 +79,14 @@ def run_train(args) -> int:
 
     torch.set_num_threads(args.threads)
     data = Path(args.data_dir)
-    splits = {'train': SegDataConfig('train', args.train_houses,
-                                     steps_per_trajectory=args.steps_per_trajectory),
-              'val': SegDataConfig('val', args.val_houses,
-                                   steps_per_trajectory=args.steps_per_trajectory)}
-    shards = {name: build_rendered_clouds(data / name, cfg, MappingConfig(), progress)
+    width, height = _image_size(args.image_size)
+    common = dict(steps_per_trajectory=args.steps_per_trajectory, image_width=width,
+                  image_height=height)
+    splits = {'val': SegDataConfig('val', args.val_houses, **common),
+              'train': SegDataConfig('train', args.train_houses,
+                                     trajectories_per_house=args.trajectories, **common)}
+    mapping = MappingConfig(pixel_stride=args.pixel_stride)
+    shards = {name: build_rendered_clouds(data / name, cfg, mapping, progress)
               for name, cfg in splits.items()}
     if args.build_only:
         logger.warning('built %d clouds under %s', sum(map(len, shards.values())), data)
@@ -65,7 +96,10 @@ def run_train(args) -> int:
     cfg = SegTrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                          crop_points=args.crop_points, eval_every=args.eval_every,
                          checkpoint_every=args.checkpoint_every, threads=args.threads,
-                         model=UNetConfig(base_channels=args.base_channels))
+                         object_crop_fraction=args.object_crop_fraction,
+                         class_weight_power=args.class_weight_power,
+                         model=UNetConfig.for_features(tuple(args.features.split(',')),
+                                                       base_channels=args.base_channels))
     trainer = SegTrainer(cfg, train, val, Path(args.work_dir))
     if not trainer.resume() and args.init:
         trainer.init_from(Path(args.init))
@@ -76,8 +110,17 @@ def run_train(args) -> int:
     out = Path(args.out)
     started = time.time()
 
+    best_path = Path(args.work_dir) / 'best.pt'
+    best = {'miou': _saved_miou(best_path)}
+
     def export(tr: SegTrainer) -> None:
         tr.export(out, {'data_dir': str(data), 'command': command})
+        score = tr.last_object_miou   # selection: object-class val mIoU
+        if score == score and score > best['miou']:   # not NaN, better
+            best['miou'] = score
+            tr.export(best_path, {'data_dir': str(data), 'command': command})
+            logger.warning('step %d: best val object mIoU so far %.4f -> %s', tr.step, score,
+                           best_path)
 
     stop = None if args.max_minutes is None else 60 * args.max_minutes
     result = trainer.run(progress, stop_after_s=stop, on_save=export)

@@ -117,12 +117,20 @@ class ProjectionConfig:
             raise ValueError('min_points_per_cell must be >= 1 and count_saturation > 0')
 
 
+FEATURE_WIDTHS = {'xyz': 3, 'rgb': 3, 'normal': 3, 'height': 1}
+
+
 @dataclass(frozen=True)
 class UNetConfig:
     """Sparse UNet size (GOAL's SpUNetBase is base 32, 4 levels, (2,3,4,6) blocks).
 
     Attributes:
-        in_channels: per-voxel features: centred xyz (3) + rgb in [-1, 1] (3).
+        in_channels: number of per-voxel input features; must equal the sum of the
+            ``features`` widths (``FEATURE_WIDTHS``).
+        features: per-voxel inputs, in order: ``'xyz'`` (3: x, y centred on the cloud's xy
+            mean, z = height above the floor, metres), ``'rgb'`` (3, in [-1, 1]),
+            ``'normal'`` (3: unit surface normal from the 3x3x3 voxel neighbourhood, sign
+            chosen so that n_z >= 0), ``'height'`` (1: z only, for a colour/xy-free input).
         num_classes: outputs (``labels.NUM_CLASSES``).
         base_channels: stem width; level ``i`` has ``base * channel_mults[i]`` channels.
         channel_mults: one entry per encoder level (the first is the full-resolution level).
@@ -132,6 +140,7 @@ class UNetConfig:
     """
 
     in_channels: int = 6
+    features: Tuple[str, ...] = ('xyz', 'rgb')
     num_classes: int = 24
     base_channels: int = 16
     channel_mults: Tuple[int, ...] = (1, 2, 4, 6)
@@ -145,6 +154,21 @@ class UNetConfig:
             raise ValueError('channel_mults and blocks_per_level need the same length, 2 to 5')
         if self.base_channels < 1 or self.in_channels < 1 or self.num_classes < 2:
             raise ValueError('base_channels, in_channels >= 1 and num_classes >= 2 required')
+        unknown = [f for f in self.features if f not in FEATURE_WIDTHS]
+        if unknown or not self.features or len(set(self.features)) != len(self.features):
+            raise ValueError(f'features must be distinct names from {tuple(FEATURE_WIDTHS)}, '
+                             f'got {self.features}')
+        width = sum(FEATURE_WIDTHS[f] for f in self.features)
+        if width != self.in_channels:
+            raise ValueError(f'features {self.features} give {width} channels but '
+                             f'in_channels = {self.in_channels}')
+
+    @classmethod
+    def for_features(cls, features: Tuple[str, ...], **kw) -> 'UNetConfig':
+        """A config whose ``in_channels`` matches ``features``."""
+        features = tuple(features)
+        return cls(in_channels=sum(FEATURE_WIDTHS.get(f, 0) for f in features),
+                   features=features, **kw)
 
 
 @dataclass(frozen=True)
@@ -177,6 +201,7 @@ class SegTrainConfig:
     Attributes:
         steps: optimiser steps; batch_size: clouds per step.
         crop_points: random spatial crop of each training cloud to at most this many voxels.
+        object_crop_fraction: probability that a crop is centred on an object voxel.
         class_weight_power: cross-entropy class weights ~ frequency^-power over the training
             voxels (0 = unweighted; the paper's CE is "weighted"), clipped to [0.1, 10].
         eval_every, checkpoint_every: in steps. threads: torch CPU threads.
@@ -191,6 +216,7 @@ class SegTrainConfig:
     lovasz_weight: float = 1.0
     class_weight_power: float = 0.5
     crop_points: int = 60_000
+    object_crop_fraction: float = 0.0
     eval_every: int = 250
     checkpoint_every: int = 50
     threads: int = 1

@@ -30,6 +30,12 @@ class IoUReport:
         present = self.support > 0
         return float(np.nanmean(self.iou[present])) if present.any() else float('nan')
 
+    def miou_over(self, classes: Sequence[int]) -> float:
+        """Mean IoU over those of ``classes`` present in the ground truth."""
+        idx = np.asarray(classes, dtype=np.int64)
+        idx = idx[self.support[idx] > 0]
+        return float(np.nanmean(self.iou[idx])) if len(idx) else float('nan')
+
     def as_dict(self, names: Sequence[str]) -> Dict[str, float]:
         return {n: (None if np.isnan(v) else round(float(v), 4))
                 for n, v in zip(names, self.iou)}

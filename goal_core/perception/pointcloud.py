@@ -156,10 +156,12 @@ def _rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
 class PointCloudMapper:
     """Accumulates RGB-D frames into a bounded voxel map (see ``voxel_map``)."""
 
-    def __init__(self, cfg: MappingConfig = MappingConfig()):
+    def __init__(self, cfg: MappingConfig = MappingConfig(), n_prob_classes: int = 0):
+        """``n_prob_classes`` > 0 keeps fused per-voxel class probabilities (a learned
+        segmenter's, see ``incremental``)."""
         self.cfg = cfg
         self.voxels = VoxelHashMap(cfg.voxel_size_m, cfg.max_voxels, cfg.evict_fraction,
-                                   cfg.mean_window, cfg.n_label_classes)
+                                   cfg.mean_window, cfg.n_label_classes, n_prob_classes)
         self.frame_index = 0
         self._last_pose: Optional[np.ndarray] = None
         self._jump_candidate: Optional[np.ndarray] = None

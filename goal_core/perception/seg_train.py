@@ -24,9 +24,10 @@ import torch
 import torch.nn.functional as F
 
 from goal_core.atomic import atomic_write_text
-from goal_core.config import to_dict
-from goal_core.perception.config import SegTrainConfig
-from goal_core.perception.labels import IGNORE_LABEL, LABEL_NAMES, NUM_CLASSES
+from goal_core.config import from_dict, to_dict
+from goal_core.perception.config import FEATURE_WIDTHS, SegTrainConfig, UNetConfig
+from goal_core.perception.labels import (IGNORE_LABEL, LABEL_NAMES, NUM_CATEGORIES,
+                                         NUM_CLASSES, is_category)
 from goal_core.perception.lovasz import lovasz_softmax
 from goal_core.perception.metrics import confusion_matrix, iou_from_confusion
 from goal_core.perception.seg_data import LabelledCloud
@@ -45,11 +46,21 @@ def lr_at(step: int, total: int, base_lr: float, warmup_fraction: float) -> floa
     return 0.5 * base_lr * (1.0 + math.cos(math.pi * min(1.0, t)))
 
 
-def crop(cloud: LabelledCloud, max_points: int, rng: np.random.Generator) -> LabelledCloud:
-    """The ``max_points`` points nearest (in xy, Chebyshev) to a random point of the cloud."""
+def crop(cloud: LabelledCloud, max_points: int, rng: np.random.Generator,
+         object_fraction: float = 0.0) -> LabelledCloud:
+    """The ``max_points`` points nearest (in xy, Chebyshev) to a random point of the cloud.
+
+    With probability ``object_fraction`` the centre is a random object-category point
+    (class balancing at the sampling level: most voxels are wall, floor or ceiling)."""
     if len(cloud) <= max_points:
         return cloud
-    centre = cloud.points[rng.integers(len(cloud)), :2]
+    pool = None
+    if object_fraction > 0 and rng.random() < object_fraction:
+        pool = np.flatnonzero(is_category(cloud.labels))
+    if pool is not None and len(pool):
+        centre = cloud.points[pool[rng.integers(len(pool))], :2]
+    else:
+        centre = cloud.points[rng.integers(len(cloud)), :2]
     d = np.abs(cloud.points[:, :2] - centre).max(axis=1)
     keep = np.argpartition(d, max_points - 1)[:max_points]
     return LabelledCloud(cloud.points[keep], cloud.colors[keep], cloud.labels[keep], cloud.seed)
@@ -103,6 +114,32 @@ def evaluate(model: SparseUNet, clouds: Sequence[LabelledCloud]):
     return iou_from_confusion(cm)
 
 
+_STEM_WEIGHT = 'stem.0.weight'
+
+
+def _feature_slices(features) -> dict:
+    """Feature name -> slice of the input channels (``config.FEATURE_WIDTHS`` order)."""
+    out, at = {}, 0
+    for f in features:
+        out[f] = slice(at, at + FEATURE_WIDTHS[f])
+        at += FEATURE_WIDTHS[f]
+    return out
+
+
+def _remap_stem(weight: torch.Tensor, old_features, new_features) -> torch.Tensor:
+    """Stem kernel (out, k, k, k, in) for ``new_features`` from one for ``old_features``."""
+    old_sl, new_sl = _feature_slices(old_features), _feature_slices(new_features)
+    out = torch.zeros(weight.shape[:-1] + (sum(FEATURE_WIDTHS[f] for f in new_features),),
+                      dtype=torch.float32)
+    for name, sl in new_sl.items():
+        if name in old_sl:
+            out[..., sl] = weight[..., old_sl[name]].float()
+        elif name == 'height' and 'xyz' in old_sl:
+            z = old_sl['xyz'].start + 2
+            out[..., sl] = weight[..., z:z + 1].float()
+    return out
+
+
 @dataclass
 class TrainResult:
     step: int
@@ -128,6 +165,7 @@ class SegTrainer:
         self.step = 0
         self.wall_s = 0.0
         self.last_miou = float('nan')
+        self.last_object_miou = float('nan')
         self.init_meta = None
 
     @property
@@ -152,16 +190,26 @@ class SegTrainer:
         self.wall_s = float(state['meta'].get('wall_s', 0.0))
         self.init_meta = state['meta'].get('init')
         self.last_miou = float(state['meta'].get('val_miou', float('nan')))
+        self.last_object_miou = float(state['meta'].get('val_object_miou', float('nan')))
         self._trim_metrics()
         logger.info('resumed %s at step %d', self.last_path, self.step)
         return True
 
     def init_from(self, path: Path) -> None:
-        """Warm start: copy the weights of a checkpoint with the same ``UNetConfig``."""
+        """Warm start from a checkpoint of the same UNet layout.
+
+        The input features may differ: stem input channels of features both models share
+        are copied (``height`` takes the old ``xyz`` z column), new ones start at zero."""
         state = load_checkpoint(path)
-        if state['unet'] != to_dict(self.cfg.model):
+        old = from_dict(UNetConfig, state['unet'])
+        same = lambda c: {k: v for k, v in to_dict(c).items() if k not in ('in_channels', 'features')}
+        if same(old) != same(self.cfg.model):
             raise ValueError(f'{path} has UNet {state["unet"]}, this run {to_dict(self.cfg.model)}')
-        self.model.load_state_dict(state['state_dict'])
+        weights = dict(state['state_dict'])
+        if old.features != self.cfg.model.features:
+            weights[_STEM_WEIGHT] = _remap_stem(weights[_STEM_WEIGHT], old.features,
+                                                self.cfg.model.features)
+        self.model.load_state_dict({k: v.float() for k, v in weights.items()})
         self.init_meta = {'path': str(path), **state['meta']}
         logger.info('initialised from %s (step %s)', path, state['meta'].get('step'))
 
@@ -179,7 +227,8 @@ class SegTrainer:
 
     def meta(self) -> dict:
         return {'step': self.step, 'steps': self.cfg.steps, 'wall_s': round(self.wall_s, 1),
-                'val_miou': self.last_miou, 'n_train_clouds': len(self.train_clouds),
+                'val_miou': self.last_miou, 'val_object_miou': self.last_object_miou,
+                'n_train_clouds': len(self.train_clouds),
                 'n_val_clouds': len(self.val_clouds), 'init': self.init_meta}
 
     def save(self) -> None:
@@ -192,8 +241,10 @@ class SegTrainer:
         rng = np.random.default_rng([cfg.seed, self.step])
         idx = rng.choice(len(self.train_clouds), cfg.batch_size,
                          replace=len(self.train_clouds) < cfg.batch_size)
-        clouds = [augment(crop(self.train_clouds[i], cfg.crop_points, rng), rng) for i in idx]
-        batch = voxelize([(c.points, c.colors) for c in clouds], cfg.model.voxel_size_m)
+        clouds = [augment(crop(self.train_clouds[i], cfg.crop_points, rng,
+                                 cfg.object_crop_fraction), rng) for i in idx]
+        batch = voxelize([(c.points, c.colors) for c in clouds], cfg.model.voxel_size_m,
+                         features=cfg.model.features)
         labels = torch.from_numpy(np.concatenate([c.labels for c in clouds]).astype(np.int64))
         for group in self.opt.param_groups:
             group['lr'] = lr_at(self.step, cfg.steps, cfg.lr, cfg.warmup_fraction)
@@ -221,8 +272,11 @@ class SegTrainer:
             record = {'step': self.step, 'loss': round(loss, 5),
                       'lr': lr_at(self.step - 1, cfg.steps, cfg.lr, cfg.warmup_fraction)}
             if self.val_clouds and (self.step % cfg.eval_every == 0 or self.step == cfg.steps):
-                self.last_miou = evaluate(self.model, self.val_clouds).miou
+                rep = evaluate(self.model, self.val_clouds)
+                self.last_miou = rep.miou
+                self.last_object_miou = rep.miou_over(range(NUM_CATEGORIES))
                 record['val_miou'] = round(self.last_miou, 4)
+                record['val_object_miou'] = round(self.last_object_miou, 4)
             self._log(record)
             if bar is not None:
                 bar.update(1)
@@ -247,5 +301,6 @@ class SegTrainer:
 
 def per_class_report(model: SparseUNet, clouds: Sequence[LabelledCloud]) -> dict:
     rep = evaluate(model, clouds)
-    return {'miou': rep.miou, 'iou': rep.as_dict(LABEL_NAMES),
+    return {'miou': rep.miou, 'object_miou': rep.miou_over(range(NUM_CATEGORIES)),
+            'iou': rep.as_dict(LABEL_NAMES),
             'support': {n: int(s) for n, s in zip(LABEL_NAMES, rep.support)}}

@@ -106,8 +106,20 @@ class Segmenter:
     @torch.no_grad()
     def logits(self, points: np.ndarray, colors: np.ndarray) -> torch.Tensor:
         """(N, NUM_CLASSES) float32 per-point logits (points sharing a voxel share a row)."""
-        batch = voxelize([(points, colors)], self.cfg.voxel_size_m)
+        batch = voxelize([(points, colors)], self.cfg.voxel_size_m, features=self.cfg.features)
         return self.model(batch.tensor)[batch.point_to_voxel]
+
+    def probabilities(self, points: np.ndarray, colors: np.ndarray) -> np.ndarray:
+        """(N, NUM_CLASSES) float32 softmax per point; non-finite points get all zeros."""
+        points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+        colors = np.asarray(colors).reshape(-1, 3)
+        if len(points) != len(colors):
+            raise ValueError(f'{len(points)} points but {len(colors)} colours')
+        out = np.zeros((len(points), NUM_CLASSES), np.float32)
+        finite = np.isfinite(points).all(axis=1)
+        if finite.any():
+            out[finite] = torch.softmax(self.logits(points[finite], colors[finite]), 1).numpy()
+        return out
 
     def segment(self, points: np.ndarray, colors: np.ndarray) -> Segmentation:
         """Label (N,3) map-frame points (metres) with (N,3) uint8 colours."""

@@ -1,10 +1,19 @@
 """``SemanticMapper``: RGB-D frames -> voxel cloud -> (segment every k frames) -> SemanticMap.
 
 The facade GOAL's agent uses (paper 4.3): frames are integrated into a ``PointCloudMapper``;
-every ``segment_every`` integrated frames the whole cloud is segmented at once (the
-``Segmenter`` sees all history, GOAL re-segments every 5 goal steps); ``semantic_map()``
+every ``segment_every`` integrated frames the cloud is segmented; ``semantic_map()``
 projects the labelled cloud onto a grid that grows with the explored area (or a window
 re-centred on the agent).
+
+Segmentation modes (``SemanticMapperConfig.segmentation``):
+
+* ``'incremental'`` (default): bounded-cost passes over windows around the voxels that
+  appeared since the last pass (``goal_core.perception.incremental``); each voxel keeps
+  fused class probabilities, so its label and confidence improve as more context arrives;
+* ``'full'``: the whole cloud at once, as GOAL does (cost grows with the explored area).
+
+``voxel_labels()`` returns everything a detection rule needs per voxel (``VoxelLabels``:
+label, confidence, how often it was labelled, in how many frames it was seen).
 
 Label sources: a segmenter (anything with ``segment(points, colors) -> Segmentation``), or
 per-pixel labels passed to ``integrate`` (the per-frame baseline and oracle runs), fused per
@@ -15,6 +24,7 @@ voxel by majority vote (``'vote'``) or, SemExp-style, by keeping every label eve
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field, replace
 from typing import Optional, Tuple
 
@@ -24,6 +34,7 @@ from goal_core.categories import get_category_set
 from goal_core.geometry import CameraIntrinsics
 from goal_core.maps import CELL_SIZE_M, MapGeometry
 from goal_core.perception.config import MappingConfig, ProjectionConfig
+from goal_core.perception.incremental import IncrementalConfig, segment_pass, segmenter_probabilities
 from goal_core.perception.labels import NUM_CLASSES
 from goal_core.perception.pointcloud import IntegrationResult, PointCloudMapper
 from goal_core.perception.projection import (ProjectedMap, map_geometry_for, project_to_map,
@@ -33,6 +44,53 @@ logger = logging.getLogger(__name__)
 
 MAP_MODES = ('grow', 'window')
 FUSIONS = ('vote', 'max')
+SEGMENTATION_MODES = ('incremental', 'full')
+
+
+@dataclass(frozen=True)
+class VoxelLabels:
+    """Per-voxel labelling state of a ``SemanticMapper`` (all arrays (N,), row order of
+    ``mapper.cloud()``; a snapshot, safe to keep).
+
+    Attributes:
+        points: (N,3) float32 mean voxel positions, map frame, metres (z = height above floor).
+        labels: int16 class ids (``labels.LABEL_NAMES``), -1 = not labelled yet.
+        confidence: float32 in [0, 1]: fused probability of ``labels`` (segmenter), or the
+            share of the voxel's per-pixel labels that agree with ``labels`` (label input).
+        n_labelled: uint16 how many times the voxel was labelled: segmentation passes that
+            scored it (segmenter) or frames that gave it a per-pixel label (label input).
+        frames_seen: uint16 integrated frames in which the voxel received points
+            (sightings; saturates at 65535).
+        first_seen, last_seen: int64 frame indices (``PointCloudMapper.frame_index``) of the
+            first and latest observation.
+        probabilities: (N, NUM_CLASSES) float16 fused class probabilities (segmenter only,
+            with ``with_probabilities=True``), else None.
+    """
+
+    points: np.ndarray
+    labels: np.ndarray
+    confidence: np.ndarray
+    n_labelled: np.ndarray
+    frames_seen: np.ndarray
+    first_seen: np.ndarray
+    last_seen: np.ndarray
+    probabilities: Optional[np.ndarray] = None
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+
+@dataclass(frozen=True)
+class SegmentReport:
+    """What one ``SemanticMapper.segment`` call did: ``n_passes`` network runs on
+    ``n_segmented`` voxels in total (context included), ``n_updated`` voxels fused,
+    ``n_unlabelled`` voxels still never labelled afterwards, ``elapsed_s`` wall time."""
+
+    n_passes: int = 0
+    n_segmented: int = 0
+    n_updated: int = 0
+    n_unlabelled: int = 0
+    elapsed_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -43,6 +101,10 @@ class SemanticMapperConfig:
             ``window_size_m`` square, re-centred when the agent nears its border).
         margin_m: unknown border kept around the cloud in 'grow' mode.
         frame_label_fusion: how per-pixel labels given to ``integrate`` are fused per voxel.
+        segmentation: 'incremental' (bounded windows, default) or 'full' (whole cloud).
+        incremental: window sizes and budget of one incremental pass.
+        max_passes: incremental passes per ``segment()`` call at most (each within the
+            budget); voxels left over wait for the next call.
     """
 
     mapping: MappingConfig = field(default_factory=MappingConfig)
@@ -55,6 +117,9 @@ class SemanticMapperConfig:
     frame_label_fusion: str = 'vote'
     category_set: str = 'mp3d21'
     resolution_m: float = CELL_SIZE_M
+    segmentation: str = 'incremental'
+    incremental: IncrementalConfig = field(default_factory=IncrementalConfig)
+    max_passes: int = 2
 
     def __post_init__(self):
         if self.map_mode not in MAP_MODES:
@@ -63,6 +128,11 @@ class SemanticMapperConfig:
             raise ValueError(f'frame_label_fusion must be one of {FUSIONS}')
         if self.segment_every < 1:
             raise ValueError('segment_every must be >= 1')
+        if self.segmentation not in SEGMENTATION_MODES:
+            raise ValueError(f'segmentation must be one of {SEGMENTATION_MODES}, '
+                             f'got {self.segmentation!r}')
+        if self.max_passes < 1:
+            raise ValueError('max_passes must be >= 1')
 
 
 class SemanticMapper:
@@ -73,7 +143,7 @@ class SemanticMapper:
         self.segmenter = segmenter
         mapping = cfg.mapping if segmenter is not None else replace(
             cfg.mapping, n_label_classes=max(cfg.mapping.n_label_classes, NUM_CLASSES))
-        self.mapper = PointCloudMapper(mapping)
+        self.mapper = PointCloudMapper(mapping, NUM_CLASSES if segmenter is not None else 0)
         self.categories = get_category_set(cfg.category_set)
         self.geometry: Optional[MapGeometry] = None
         self._since_segment = 0
@@ -98,17 +168,59 @@ class SemanticMapper:
             self.segment()
         return res
 
-    def segment(self) -> None:
-        """Segment the whole current cloud now and store per-voxel labels."""
+    def segment(self, full: Optional[bool] = None) -> SegmentReport:
+        """Label the cloud now: incremental passes (bounded cost) or, with ``full`` (default:
+        ``cfg.segmentation == 'full'``), the whole cloud at once (replacing earlier labels)."""
         if self.segmenter is None or len(self.mapper) == 0:
-            return
+            return SegmentReport()
+        t0 = time.perf_counter()
+        vox = self.mapper.voxels
+        n = vox.n
         pts, cols = self.mapper.cloud()
-        seg = self.segmenter.segment(pts, cols)
-        n = len(pts)
-        self.mapper.voxels.seg_label[:n] = seg.labels
-        self.mapper.voxels.seg_conf[:n] = seg.confidence
-        self.last_segment_s = float(getattr(seg, 'elapsed_s', 0.0))
+        if full if full is not None else self.cfg.segmentation == 'full':
+            vox.seg_prob[:n] = segmenter_probabilities(self.segmenter, pts, cols)
+            vox.seg_count[:n] = np.minimum(vox.seg_count[:n].astype(np.int64) + 1, 2 ** 16 - 1)
+            rows = np.arange(n)
+            passes, seen = 1, n
+        else:
+            passes, seen, rows = 0, 0, []
+            for _ in range(self.cfg.max_passes):
+                stats = segment_pass(self.segmenter, pts, cols, vox.seg_prob[:n],
+                                     vox.seg_count[:n], vox.first_seen[:n], self.cfg.incremental)
+                if stats is None:
+                    break
+                passes += 1
+                seen += stats.n_context
+                rows.append(stats.updated)
+                if stats.n_dirty_left == 0:
+                    break
+            rows = np.unique(np.concatenate(rows)) if rows else np.zeros(0, np.int64)
+        if len(rows):
+            prob = vox.seg_prob[rows].astype(np.float32)
+            vox.seg_label[rows] = prob.argmax(axis=1).astype(np.int16)
+            vox.seg_conf[rows] = prob.max(axis=1)
+        self.last_segment_s = time.perf_counter() - t0
         self._since_segment = 0
+        return SegmentReport(passes, seen, len(rows), int(np.count_nonzero(vox.seg_count[:n] == 0)),
+                             self.last_segment_s)
+
+    def voxel_labels(self, with_probabilities: bool = False) -> VoxelLabels:
+        """Per-voxel labels, confidence, labelling and sighting counts (``VoxelLabels``)."""
+        vox = self.mapper.voxels
+        n = vox.n
+        pts, _ = self.mapper.cloud()
+        if self.segmenter is not None:
+            lab, conf = vox.seg_label[:n].copy(), vox.seg_conf[:n].copy()
+            prob = vox.seg_prob[:n].copy() if with_probabilities else None
+        else:
+            hist = vox.label_hist[:n]
+            lab = vox.majority_labels()
+            total = hist.sum(axis=1)
+            with np.errstate(invalid='ignore', divide='ignore'):
+                conf = np.where(total > 0, hist.max(axis=1) / total, 0.0).astype(np.float32)
+            prob = None
+        return VoxelLabels(pts, lab, conf, vox.seg_count[:n].copy(), vox.frames_seen[:n].copy(),
+                           vox.first_seen[:n].copy(), vox.last_seen[:n].copy(), prob)
 
     def labelled_cloud(self):
         """(points (N,3), labels (N,), confidence (N,)) used for the projection."""

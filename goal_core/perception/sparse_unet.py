@@ -6,8 +6,9 @@ decoder of SparseInverseConv3d up-sampling with skip concatenation, BatchNorm ev
 and a linear per-voxel classifier. Widths come from ``UNetConfig`` (small by default so
 CPU inference on a few hundred thousand voxels stays in seconds).
 
-Input features per voxel (``voxel_features``): xyz in metres centred on the cloud's xy
-mean (z kept: height above the floor is informative), rgb scaled to [-1, 1].
+Input features per voxel (``voxel_features``, chosen by ``UNetConfig.features``): xyz in
+metres centred on the cloud's xy mean (z kept: height above the floor is informative), rgb
+scaled to [-1, 1], and optionally the surface normal of the voxel neighbourhood.
 """
 
 from __future__ import annotations
@@ -122,35 +123,94 @@ class VoxelBatch:
     n_voxels: int
 
 
-def voxel_features(points: np.ndarray, colors: np.ndarray):
-    """(N,3) metres, (N,3) uint8 -> (N,6) float32 network features."""
-    pts = np.asarray(points, dtype=np.float64)
-    centre = np.zeros(3)
-    if len(pts):
-        centre[:2] = pts[:, :2].mean(axis=0)
-    rgb = np.asarray(colors, dtype=np.float32) / 127.5 - 1.0
-    return np.concatenate([(pts - centre).astype(np.float32), rgb], axis=1)
+def voxel_normals(ijk: np.ndarray) -> np.ndarray:
+    """(M,3) distinct non-negative voxel indices -> (M,3) float32 unit surface normals.
+
+    The normal of a voxel is the least-variance direction of the occupied voxels in its
+    3x3x3 neighbourhood (itself included), signed so that n_z >= 0. Voxels with fewer than
+    three occupied neighbours (no plane) get (0, 0, 0).
+    """
+    ijk = np.asarray(ijk, dtype=np.int64)
+    m = len(ijk)
+    if m == 0:
+        return np.zeros((0, 3), np.float32)
+    keys = pack_keys(ijk)
+    skeys = np.sort(keys)
+    cnt = np.zeros(m)
+    s1 = np.zeros((m, 3))
+    s2 = np.zeros((m, 6))
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            for dk in (-1, 0, 1):
+                nk = keys + ((di << 42) + (dj << 21) + dk)
+                pos = np.minimum(np.searchsorted(skeys, nk), m - 1)
+                f = (skeys[pos] == nk).astype(np.float64)
+                cnt += f
+                s1 += f[:, None] * (di, dj, dk)
+                s2 += f[:, None] * (di * di, dj * dj, dk * dk, di * dj, di * dk, dj * dk)
+    mu = s1 / cnt[:, None]
+    e = s2 / cnt[:, None]
+    cov = np.empty((m, 3, 3))
+    for a, (r, c) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+        cov[:, r, c] = e[:, a] - mu[:, r] * mu[:, c]
+        cov[:, c, r] = cov[:, r, c]
+    _, vec = np.linalg.eigh(cov)
+    n = vec[:, :, 0]
+    n *= np.where(n[:, 2:3] < 0, -1.0, 1.0)
+    n[cnt < 3] = 0.0
+    return n.astype(np.float32)
 
 
-def voxelize(clouds, voxel_size_m: float, min_extent: int = 32) -> VoxelBatch:
-    """A list of ``(points, colors)`` clouds -> one sparse batch (features averaged per voxel).
+def voxel_features(xyz: np.ndarray, rgb: np.ndarray, ijk: np.ndarray,
+                   features=('xyz', 'rgb')) -> np.ndarray:
+    """Per-voxel network inputs (see ``UNetConfig.features``).
 
-    The spatial shape is at least ``min_extent`` voxels per axis, so that a flat or tiny cloud
+    ``xyz`` (M,3) mean position in metres, ``rgb`` (M,3) mean colour 0..255, ``ijk`` (M,3)
+    voxel indices -> (M, C) float32.
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    out = []
+    for name in features:
+        if name == 'xyz':
+            centre = np.zeros(3)
+            if len(xyz):
+                centre[:2] = xyz[:, :2].mean(axis=0)
+            out.append(xyz - centre)
+        elif name == 'height':
+            out.append(xyz[:, 2:3])
+        elif name == 'rgb':
+            out.append(np.asarray(rgb, dtype=np.float64) / 127.5 - 1.0)
+        elif name == 'normal':
+            out.append(voxel_normals(ijk))
+        else:
+            raise ValueError(f'unknown feature {name!r}')
+    return np.concatenate(out, axis=1).astype(np.float32)
+
+
+def voxelize(clouds, voxel_size_m: float, min_extent: int = 32,
+             features=('xyz', 'rgb')) -> VoxelBatch:
+    """A list of ``(points, colors)`` clouds -> one sparse batch.
+
+    Positions and colours are averaged per voxel, then turned into ``features``
+    (``voxel_features``). The spatial shape is at least ``min_extent`` voxels per axis, so that a flat or tiny cloud
     still has a non-empty grid after every stride-2 level (needs ``2 ** levels``).
     """
     feats, coords, p2v = [], [], []
     offset = 0
     for b, (points, colors) in enumerate(clouds):
-        f = voxel_features(points, colors)
-        ijk = np.floor(np.asarray(points, np.float64) / voxel_size_m).astype(np.int64)
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        ijk = np.floor(pts / voxel_size_m).astype(np.int64)
         ijk -= ijk.min(axis=0) if len(ijk) else 0
         keys, inv = np.unique(pack_keys(ijk), return_inverse=True)
-        cnt = np.bincount(inv, minlength=len(keys)).astype(np.float32)
-        mean = np.stack([np.bincount(inv, f[:, a], len(keys)) for a in range(f.shape[1])], 1)
-        feats.append((mean / cnt[:, None]).astype(np.float32))
+        inv = inv.reshape(-1)
+        cnt = np.bincount(inv, minlength=len(keys)).astype(np.float64)[:, None]
+        col = np.asarray(colors, np.float64).reshape(-1, 3)
+        mean_xyz = np.stack([np.bincount(inv, pts[:, a], len(keys)) for a in range(3)], 1) / cnt
+        mean_rgb = np.stack([np.bincount(inv, col[:, a], len(keys)) for a in range(3)], 1) / cnt
         first = np.zeros(len(keys), dtype=np.int64)
         first[inv[::-1]] = np.arange(len(inv))[::-1]
         c = ijk[first]
+        feats.append(voxel_features(mean_xyz, mean_rgb, c, features))
         coords.append(np.concatenate([np.full((len(c), 1), b), c], axis=1))
         p2v.append(inv + offset)
         offset += len(keys)

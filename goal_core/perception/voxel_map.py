@@ -6,9 +6,12 @@ key -> row lookup is an open-addressing hash table (linear probing, Fibonacci ha
 sized once from ``max_voxels`` to a load of at most 1/2, probed for a whole batch of keys at
 a time. A frame therefore costs O(points in the frame), independent of the map size.
 
-Per-voxel rows (compact, ``0..n-1``): key, observation count, running mean position
-(metres) and colour, the frame index it was last observed in, an optional label histogram
-and the latest segmentation label/confidence.
+Per-voxel rows (compact, ``0..n-1``): key, observation count (points), running mean
+position (metres) and colour, the frame indices it was first and last observed in, the
+number of frames it was observed in (``frames_seen``), an optional label histogram, the
+segmentation label/confidence, the number of times it was labelled (``seg_count``:
+segmentation passes, or frames with a per-pixel label) and, when ``n_prob_classes`` > 0, the
+fused class probabilities (``seg_prob``, float16).
 
 Eviction policy: when a frame would take the map past ``max_voxels``, the least recently
 observed voxels (smallest ``last_seen``; among equals, an arbitrary but deterministic
@@ -68,12 +71,13 @@ class VoxelHashMap:
     """Voxel storage with a fixed-capacity hash index; see the module docstring."""
 
     def __init__(self, voxel_size_m: float, max_voxels: int, evict_fraction: float = 0.1,
-                 mean_window: int = 64, n_label_classes: int = 0):
+                 mean_window: int = 64, n_label_classes: int = 0, n_prob_classes: int = 0):
         self.voxel_size_m = float(voxel_size_m)
         self.max_voxels = int(max_voxels)
         self.evict_fraction = float(evict_fraction)
         self.mean_window = int(mean_window)
         self.n_label_classes = int(n_label_classes)
+        self.n_prob_classes = int(n_prob_classes)
         bits = max(4, int(np.ceil(np.log2(2 * self.max_voxels + 1))))
         self._shift = np.uint64(64 - bits)
         self._table_mask = (1 << bits) - 1
@@ -89,9 +93,13 @@ class VoxelHashMap:
             'keys': ((), np.int64), 'count': ((), np.uint32), 'xyz': ((3,), np.float32),
             'rgb': ((3,), np.float32), 'last_seen': ((), np.int64),
             'seg_label': ((), np.int16), 'seg_conf': ((), np.float32),
+            'first_seen': ((), np.int64), 'frames_seen': ((), np.uint16),
+            'seg_count': ((), np.uint16),
         }
         if self.n_label_classes:
             fields['label_hist'] = ((self.n_label_classes,), np.uint16)
+        if self.n_prob_classes:
+            fields['seg_prob'] = ((self.n_prob_classes,), np.float16)
         for name, (shape, dtype) in fields.items():
             arr = np.zeros((capacity,) + shape, dtype=dtype)
             if name == 'seg_label':
@@ -210,6 +218,8 @@ class VoxelHashMap:
                 absent = np.flatnonzero(rows < 0)
         new_rows = np.arange(self.n, self.n + len(absent))
         self._reserve(self.n + len(absent))
+        self._reset_rows(new_rows)
+        self.first_seen[new_rows] = frame_index
         self.keys[new_rows] = ukeys[absent]
         self._insert_absent(ukeys[absent], new_rows.astype(np.int32))
         rows[absent] = new_rows
@@ -219,6 +229,11 @@ class VoxelHashMap:
             self._add_labels(rows, inv, labels)
         return MergeStats(len(ukeys), len(absent), evicted)
 
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        """Blank rows about to hold new voxels (they may hold an evicted voxel's values)."""
+        for name in self._fields:
+            getattr(self, name)[rows] = -1 if name == 'seg_label' else 0
+
     def _update_means(self, rows, cnt, sums_xyz, sums_rgb, frame_index) -> None:
         old = np.minimum(self.count[rows], self.mean_window).astype(np.float64)
         total = old + cnt
@@ -227,6 +242,8 @@ class VoxelHashMap:
         self.rgb[rows] = w_old * self.rgb[rows] + sums_rgb / total[:, None]
         self.count[rows] = np.minimum(self.count[rows].astype(np.int64) + cnt, 2 ** 32 - 1)
         self.last_seen[rows] = frame_index
+        self.frames_seen[rows] = np.minimum(self.frames_seen[rows].astype(np.int64) + 1,
+                                            2 ** 16 - 1)
 
     def _add_labels(self, rows, inv, labels) -> None:
         labels = np.asarray(labels, dtype=np.int64)
@@ -235,6 +252,9 @@ class VoxelHashMap:
         uflat, c = np.unique(flat, return_counts=True)
         hist = self.label_hist.reshape(-1)
         hist[uflat] = np.minimum(hist[uflat].astype(np.int64) + c, 2 ** 16 - 1)
+        labelled = np.unique(uflat // self.n_label_classes)   # voxels labelled this frame
+        self.seg_count[labelled] = np.minimum(self.seg_count[labelled].astype(np.int64) + 1,
+                                              2 ** 16 - 1)
 
     # ------------------------------------------------------------------- queries
     def majority_labels(self) -> np.ndarray:

@@ -1,0 +1,172 @@
+"""Bounded-cost segmentation of a growing voxel cloud: only windows around unlabelled voxels.
+
+GOAL re-segments the whole accumulated cloud every few steps, so its cost grows with the
+explored area. Here a segmentation *pass* works on a window instead:
+
+1. the cloud's voxels are binned into vertical xy columns of ``cell_m`` (all heights);
+2. *dirty* columns hold at least one voxel that has never been labelled (a voxel that
+   appeared since the last pass);
+3. the *update* set is every voxel of the chosen dirty columns (older voxels there are
+   re-labelled too, now with more context); the *context* set adds the columns within
+   ``context_m`` around them, so the network sees the neighbourhood it was trained on;
+4. the network runs on the context set only and its softmax is fused into the update set
+   (running mean of the class probabilities, the newest pass weighing at least
+   ``1 / max_fusion_weight``).
+
+When the context of all dirty columns exceeds ``max_context_voxels`` the pass takes the
+dirty columns around the newest voxel and leaves the rest for the next pass, so the cost
+of one pass is bounded by the budget (plus one column ring), not by the map size.
+
+Numpy only; the segmenter is anything with ``probabilities(points, colors) -> (N, C)``
+or, failing that, ``segment(points, colors) -> Segmentation`` (its labels become one-hot
+probabilities scaled by the confidence).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from goal_core.perception.labels import NUM_CLASSES
+
+
+@dataclass(frozen=True)
+class IncrementalConfig:
+    """Attributes:
+        cell_m: xy size of the columns that windows are made of (metres).
+        context_m: ring of context columns around the updated ones (metres; the sparse
+            UNet's receptive field is about a metre).
+        max_context_voxels: budget of one pass (voxels fed to the network).
+        max_fusion_weight: a voxel's stored probability counts as at most this many
+            passes, so later passes (with more context) keep changing it.
+    """
+
+    cell_m: float = 0.5
+    context_m: float = 1.0
+    max_context_voxels: int = 40_000
+    max_fusion_weight: int = 4
+
+    def __post_init__(self):
+        if not self.cell_m > 0 or self.context_m < 0:
+            raise ValueError('cell_m must be > 0 and context_m >= 0')
+        if self.max_context_voxels < 1 or self.max_fusion_weight < 1:
+            raise ValueError('max_context_voxels and max_fusion_weight must be >= 1')
+
+
+@dataclass(frozen=True)
+class Window:
+    """Row indices of one pass: ``context`` (fed to the network, sorted) and ``update``
+    (fused; a subset of ``context``), plus ``n_dirty_left``: unlabelled voxels left over."""
+
+    context: np.ndarray
+    update: np.ndarray
+    n_dirty_left: int
+
+
+@dataclass(frozen=True)
+class PassStats:
+    """What one ``segment_pass`` did (``elapsed_s``: wall time, network included)."""
+
+    n_context: int
+    n_updated: int
+    n_dirty_left: int
+    elapsed_s: float
+    updated: np.ndarray = None   # rows fused (``Window.update``)
+
+
+def _columns(xyz: np.ndarray, cell_m: float) -> np.ndarray:
+    """(N,) int64 column key of each point (xy cell, packed)."""
+    c = np.floor(np.asarray(xyz)[:, :2] / cell_m).astype(np.int64) + (1 << 30)
+    return (c[:, 0] << 31) | c[:, 1]
+
+
+def _dilate(keys: np.ndarray, r: int) -> np.ndarray:
+    """Column keys within Chebyshev distance ``r`` of ``keys`` (unique)."""
+    if r <= 0:
+        return np.unique(keys)
+    d = np.arange(-r, r + 1, dtype=np.int64)
+    off = ((d[:, None] << 31) + d[None, :]).ravel()
+    return np.unique((keys[:, None] + off[None, :]).ravel())
+
+
+def plan_window(xyz: np.ndarray, dirty: np.ndarray, newest: np.ndarray,
+                cfg: IncrementalConfig = IncrementalConfig()) -> Optional[Window]:
+    """The next pass over a cloud, or None when no voxel is dirty.
+
+    ``xyz`` (N,3) voxel positions (metres), ``dirty`` (N,) bool never-labelled voxels,
+    ``newest`` (N,) int priority (e.g. the frame a voxel first appeared in; the window
+    grows around the largest value when the budget forces a choice).
+    """
+    dirty_rows = np.flatnonzero(dirty)
+    if len(dirty_rows) == 0:
+        return None
+    col = _columns(xyz, cfg.cell_m)
+    r = int(np.ceil(cfg.context_m / cfg.cell_m - 1e-9))
+    dirty_cols = np.unique(col[dirty_rows])
+    chosen = dirty_cols
+    context_cols = _dilate(chosen, r)
+    in_ctx = np.isin(col, context_cols)
+    if in_ctx.sum() > cfg.max_context_voxels:
+        seed = col[dirty_rows[np.argmax(newest[dirty_rows])]]
+        sx, sy = seed >> 31, seed & ((1 << 31) - 1)
+        dx = np.abs((dirty_cols >> 31) - sx)
+        dy = np.abs((dirty_cols & ((1 << 31) - 1)) - sy)
+        cheb = np.maximum(dx, dy)
+        for h in (8, 6, 4, 3, 2, 1, 0):
+            chosen = dirty_cols[cheb <= h]
+            context_cols = _dilate(chosen, r)
+            in_ctx = np.isin(col, context_cols)
+            if in_ctx.sum() <= cfg.max_context_voxels:
+                break
+    context = np.flatnonzero(in_ctx)
+    update = context[np.isin(col[context], chosen)]
+    left = int(len(dirty_rows) - np.count_nonzero(dirty[update]))
+    return Window(context, update, left)
+
+
+def segmenter_probabilities(segmenter, points: np.ndarray, colors: np.ndarray) -> np.ndarray:
+    """(N, NUM_CLASSES) float32 class probabilities from any segmenter (see module doc)."""
+    if hasattr(segmenter, 'probabilities'):
+        return np.asarray(segmenter.probabilities(points, colors), dtype=np.float32)
+    seg = segmenter.segment(points, colors)
+    lab = np.asarray(seg.labels, np.int64)
+    conf = np.clip(np.asarray(seg.confidence, np.float32), 0.0, 1.0)
+    rest = (1.0 - conf) / (NUM_CLASSES - 1)
+    prob = np.repeat(rest[:, None], NUM_CLASSES, axis=1)
+    ok = (lab >= 0) & (lab < NUM_CLASSES)
+    prob[np.flatnonzero(ok), lab[ok]] = conf[ok]
+    prob[~ok] = 0.0
+    return prob
+
+
+def fuse(prob_store: np.ndarray, count_store: np.ndarray, rows: np.ndarray,
+         prob: np.ndarray, max_weight: int) -> None:
+    """Running mean of ``prob`` (len(rows), C) into ``prob_store[rows]`` (in place);
+    ``count_store[rows]`` (passes that labelled the voxel) goes up by one."""
+    n = np.minimum(count_store[rows].astype(np.float32), max_weight)[:, None]
+    prob_store[rows] = (prob_store[rows].astype(np.float32) * n + prob) / (n + 1.0)
+    count_store[rows] = np.minimum(count_store[rows].astype(np.int64) + 1,
+                                   np.iinfo(count_store.dtype).max)
+
+
+def segment_pass(segmenter, xyz: np.ndarray, rgb: np.ndarray, prob_store: np.ndarray,
+                 count_store: np.ndarray, newest: np.ndarray,
+                 cfg: IncrementalConfig = IncrementalConfig()) -> Optional[PassStats]:
+    """One bounded pass: plan a window over the never-labelled voxels (``count_store == 0``),
+    run ``segmenter`` on its context and fuse into its update rows. None if nothing to do.
+
+    ``xyz`` (N,3) metres and ``rgb`` (N,3) uint8 per voxel; ``prob_store`` (N, C) and
+    ``count_store`` (N,) are updated in place (views into the caller's storage).
+    """
+    t0 = time.perf_counter()
+    win = plan_window(xyz, count_store == 0, newest, cfg)
+    if win is None:
+        return None
+    prob = segmenter_probabilities(segmenter, xyz[win.context], rgb[win.context])
+    pos = np.searchsorted(win.context, win.update)
+    fuse(prob_store, count_store, win.update, prob[pos], cfg.max_fusion_weight)
+    return PassStats(len(win.context), len(win.update), win.n_dirty_left,
+                     time.perf_counter() - t0, win.update)
