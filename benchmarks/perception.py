@@ -9,9 +9,16 @@ rendered at the robot's 640x480 and fed to
 * the per-frame baseline (corrupted 2-D labels, ``perframe.CorruptionConfig`` defaults),
 * an oracle (clean 2-D labels) as the upper bound of the map metrics.
 
+* the same UNet run the way the learned-mode agent runs it: incremental passes
+  (``SemanticMapperConfig.segmentation='incremental'``) on the LearnedMapper's cadence
+  (frame 1, then every 5th frame), labels fused per voxel.
+
 Reported: frames/s of ``integrate`` (640x480, stride 1 and 2), segmentation latency against
-point count, per-class voxel IoU (UNet vs per-frame), and per-channel IoU of the top-down
-map against ``goal_core.world.maps.full_semantic_map`` inside the explored cells.
+point count, per-class voxel IoU (UNet on the whole cloud, UNet incremental, per-frame),
+per-channel IoU of the top-down map against ``goal_core.world.maps.full_semantic_map``
+inside the explored cells, and the learned-mode segmentation cost per agent step
+(incremental vs whole-cloud re-segmentation) along a longer trajectory, by quarter, so
+that growth with the explored cloud shows.
 
 Usage: ``.venv/bin/python benchmarks/perception.py --houses 2 --steps 60 [--json out.json]``
 """
@@ -20,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numpy as np
@@ -41,6 +49,11 @@ def parse_args():
     p.add_argument('--steps', type=int, default=60)
     p.add_argument('--checkpoint', default=None, help='segmentation weights (shipped default)')
     p.add_argument('--threads', type=int, default=2)
+    p.add_argument('--cost-steps', type=int, default=200,
+                   help='trajectory length of the per-step cost run (first house; 0 = skip)')
+    p.add_argument('--segment-every', type=int, default=5, help="LearnedMapper's cadence")
+    p.add_argument('--latency-points', default='25000,50000,100000,200000,400000',
+                   help='cloud sizes of the whole-cloud latency table')
     p.add_argument('--json', default=None, help='also write the numbers here')
     p.add_argument('--figure', default=None, help='PNG: GT vs UNet vs per-frame map, house 1')
     p.add_argument('--card', default=None,
@@ -51,6 +64,7 @@ def parse_args():
 def run_house(seed, args, seg):
     from goal_core.perception import (CorruptionConfig, MappingConfig, PerFrameLabeler,
                                       PointCloudMapper, SemanticMapper)
+    from goal_core.perception.semantic_mapper import SemanticMapperConfig
     from goal_core.perception.labels import NUM_CLASSES
     from goal_core.world.house import generate_house
     from goal_core.world.maps import full_semantic_map
@@ -64,6 +78,8 @@ def run_house(seed, args, seg):
     full = PointCloudMapper(MappingConfig(pixel_stride=1))                  # timing only
     baseline = PerFrameLabeler(CorruptionConfig(seed=seed))
     oracle = SemanticMapper(None)
+    incremental = SemanticMapper(seg, SemanticMapperConfig(segment_every=10 ** 9))
+    t_inc = 0.0
     t_full = t_fast = 0.0
     for pose in poses:
         f = renderer.render_base(pose)
@@ -74,13 +90,54 @@ def run_house(seed, args, seg):
         t_full, t_fast = t_full + t1 - t0, t_fast + time.perf_counter() - t1
         baseline.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical, f.labels, f.instances)
         oracle.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical, labels=f.labels)
+        incremental.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical)
+        k = incremental.mapper.frame_index
+        if k == 1 or k % args.segment_every == 0:
+            c0 = time.process_time()
+            incremental.segment()
+            t_inc += time.process_time() - c0
+    while incremental.segment().n_passes:   # label the last frames' voxels too
+        pass
+    assert np.array_equal(incremental.mapper.voxel_keys(), truth.voxel_keys())
+    inc_lab = incremental.voxel_labels()
     pts, cols = truth.cloud()
     gt_lab = truth.voxels.majority_labels()
     pred = seg.segment(pts, cols)
     assert np.array_equal(baseline.mapper.mapper.voxel_keys(), truth.voxel_keys())
     return dict(scene=scene, gt=gt, pts=pts, cols=cols, gt_lab=gt_lab, pred=pred,
                 base_lab=baseline.voxel_labels(), baseline=baseline, oracle=oracle,
+                inc_lab=inc_lab, inc_ms_per_step=1e3 * t_inc / len(poses),
                 fps_full=len(poses) / t_full, fps_fast=len(poses) / t_fast)
+
+
+def cost_run(seed, n_steps, seg, segment_every):
+    """Segmentation time per agent step, incremental vs whole cloud, by trajectory quarter."""
+    from goal_core.perception import SemanticMapper
+    from goal_core.perception.semantic_mapper import SemanticMapperConfig
+    from goal_core.world.house import generate_house
+    from goal_core.world.maps import full_semantic_map
+    from goal_core.world.render import Renderer
+    from goal_core.world.trajectories import random_trajectory
+    scene = generate_house(seed)
+    renderer = Renderer(scene)
+    poses = random_trajectory(scene, n_steps, np.random.default_rng([seed, 98]),
+                              gt=full_semantic_map(scene))
+    mappers = {m: SemanticMapper(seg, SemanticMapperConfig(segment_every=10 ** 9, segmentation=m))
+               for m in ('incremental', 'full')}
+    per_step = {m: np.zeros(len(poses)) for m in mappers}
+    cpu = {m: np.zeros(len(poses)) for m in mappers}
+    voxels = np.zeros(len(poses), np.int64)
+    for i, pose in enumerate(poses):
+        f = renderer.render_base(pose)
+        for name, m in mappers.items():
+            m.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical)
+            k = m.mapper.frame_index
+            if k == 1 or k % segment_every == 0:
+                c0 = time.process_time()
+                per_step[name][i] = m.segment().elapsed_s
+                cpu[name][i] = time.process_time() - c0
+        voxels[i] = len(mappers['full'].mapper)
+    return per_step, cpu, voxels
 
 
 def map_ious(built, gt, explored):
@@ -168,16 +225,23 @@ def run(args) -> int:
     seg = Segmenter.from_checkpoint(args.checkpoint)
     cm_unet = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
     cm_base = cm_unet.copy()
-    fps, maps, latency = [], {'unet': [], 'per-frame': [], 'oracle': []}, []
+    cm_inc = cm_unet.copy()
+    fps, latency, inc_ms = [], [], []
+    maps = {'unet': [], 'unet incremental': [], 'per-frame': [], 'oracle': []}
     for seed in split_seeds(args.split, args.houses):
         r = run_house(seed, args, seg)
         fps.append((r['fps_full'], r['fps_fast']))
         cm_unet += confusion_matrix(r['pred'].labels, r['gt_lab'], NUM_CLASSES)
         cm_base += confusion_matrix(r['base_lab'], r['gt_lab'], NUM_CLASSES)
+        cm_inc += confusion_matrix(r['inc_lab'].labels, r['gt_lab'], NUM_CLASSES)
+        inc_ms.append(r['inc_ms_per_step'])
         geom = r['gt'].semantic.geometry
         unet_map = project_to_map(r['pts'], r['pred'].labels, r['pred'].confidence, geom)
         explored = unet_map.explored
         maps['unet'].append(map_ious(unet_map.semantic, r['gt'].semantic, explored))
+        inc = r['inc_lab']
+        inc_map = project_to_map(inc.points, inc.labels, inc.confidence, geom)
+        maps['unet incremental'].append(map_ious(inc_map.semantic, r['gt'].semantic, explored))
         maps['per-frame'].append(map_ious(r['baseline'].semantic_map(geom).semantic,
                                           r['gt'].semantic, explored))
         maps['oracle'].append(map_ious(r['oracle'].semantic_map(geom).semantic,
@@ -185,8 +249,10 @@ def run(args) -> int:
         latency.append((r['pts'], r['cols']))
         if args.figure and len(latency) == 1:
             save_figure(args.figure, r, unet_map)
+    load = os.getloadavg()
     print(f'## Perception benchmark ({args.houses} {args.split} houses x {args.steps} frames, '
-          f'CPU, {args.threads} thread(s), shared 2-core machine)\n')
+          f'CPU, {args.threads} thread(s), shared 2-core machine; load average at the end '
+          f'{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f})\n')
     f = np.array(fps)
     print('| integrate 640x480 | frames/s |\n|---|---|')
     print(f'| stride 1 (307k px) | {f[:, 0].mean():.1f} |\n| stride 2 (77k px; default, + label histogram) | {f[:, 1].mean():.1f} |\n')
@@ -194,7 +260,7 @@ def run(args) -> int:
     pts = np.concatenate([p + [40.0 * i, 0, 0] for i, (p, _) in enumerate(latency)])
     cols = np.concatenate([c for _, c in latency])
     lat = {}
-    for n in (25_000, 50_000, 100_000, 200_000, 400_000):
+    for n in (int(v) for v in args.latency_points.split(',')):
         reps = int(np.ceil(n / len(pts)))
         P = np.concatenate([pts + [0, 60.0 * k, 0] for k in range(reps)])[:n]
         C = np.concatenate([cols] * reps)[:n]
@@ -202,29 +268,60 @@ def run(args) -> int:
         lat[n] = seg.segment(P, C).elapsed_s
         print(f'| {n} | {lat[n]:.2f} |')
     iu, ib = iou_from_confusion(cm_unet), iou_from_confusion(cm_base)
+    ii = iou_from_confusion(cm_inc)
     cats = np.arange(NUM_CATEGORIES)
     present = cats[cm_unet.sum(1)[cats] > 0]
-    print('\n| class | voxels | UNet IoU | per-frame IoU |\n|---|---|---|---|')
+    print('\n| class | voxels | UNet IoU (whole cloud) | UNet IoU (incremental) | per-frame IoU |'
+          '\n|---|---|---|---|---|')
     for c in list(present) + [NUM_CATEGORIES, NUM_CATEGORIES + 1, NUM_CATEGORIES + 2]:
         b = '-' if c >= NUM_CATEGORIES else f'{ib.iou[c]:.3f}'
-        print(f'| {LABEL_NAMES[c]} | {cm_unet.sum(1)[c]} | {iu.iou[c]:.3f} | {b} |')
+        print(f'| {LABEL_NAMES[c]} | {cm_unet.sum(1)[c]} | {iu.iou[c]:.3f} | {ii.iou[c]:.3f} '
+              f'| {b} |')
     m_u, m_b = np.nanmean(iu.iou[present]), np.nanmean(ib.iou[present])
-    print(f'| **mIoU (objects present)** | | **{m_u:.3f}** | **{m_b:.3f}** |\n')
+    m_i = np.nanmean(ii.iou[present])
+    print(f'| **mIoU (objects present)** | | **{m_u:.3f}** | **{m_i:.3f}** | **{m_b:.3f}** |\n')
     names = sorted({k for d in maps['oracle'] for k in d}, key=lambda n: (n not in ('free', 'obstacle'), n))
-    print('| map channel | UNet | per-frame | oracle labels |\n|---|---|---|---|')
+    print('| map channel | UNet | UNet incremental | per-frame | oracle labels |'
+          '\n|---|---|---|---|---|')
     summary = {}
     for n in names:
         vals = [np.nanmean([d[n] for d in maps[k] if n in d] or [np.nan]) for k in maps]
         summary[n] = vals
         print(f'| {n} | ' + ' | '.join(f'{v:.3f}' for v in vals) + ' |')
     objs = [n for n in names if n not in ('free', 'obstacle')]
-    mo = [np.nanmean([summary[n][i] for n in objs]) for i in range(3)]
+    mo = [np.nanmean([summary[n][i] for n in objs]) for i in range(len(maps))]
     print('| **mean over object channels** | ' + ' | '.join(f'**{v:.3f}**' for v in mo) + ' |')
+    print(f'\nIncremental segmentation along these {args.steps}-frame trajectories: '
+          f'{np.mean(inc_ms):.1f} ms of CPU per agent step (segment every {args.segment_every} '
+          'frames, 1 thread).')
+    cost = None
+    if args.cost_steps > 0:
+        seed = split_seeds(args.split, 1)[0]
+        per_step, cpu, voxels = cost_run(seed, args.cost_steps, seg, args.segment_every)
+        q = np.array_split(np.arange(len(voxels)), 4)
+        print(f'\n| learned-mode segmentation, house {seed}, {len(voxels)} agent steps | '
+              'voxels at end | incremental CPU (ms/step) | whole cloud, GOAL-style CPU '
+              '(ms/step) | incremental wall | whole-cloud wall |\n|---|---|---|---|---|---|')
+        cost = []
+        for j, idx in enumerate(q):
+            row = (int(voxels[idx[-1]]), 1e3 * cpu['incremental'][idx].mean(),
+                   1e3 * cpu['full'][idx].mean(), 1e3 * per_step['incremental'][idx].mean(),
+                   1e3 * per_step['full'][idx].mean())
+            cost.append(row)
+            print(f'| steps {idx[0] + 1}-{idx[-1] + 1} | {row[0]} | ' +
+                  ' | '.join(f'{v:.1f}' for v in row[1:]) + ' |')
+        tot = [1e3 * d[m].mean() for d in (cpu, per_step) for m in ('incremental', 'full')]
+        print('| **all steps** | | ' + ' | '.join(f'**{v:.1f}**' for v in tot) + ' |')
+        load = os.getloadavg()
+        print(f'\n(load average after the cost run {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} '
+              'on 2 cores: other jobs shared the machine, so times are upper bounds)')
     if args.json:
         from goal_core.atomic import atomic_write_json
         atomic_write_json(args.json, {
             'fps': f.mean(0).tolist(), 'latency_s': lat, 'voxel_miou': [m_u, m_b],
             'voxel_iou_unet': iu.as_dict(LABEL_NAMES), 'voxel_iou_perframe': ib.as_dict(LABEL_NAMES),
+            'voxel_iou_incremental': ii.as_dict(LABEL_NAMES), 'voxel_miou_incremental': m_i,
+            'incremental_ms_per_step': float(np.mean(inc_ms)), 'cost_by_quarter': cost,
             'map_iou': {n: v for n, v in summary.items()}, 'map_object_mean': mo})
     return 0
 

@@ -46,6 +46,8 @@ def register_train(sub) -> None:
     p.add_argument('--init', default=None,
                    help='start from these weights (a fresh run only; ignored when resuming)')
     p.add_argument('--build-only', action='store_true', help='only render the clouds')
+    p.add_argument('--eval-checkpoint', default=None,
+                   help='only score these weights on the val clouds (per-class IoU) and exit')
     p.set_defaults(func=run_train)
 
 
@@ -56,6 +58,16 @@ def _saved_miou(path: Path) -> float:
     from goal_core.perception.segmenter import load_checkpoint
     value = load_checkpoint(path)['meta'].get('val_object_miou')
     return float(value) if value is not None else float('-inf')
+
+
+def _eval_only(path: Path, val) -> int:
+    import json
+    from goal_core.perception.seg_train import per_class_report
+    from goal_core.perception.segmenter import Segmenter
+    rep = per_class_report(Segmenter.from_checkpoint(path).model, val)
+    logger.warning('%s on %d val clouds: object mIoU %.4f, mIoU %.4f\n%s', path, len(val),
+                   rep['object_miou'], rep['miou'], json.dumps(rep['iou']))
+    return 0
 
 
 def _image_size(text: str):
@@ -86,13 +98,18 @@ def run_train(args) -> int:
               'train': SegDataConfig('train', args.train_houses,
                                      trajectories_per_house=args.trajectories, **common)}
     mapping = MappingConfig(pixel_stride=args.pixel_stride)
-    shards = {name: build_rendered_clouds(data / name, cfg, mapping, progress)
-              for name, cfg in splits.items()}
+    shards = {}
+    for name, cfg in splits.items():   # val first: --eval-checkpoint needs only val
+        if name == 'train' and args.eval_checkpoint:
+            break
+        shards[name] = build_rendered_clouds(data / name, cfg, mapping, progress)
     if args.build_only:
         logger.warning('built %d clouds under %s', sum(map(len, shards.values())), data)
         return 0
-    train = [load_cloud(p) for p in shards['train']]
     val = [load_cloud(p) for p in shards['val']]
+    if args.eval_checkpoint:
+        return _eval_only(Path(args.eval_checkpoint), val)
+    train = [load_cloud(p) for p in shards['train']]
     cfg = SegTrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                          crop_points=args.crop_points, eval_every=args.eval_every,
                          checkpoint_every=args.checkpoint_every, threads=args.threads,
@@ -105,7 +122,7 @@ def run_train(args) -> int:
         trainer.init_from(Path(args.init))
     command = 'goal train segmentation ' + ' '.join(
         f'--{k.replace("_", "-")} {v}' for k, v in sorted(vars(args).items())
-        if k not in ('func', 'command', 'train_command', 'build_only', 'verbose')
+        if k not in ('func', 'command', 'train_command', 'build_only', 'verbose', 'eval_checkpoint')
         and v is not None and not isinstance(v, bool))
     out = Path(args.out)
     started = time.time()

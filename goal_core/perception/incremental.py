@@ -170,3 +170,65 @@ def segment_pass(segmenter, xyz: np.ndarray, rgb: np.ndarray, prob_store: np.nda
     fuse(prob_store, count_store, win.update, prob[pos], cfg.max_fusion_weight)
     return PassStats(len(win.context), len(win.update), win.n_dirty_left,
                      time.perf_counter() - t0, win.update)
+
+
+class IncrementalSegmenter:
+    """``segment(points, colors)`` for a stream of growing clouds, at bounded cost.
+
+    A drop-in for ``Segmenter.segment`` where each call receives the whole accumulated
+    cloud (e.g. ``segmentation_node``): the cloud is merged into a voxel store keyed by
+    5 cm voxel, only windows around voxels not labelled before go through ``segmenter``
+    (``segment_pass``, at most ``max_passes`` per call) and every point gets its voxel's
+    fused label and confidence (-1 / 0 for voxels still waiting for a pass).
+    """
+
+    def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig(),
+                 voxel_size_m: float = 0.05, max_voxels: int = 1_500_000, max_passes: int = 2):
+        from goal_core.perception.voxel_map import VoxelHashMap
+        if max_passes < 1:
+            raise ValueError('max_passes must be >= 1')
+        self.segmenter = segmenter
+        self.cfg = cfg
+        self.max_passes = int(max_passes)
+        self.voxels = VoxelHashMap(voxel_size_m, max_voxels, n_prob_classes=NUM_CLASSES)
+        self.calls = 0
+
+    def reset(self) -> None:
+        self.voxels.clear()
+        self.calls = 0
+
+    def segment(self, points: np.ndarray, colors: np.ndarray):
+        """Label (N,3) map-frame points (metres) with (N,3) uint8 colours -> ``Segmentation``."""
+        from goal_core.perception.segmenter import Segmentation
+        from goal_core.perception.voxel_map import pack_keys
+        t0 = time.perf_counter()
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        colors = np.asarray(colors).reshape(-1, 3)
+        if len(points) != len(colors):
+            raise ValueError(f'{len(points)} points but {len(colors)} colours')
+        labels = np.full(len(points), -1, np.int16)
+        conf = np.zeros(len(points), np.float32)
+        finite = np.flatnonzero(np.isfinite(points).all(axis=1))
+        if len(finite) == 0:
+            return Segmentation(labels, conf, time.perf_counter() - t0)
+        vox = self.voxels
+        vox.merge(points[finite], colors[finite].astype(np.float64), self.calls)
+        self.calls += 1
+        n = vox.n
+        xyz = vox.xyz[:n]
+        rgb = np.clip(np.rint(vox.rgb[:n]), 0, 255).astype(np.uint8)
+        for _ in range(self.max_passes):
+            stats = segment_pass(self.segmenter, xyz, rgb, vox.seg_prob[:n], vox.seg_count[:n],
+                                 vox.first_seen[:n], self.cfg)
+            if stats is None:
+                break
+            prob = vox.seg_prob[stats.updated].astype(np.float32)
+            vox.seg_label[stats.updated] = prob.argmax(axis=1).astype(np.int16)
+            vox.seg_conf[stats.updated] = prob.max(axis=1)
+            if stats.n_dirty_left == 0:
+                break
+        rows = vox.lookup(pack_keys(np.floor(points[finite] / vox.voxel_size_m).astype(np.int64)))
+        ok = rows >= 0
+        labels[finite[ok]] = vox.seg_label[rows[ok]]
+        conf[finite[ok]] = vox.seg_conf[rows[ok]]
+        return Segmentation(labels, conf, time.perf_counter() - t0)

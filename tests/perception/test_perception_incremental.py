@@ -27,7 +27,7 @@ class CountingSegmenter:
 
 
 def grid(x0, y0, n=20, step=0.05):
-    g = np.arange(n) * step
+    g = (np.arange(n) + 0.5) * step
     xx, yy = np.meshgrid(x0 + g, y0 + g)
     return np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], 1)
 
@@ -136,3 +136,20 @@ def test_rows_reused_after_eviction_start_blank():
     row = vm.lookup(vm.keys[vm.n - 1:vm.n])[0]
     assert vm.count[row] == 1 and vm.frames_seen[row] == 1 and vm.seg_count[row] == 0
     assert (vm.seg_prob[row] == 0).all() and vm.first_seen[row] == 9
+
+
+def test_incremental_segmenter_for_cloud_streams():
+    from goal_core.perception.incremental import IncrementalSegmenter
+    inner = CountingSegmenter()
+    seg = IncrementalSegmenter(inner, IncrementalConfig(cell_m=0.5, context_m=0.5))
+    room = grid(0.0, 0.0, n=40) + [0, 0, 0.5]             # 2 x 2 m of 'chair' height
+    out = seg.segment(room, np.zeros((len(room), 3), np.uint8))
+    assert inner.sizes == [len(room)] and (out.labels == 0).all()
+    assert out.confidence == pytest.approx(0.8, abs=2e-3)
+    again = seg.segment(room, np.zeros((len(room), 3), np.uint8))
+    assert len(inner.sizes) == 1 and (again.labels == out.labels).all()   # nothing new
+    grown = np.concatenate([room, grid(6.0, 6.0, n=10)])                   # a far new patch
+    res = seg.segment(grown, np.zeros((len(grown), 3), np.uint8))
+    assert inner.sizes[-1] == 100 and (res.labels[len(room):] == FLOOR_LABEL).all()
+    bad = seg.segment(np.full((2, 3), np.nan), np.zeros((2, 3), np.uint8))
+    assert (bad.labels == -1).all()
