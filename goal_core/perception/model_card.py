@@ -29,18 +29,22 @@ def write_model_card(weights: Path, trainer, val_clouds, data_cfgs: dict, comman
     ]
     for name, dc in data_cfgs.items():
         lines.append(f'- {name}: {dc.n_houses} procedural houses (seed split `{dc.split}`), '
-                     f'{dc.trajectories_per_house} random trajectory x {dc.steps_per_trajectory} '
-                     f'frames each, rendered at {dc.image_width}x{dc.image_height}, 79 deg HFOV; '
-                     'voxel labels = majority of the renderer labels.')
+                     f'{dc.trajectories_per_house} random trajectory(ies) x '
+                     f'{dc.steps_per_trajectory} frames each, rendered at '
+                     f'{dc.image_width}x{dc.image_height}, 79 deg HFOV; voxel labels = majority '
+                     'of the renderer labels.')
     lines += [
         f'- clouds: {len(trainer.train_clouds)} train, {len(val_clouds)} val.',
         '',
         '## Model and schedule',
         '',
-        f'- UNet: `{to_dict(cfg.model)}` ({n_params / 1e6:.2f} M parameters).',
-        f'- Loss CE + {cfg.lovasz_weight} x Lovasz-softmax; SGD lr {cfg.lr}, momentum '
+        f'- UNet: `{to_dict(cfg.model)}` ({n_params / 1e6:.2f} M parameters); input features '
+        f'{", ".join(cfg.model.features)}.',
+        f'- Loss class-weighted CE (weights ~ frequency^-{cfg.class_weight_power}, clipped to '
+        f'[0.1, 10]) + {cfg.lovasz_weight} x Lovasz-softmax; SGD lr {cfg.lr}, momentum '
         f'{cfg.momentum}, wd {cfg.weight_decay}; {cfg.warmup_fraction:.0%} warm-up, cosine.',
-        f'- Batch {cfg.batch_size} random crops of <= {cfg.crop_points} voxels; rotation/mirror/'
+        f'- Batch {cfg.batch_size} random crops of <= {cfg.crop_points} voxels, '
+        f'{cfg.object_crop_fraction:.0%} of them centred on an object voxel; rotation/mirror/'
         'scale/colour augmentation.',
         f'- **Steps trained: {trainer.step} of {cfg.steps} planned**, '
         f'{trainer.wall_s / 60:.1f} min of training wall time on CPU '
@@ -57,7 +61,9 @@ def write_model_card(weights: Path, trainer, val_clouds, data_cfgs: dict, comman
         '',
     ]
     if rep is not None:
-        lines.append(f'mIoU over classes present: **{rep["miou"]:.3f}**')
+        lines.append(f'Object-class mIoU (the 21 categories, those present): '
+                     f'**{rep["object_miou"]:.3f}**; mIoU over all classes present: '
+                     f'{rep["miou"]:.3f}')
         lines += ['', '| class | IoU | voxels |', '|---|---|---|']
         for n in LABEL_NAMES:
             if rep['support'][n]:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from goal_core.config import to_dict
 from goal_core.perception.config import SegTrainConfig, UNetConfig
 from goal_core.perception.labels import NUM_CLASSES
 from goal_core.perception.lovasz import lovasz_softmax
@@ -133,3 +134,47 @@ def test_train_cli_registers_segmentation():
     register_train(parser.add_subparsers(dest='cmd'))
     args = parser.parse_args(['segmentation', '--steps', '10', '--max-minutes', '1'])
     assert args.steps == 10 and args.lr == 0.05 and callable(args.func)
+
+
+def test_feature_sets_and_warm_start_across_features(tmp_path):
+    from goal_core.config import ConfigError, from_dict
+    with pytest.raises(ValueError):
+        UNetConfig(in_channels=6, features=('xyz', 'rgb', 'normal'))
+    with pytest.raises(ValueError):
+        UNetConfig.for_features(('xyz', 'colour'))
+    # old checkpoints (no 'features' key) still load as xyz + rgb
+    old = {k: v for k, v in to_dict(TINY).items() if k != 'features'}
+    assert from_dict(UNetConfig, old).features == ('xyz', 'rgb')
+    src = SparseUNet(TINY)
+    for p in src.parameters():
+        torch.nn.init.normal_(p, std=0.2)
+    save_checkpoint(tmp_path / 'src.pt', src)
+    new = UNetConfig.for_features(('height', 'rgb', 'normal'), base_channels=8,
+                                  channel_mults=(1, 2, 2), blocks_per_level=(1, 1, 1))
+    room = synthetic_room(np.random.default_rng(5), size_m=2.0, n_objects=1)
+    trainer = SegTrainer(tiny_cfg(model=new), [room], [], tmp_path / 'run')
+    trainer.init_from(tmp_path / 'src.pt')
+    w_old, w_new = src.stem[0].weight.detach(), trainer.model.stem[0].weight.detach()
+    torch.testing.assert_close(w_new[..., 0], w_old[..., 2])       # height <- z of xyz
+    torch.testing.assert_close(w_new[..., 1:4], w_old[..., 3:6])   # rgb kept
+    assert (w_new[..., 4:] == 0).all()                              # normals start at zero
+    torch.testing.assert_close(trainer.model.head.weight, src.head.weight)
+    seg = Segmenter(trainer.model).segment(room.points, room.colors)
+    assert (seg.labels >= 0).all()
+    with pytest.raises(ConfigError):
+        from_dict(UNetConfig, {'in_channels': 4, 'features': ['xyz', 'normal']})
+
+
+def test_normals_of_planes_and_object_crops():
+    from goal_core.perception.seg_train import crop
+    from goal_core.perception.sparse_unet import voxel_normals
+    g = np.stack(np.meshgrid(np.arange(6), np.arange(6), [3]), -1).reshape(-1, 3)
+    np.testing.assert_allclose(voxel_normals(g), np.tile([0, 0, 1], (len(g), 1)), atol=1e-6)
+    wall = g[:, [2, 0, 1]]                                          # the plane x = 3
+    np.testing.assert_allclose(np.abs(voxel_normals(wall)[:, 0]), 1.0, atol=1e-6)
+    assert (voxel_normals(np.array([[0, 0, 0]])) == 0).all()        # a lone voxel has none
+    room = synthetic_room(np.random.default_rng(6), size_m=4.0, n_objects=1)
+    obj = (room.labels < 21).mean()
+    rng = np.random.default_rng(0)
+    hits = [(crop(room, 200, rng, 1.0).labels < 21).any() for _ in range(20)]
+    assert all(hits) and obj < 0.2
