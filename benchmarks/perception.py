@@ -96,7 +96,7 @@ def run_house(seed, args, seg):
             c0 = time.process_time()
             incremental.segment()
             t_inc += time.process_time() - c0
-    while incremental.segment().n_passes:   # label the last frames' voxels too
+    while incremental.segment(flush=True).n_passes:   # label the last frames' voxels too
         pass
     assert np.array_equal(incremental.mapper.voxel_keys(), truth.voxel_keys())
     inc_lab = incremental.voxel_labels()

@@ -35,23 +35,36 @@ from goal_core.perception.labels import NUM_CLASSES
 
 @dataclass(frozen=True)
 class IncrementalConfig:
-    """Attributes:
+    """Defaults were chosen on a val house (1000001, 200 agent steps, 320x240 points):
+    about 3.6k voxels through the network per agent step (segmenting every 5 frames, one
+    pass per call), flat along the trajectory, i.e. ~21 ms of one idle CPU core at the
+    UNet's ~6 us per voxel; the budget caps a pass at 24k voxels whatever the map size.
+
+    Attributes:
         cell_m: xy size of the columns that windows are made of (metres).
         context_m: ring of context columns around the updated ones (metres; the sparse
             UNet's receptive field is about a metre).
         max_context_voxels: budget of one pass (voxels fed to the network).
         max_fusion_weight: a voxel's stored probability counts as at most this many
             passes, so later passes (with more context) keep changing it.
+        min_new_voxels: a column is segmented once it holds this many unlabelled voxels
+            (a few stray voxels at the edge of the view do not cost a window) ...
+        max_wait_frames: ... or once its oldest unlabelled voxel is this many frames old
+            (``newest`` units; the newest voxel of the cloud defines "now").
     """
 
     cell_m: float = 0.5
-    context_m: float = 1.0
-    max_context_voxels: int = 40_000
+    context_m: float = 0.5
+    max_context_voxels: int = 24_000
     max_fusion_weight: int = 4
+    min_new_voxels: int = 32
+    max_wait_frames: int = 25
 
     def __post_init__(self):
         if not self.cell_m > 0 or self.context_m < 0:
             raise ValueError('cell_m must be > 0 and context_m >= 0')
+        if self.min_new_voxels < 1 or self.max_wait_frames < 0:
+            raise ValueError('min_new_voxels must be >= 1 and max_wait_frames >= 0')
         if self.max_context_voxels < 1 or self.max_fusion_weight < 1:
             raise ValueError('max_context_voxels and max_fusion_weight must be >= 1')
 
@@ -93,8 +106,10 @@ def _dilate(keys: np.ndarray, r: int) -> np.ndarray:
 
 
 def plan_window(xyz: np.ndarray, dirty: np.ndarray, newest: np.ndarray,
-                cfg: IncrementalConfig = IncrementalConfig()) -> Optional[Window]:
-    """The next pass over a cloud, or None when no voxel is dirty.
+                cfg: IncrementalConfig = IncrementalConfig(),
+                force: bool = False) -> Optional[Window]:
+    """The next pass over a cloud, or None when no column is due (``force``: every column
+    with a dirty voxel is due, whatever ``min_new_voxels`` and ``max_wait_frames`` say).
 
     ``xyz`` (N,3) voxel positions (metres), ``dirty`` (N,) bool never-labelled voxels,
     ``newest`` (N,) int priority (e.g. the frame a voxel first appeared in; the window
@@ -105,7 +120,16 @@ def plan_window(xyz: np.ndarray, dirty: np.ndarray, newest: np.ndarray,
         return None
     col = _columns(xyz, cfg.cell_m)
     r = int(np.ceil(cfg.context_m / cfg.cell_m - 1e-9))
-    dirty_cols = np.unique(col[dirty_rows])
+    dirty_cols, inv, n_new = np.unique(col[dirty_rows], return_inverse=True,
+                                       return_counts=True)
+    if not force and (cfg.min_new_voxels > 1):
+        oldest = np.full(len(dirty_cols), np.iinfo(np.int64).max)
+        np.minimum.at(oldest, inv.reshape(-1), newest[dirty_rows].astype(np.int64))
+        now = int(np.max(newest))
+        due = (n_new >= cfg.min_new_voxels) | (oldest <= now - cfg.max_wait_frames)
+        dirty_cols = dirty_cols[due]
+        if len(dirty_cols) == 0:
+            return None
     chosen = dirty_cols
     context_cols = _dilate(chosen, r)
     in_ctx = np.isin(col, context_cols)
@@ -154,7 +178,8 @@ def fuse(prob_store: np.ndarray, count_store: np.ndarray, rows: np.ndarray,
 
 def segment_pass(segmenter, xyz: np.ndarray, rgb: np.ndarray, prob_store: np.ndarray,
                  count_store: np.ndarray, newest: np.ndarray,
-                 cfg: IncrementalConfig = IncrementalConfig()) -> Optional[PassStats]:
+                 cfg: IncrementalConfig = IncrementalConfig(),
+                 force: bool = False) -> Optional[PassStats]:
     """One bounded pass: plan a window over the never-labelled voxels (``count_store == 0``),
     run ``segmenter`` on its context and fuse into its update rows. None if nothing to do.
 
@@ -162,7 +187,7 @@ def segment_pass(segmenter, xyz: np.ndarray, rgb: np.ndarray, prob_store: np.nda
     ``count_store`` (N,) are updated in place (views into the caller's storage).
     """
     t0 = time.perf_counter()
-    win = plan_window(xyz, count_store == 0, newest, cfg)
+    win = plan_window(xyz, count_store == 0, newest, cfg, force)
     if win is None:
         return None
     prob = segmenter_probabilities(segmenter, xyz[win.context], rgb[win.context])
@@ -183,7 +208,7 @@ class IncrementalSegmenter:
     """
 
     def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig(),
-                 voxel_size_m: float = 0.05, max_voxels: int = 1_500_000, max_passes: int = 2):
+                 voxel_size_m: float = 0.05, max_voxels: int = 1_500_000, max_passes: int = 1):
         from goal_core.perception.voxel_map import VoxelHashMap
         if max_passes < 1:
             raise ValueError('max_passes must be >= 1')

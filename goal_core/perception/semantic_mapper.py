@@ -119,7 +119,7 @@ class SemanticMapperConfig:
     resolution_m: float = CELL_SIZE_M
     segmentation: str = 'incremental'
     incremental: IncrementalConfig = field(default_factory=IncrementalConfig)
-    max_passes: int = 2
+    max_passes: int = 1
 
     def __post_init__(self):
         if self.map_mode not in MAP_MODES:
@@ -168,9 +168,11 @@ class SemanticMapper:
             self.segment()
         return res
 
-    def segment(self, full: Optional[bool] = None) -> SegmentReport:
+    def segment(self, full: Optional[bool] = None, flush: bool = False) -> SegmentReport:
         """Label the cloud now: incremental passes (bounded cost) or, with ``full`` (default:
-        ``cfg.segmentation == 'full'``), the whole cloud at once (replacing earlier labels)."""
+        ``cfg.segmentation == 'full'``), the whole cloud at once (replacing earlier labels).
+        ``flush``: incremental passes also take columns not yet due (call it repeatedly
+        until ``n_passes == 0`` to label every voxel, e.g. at the end of an episode)."""
         if self.segmenter is None or len(self.mapper) == 0:
             return SegmentReport()
         t0 = time.perf_counter()
@@ -186,7 +188,8 @@ class SemanticMapper:
             passes, seen, rows = 0, 0, []
             for _ in range(self.cfg.max_passes):
                 stats = segment_pass(self.segmenter, pts, cols, vox.seg_prob[:n],
-                                     vox.seg_count[:n], vox.first_seen[:n], self.cfg.incremental)
+                                     vox.seg_count[:n], vox.first_seen[:n], self.cfg.incremental,
+                                     flush)
                 if stats is None:
                     break
                 passes += 1

@@ -38,7 +38,8 @@ def test_window_covers_dirty_voxels_with_context_and_skips_far_ones():
     dirty = np.zeros(len(xyz), bool)
     dirty[:10] = True                                   # a few voxels of the first patch
     win = plan_window(xyz, dirty, np.zeros(len(xyz)), IncrementalConfig(cell_m=0.5,
-                                                                        context_m=0.5))
+                                                                        context_m=0.5,
+                                                                        min_new_voxels=1))
     assert set(np.flatnonzero(dirty)) <= set(win.update) <= set(win.context)
     assert win.context.max() < len(near)                # the far patch is not segmented
     assert len(win.context) == len(near) and win.n_dirty_left == 0
@@ -48,7 +49,7 @@ def test_window_covers_dirty_voxels_with_context_and_skips_far_ones():
 def test_budget_bounds_a_pass_and_passes_finish_the_cloud():
     xyz = np.concatenate([grid(x, y) for x in range(0, 8, 1) for y in range(0, 8, 1)])
     newest = np.arange(len(xyz))
-    cfg = IncrementalConfig(cell_m=1.0, context_m=1.0, max_context_voxels=4000)
+    cfg = IncrementalConfig(cell_m=1.0, context_m=1.0, max_context_voxels=4000, min_new_voxels=1)
     count = np.zeros(len(xyz), np.uint16)
     prob = np.zeros((len(xyz), NUM_CLASSES), np.float16)
     passes = 0
@@ -62,6 +63,22 @@ def test_budget_bounds_a_pass_and_passes_finish_the_cloud():
                                              np.float32), cfg.max_fusion_weight)
         assert passes < 100
     assert passes > 2 and (count > 0).all()
+
+
+def test_columns_wait_for_enough_new_voxels_or_long_enough():
+    xyz = grid(0.0, 0.0)
+    dirty = np.zeros(len(xyz), bool)
+    dirty[:10] = True
+    newest = np.full(len(xyz), 100)
+    cfg = IncrementalConfig(min_new_voxels=32, max_wait_frames=25)
+    assert plan_window(xyz, dirty, newest, cfg) is None              # 10 stray voxels wait
+    assert plan_window(xyz, dirty, newest, cfg, force=True) is not None
+    old = newest.copy()
+    old[:10] = 70                                                     # waited 30 frames
+    assert set(np.flatnonzero(dirty)) <= set(plan_window(xyz, dirty, old, cfg).update)
+    many = np.zeros(len(xyz), bool)
+    many[np.flatnonzero((xyz[:, 0] < 0.5) & (xyz[:, 1] < 0.5))[:40]] = True   # 40 in one column
+    assert plan_window(xyz, many, newest, cfg) is not None
 
 
 def test_fusion_is_a_capped_running_mean():
@@ -91,7 +108,8 @@ def wall_depth(distance_m=2.0):
 def test_incremental_mapper_segments_only_what_is_new():
     seg = CountingSegmenter()
     cfg = SemanticMapperConfig(segment_every=1,
-                               incremental=IncrementalConfig(cell_m=0.5, context_m=0.5))
+                               incremental=IncrementalConfig(cell_m=0.5, context_m=0.5,
+                                                             min_new_voxels=1))
     m = SemanticMapper(seg, cfg)
     T0 = camera_pose_from_base(Pose2D(0.0, 0.0, 0.0), 0.88)
     m.integrate(None, wall_depth(), K, T0)
@@ -141,7 +159,8 @@ def test_rows_reused_after_eviction_start_blank():
 def test_incremental_segmenter_for_cloud_streams():
     from goal_core.perception.incremental import IncrementalSegmenter
     inner = CountingSegmenter()
-    seg = IncrementalSegmenter(inner, IncrementalConfig(cell_m=0.5, context_m=0.5))
+    seg = IncrementalSegmenter(inner, IncrementalConfig(cell_m=0.5, context_m=0.5,
+                                                         min_new_voxels=1))
     room = grid(0.0, 0.0, n=40) + [0, 0, 0.5]             # 2 x 2 m of 'chair' height
     out = seg.segment(room, np.zeros((len(room), 3), np.uint8))
     assert inner.sizes == [len(room)] and (out.labels == 0).all()
