@@ -37,6 +37,8 @@ def register_train(sub) -> None:
                    help='share of training crops centred on an object voxel')
     p.add_argument('--class-weight-power', type=float, default=0.5,
                    help='CE class weights ~ frequency^-power (0 = unweighted)')
+    p.add_argument('--eval-checkpoint', default=None,
+                   help='only score these weights on the val clouds (per-class IoU) and exit')
     p.add_argument('--lr', type=float, default=0.05)
     p.add_argument('--eval-every', type=int, default=300)
     p.add_argument('--checkpoint-every', type=int, default=25)
@@ -46,8 +48,6 @@ def register_train(sub) -> None:
     p.add_argument('--init', default=None,
                    help='start from these weights (a fresh run only; ignored when resuming)')
     p.add_argument('--build-only', action='store_true', help='only render the clouds')
-    p.add_argument('--eval-checkpoint', default=None,
-                   help='only score these weights on the val clouds (per-class IoU) and exit')
     p.set_defaults(func=run_train)
 
 
