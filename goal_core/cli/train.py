@@ -20,6 +20,7 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest='train_command', metavar='MODEL')
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
     _register_imagination(sub)
+    _register_houses(sub)
     try:
         from goal_core.perception.cli import register_train
     except ImportError:
@@ -49,6 +50,35 @@ def _register_imagination(sub) -> None:
                    help='store this (val-calibrated) confidence threshold in the exported file')
     p.add_argument('--no-progress', action='store_true')
     p.set_defaults(func=run_imagination)
+
+
+def _register_houses(sub) -> None:
+    p = sub.add_parser('houses', help='build (or resume) the house cache for online-mask training',
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument('--out', required=True, help='cache directory (rerun to resume)')
+    p.add_argument('--split', default='train', choices=('train', 'val', 'test'))
+    p.add_argument('--houses', type=int, default=2000)
+    p.add_argument('--offset', type=int, default=0)
+    p.add_argument('--houses-per-shard', type=int, default=50)
+    p.add_argument('--config', help='YAML mirroring goal_core.world.config.DatasetConfig')
+    p.add_argument('--no-progress', action='store_true')
+    p.set_defaults(func=run_houses)
+
+
+def run_houses(args) -> int:
+    from goal_core.cli.common import progress
+    from goal_core.imagination.houses import build_house_cache
+    from goal_core.seeds import split_seeds
+    cfg = None
+    if args.config:
+        from goal_core.config import load_config
+        from goal_core.world.config import DatasetConfig
+        cfg = load_config(DatasetConfig, args.config, {})
+    man = build_house_cache(args.out, list(split_seeds(args.split, args.houses, args.offset)),
+                            args.split, args.houses_per_shard, cfg,
+                            None if args.no_progress else progress)
+    print(f"{args.out}: {man['num_houses']} houses in {len(man['shards'])} shards")
+    return 0
 
 
 def _overrides(items):
@@ -95,8 +125,12 @@ def run_imagination(args) -> int:
               f'on {len(dataset)} samples -> {cfg.train.out_dir}')
     if args.export_only and not args.export:
         raise SystemExit('goal train imagination: --export-only needs --export PT')
+    monitor = None
+    if cfg.train.val_data and not args.export_only:
+        from goal_core.imagination.monitor import ValMonitor
+        monitor = ValMonitor(trainer)
     hist = [] if args.export_only else trainer.run(
-        args.steps, progress=None if args.no_progress else progress)
+        args.steps, progress=None if args.no_progress else progress, on_checkpoint=monitor)
     if hist:
         print(f'step {trainer.step}: loss {hist[-1].loss:.5f} ({trainer.elapsed_s:.0f} s total)')
     if args.export and trainer.rank == 0:

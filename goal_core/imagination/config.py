@@ -23,11 +23,12 @@ class ModelSection:
     depth: int = 0
     num_heads: int = 0
     conditioning: str = ''     # '' = from coupling.kind ('independent' -> cross_attention)
+    t_scale: float = 0.0       # t is multiplied by this before its embedding (0 = 1: old files)
 
     def dit_config(self, coupling_kind: str = 'dependent'):
         from goal_core.imagination.dit import model_config
         over = {k: getattr(self, k) for k in ('input_size', 'patch_size', 'hidden_size',
-                                               'depth', 'num_heads') if getattr(self, k)}
+                                               'depth', 'num_heads', 't_scale') if getattr(self, k)}
         over['conditioning'] = self.conditioning or (
             'cross_attention' if coupling_kind == 'independent' else 'none')
         return model_config(self.name, **over)
@@ -45,15 +46,28 @@ class CouplingConfig:
     crop_expand: float = 1.4         # epsilon
     prior_file: str = 'chatgpt'      # shipped LLM name or a prior JSON path
     category_set: str = 'mp3d21'
-    time_sampling: str = 'uniform'   # 'uniform' (paper) | 'normal' (official code)
+    time_sampling: str = 'uniform'   # 'uniform' (paper) | 'normal' (official) | 'zero_mass'
+    t0_mass: float = 0.5             # 'zero_mass': share of samples at t = 0 (the rest U[0, 1])
+    crop_mode: str = 'expand'        # 'expand' (crop_expand x bbox; old files) | 'metric'
+    crop_m: float = 16.0             # 'metric': window side in metres (fixed scale)
+    target: str = 'binary'           # 'metric': category channels of X1 'binary' | 'potential'
+    potential_sigma_m: float = 1.0   # 'potential': exp(-d^2 / 2 sigma^2), d to the true object
     prior: PriorFieldConfig = field(default_factory=PriorFieldConfig)
 
     def __post_init__(self):
         if self.kind not in ('dependent', 'independent'):
             raise ValueError(f"coupling.kind must be 'dependent' or 'independent', got {self.kind!r}")
-        if self.time_sampling not in ('uniform', 'normal'):
-            raise ValueError(f"time_sampling must be 'uniform' or 'normal', got "
+        if self.time_sampling not in ('uniform', 'normal', 'zero_mass'):
+            raise ValueError(f"time_sampling must be 'uniform', 'normal' or 'zero_mass', got "
                              f'{self.time_sampling!r}')
+        if not 0.0 <= self.t0_mass <= 1.0:
+            raise ValueError(f't0_mass must be in [0, 1], got {self.t0_mass}')
+        if self.crop_mode not in ('expand', 'metric'):
+            raise ValueError(f"crop_mode must be 'expand' or 'metric', got {self.crop_mode!r}")
+        if self.target not in ('binary', 'potential'):
+            raise ValueError(f"target must be 'binary' or 'potential', got {self.target!r}")
+        if self.crop_m <= 0 or self.potential_sigma_m <= 0:
+            raise ValueError('crop_m and potential_sigma_m must be positive')
 
 
 @dataclass
@@ -77,6 +91,16 @@ class TrainSection:
     log_every: int = 10
     ckpt_every: int = 100
     keep_last: bool = True
+    loss_region: str = 'all'       # 'all' | 'moving' (unknown + boundary pixels; 'metric' only)
+    loss_category_weight: float = 1.0
+    loss_free_obstacle_weight: float = 1.0
+    val_data: str = ''             # val-split dataset dir: metrics per checkpoint ('' = none)
+    val_max_samples: int = 80
+    val_n_steps: int = 1
+
+    def __post_init__(self):
+        if self.loss_region not in ('all', 'moving'):
+            raise ValueError(f"loss_region must be 'all' or 'moving', got {self.loss_region!r}")
 
 
 @dataclass

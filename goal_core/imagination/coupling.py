@@ -60,12 +60,17 @@ def make_coupling(partial: torch.Tensor, full: torch.Tensor, prior: torch.Tensor
 
 
 def sample_times(n: int, kind: str = 'uniform',
-                 generator: Optional[torch.Generator] = None) -> torch.Tensor:
-    """(n,) training times: U[0, 1] (paper) or N(0, 1) (official code)."""
+                 generator: Optional[torch.Generator] = None, t0_mass: float = 0.5) -> torch.Tensor:
+    """(n,) training times: U[0, 1] (paper), N(0, 1) (official code), or ``'zero_mass'``:
+    t = 0 with probability ``t0_mass``, else U[0, 1] (the regime few-step inference uses)."""
     if kind == 'uniform':
         return torch.rand(n, generator=generator)
     if kind == 'normal':
         return torch.randn(n, generator=generator)
+    if kind == 'zero_mass':
+        u = torch.rand(n, generator=generator)
+        at0 = torch.rand(n, generator=generator) < t0_mass
+        return torch.where(at0, torch.zeros_like(u), u)
     raise ValueError(f"time sampling must be 'uniform' or 'normal', got {kind!r}")
 
 
@@ -73,3 +78,30 @@ def interpolate(x0: torch.Tensor, x1: torch.Tensor, t: torch.Tensor) -> torch.Te
     """X_t = (1 - t) X0 + t X1 with t of shape (N,)."""
     tt = t.to(x0.dtype).to(x0.device).view(-1, *([1] * (x0.dim() - 1)))
     return (1 - tt) * x0 + tt * x1
+
+
+def make_grid_coupling(partial: torch.Tensor, target: torch.Tensor, prior: torch.Tensor,
+                       seen_any: torch.Tensor, frozen: torch.Tensor, kind: str = 'dependent',
+                       prior_lambda: float = 1500.0, noise_std: float = 0.01,
+                       source_std: float = 1.0, generator: Optional[torch.Generator] = None
+                       ) -> CouplingBatch:
+    """(X0, X1) on the metric model grid (``crop_mode = 'metric'``).
+
+    ``partial``/``target``/``prior``: (N, C, L, L); ``seen_any``/``frozen``: (N, 1, L, L).
+    Dependent: ``X0 = partial + (1 - seen_any) N(0, noise_std^2)`` (the source is what
+    inference starts from); ``X1 = target + lambda (1 - seen_any) p_LLM`` on the pixels
+    that may move, ``X1 = partial`` on frozen (fully observed) pixels, so they never move.
+    ``gamma`` of the returned batch is the frozen mask (the loss and Euler skip it)."""
+    unknown = 1.0 - seen_any
+    move = 1.0 - frozen
+    x1 = frozen * partial + move * (target + prior_lambda * unknown * prior)
+    noise = torch.randn(partial.shape, generator=generator, dtype=partial.dtype).to(partial.device)
+    if kind == 'dependent':
+        x0 = partial + unknown * noise_std * noise
+        cond = None
+    elif kind == 'independent':
+        x0 = source_std * noise
+        cond = partial
+    else:
+        raise ValueError(f"coupling kind must be 'dependent' or 'independent', got {kind!r}")
+    return CouplingBatch(x0, x1, frozen.expand_as(partial), cond)

@@ -70,6 +70,17 @@ def resize(x: np.ndarray, size: int) -> np.ndarray:
     s = x.shape[-1]
     if s == size and x.shape[-2] == size:
         return x
+    if s > size and s % size == 0 and x.shape[-2] == s:     # whole bins: strided maxima
+        f, op = s // size, (np.logical_or if x.dtype == bool else np.maximum)
+        y = x.reshape(x.shape[:-1] + (size, f))
+        acc = y[..., 0]
+        for j in range(1, f):
+            acc = op(acc, y[..., j])
+        y = acc.reshape(x.shape[:-2] + (size, f, size))
+        acc = y[..., 0, :]
+        for j in range(1, f):
+            acc = op(acc, y[..., j, :])
+        return np.ascontiguousarray(acc)
     if s > size:
         bins = bin_of(s, size)
         if x.dtype == bool:                     # sparse scatter: O(non-zero cells)
@@ -106,3 +117,55 @@ def paste(base: np.ndarray, patch: np.ndarray, win: CropWindow, where: np.ndarra
     region = out[:, r0:r1, c0:c1]
     region[:, m] = sub[:, m]
     return out
+
+
+# ---- fixed metric crop (new configs: ``coupling.crop_mode = 'metric'``) ---------------------
+
+def metric_window(observed: np.ndarray, side_cells: int) -> CropWindow:
+    """A square of ``side_cells`` map cells centred on the bounding box of ``observed``.
+
+    The metric scale is then the same for every map (``side_cells x resolution`` metres,
+    resized to the model's L), at training and at inference."""
+    rows = np.flatnonzero(observed.any(axis=1))
+    cols = np.flatnonzero(observed.any(axis=0))
+    if rows.size == 0:
+        raise EmptyMapError('the partial map has no observed cell')
+    cr, cc = (rows[0] + rows[-1] + 1) / 2.0, (cols[0] + cols[-1] + 1) / 2.0
+    return CropWindow(int(round(cr - side_cells / 2.0)), int(round(cc - side_cells / 2.0)),
+                      int(side_cells))
+
+
+def known_fraction(observed: np.ndarray, size: int) -> np.ndarray:
+    """(size, size) float32: the share of observed map cells in each model pixel's bin."""
+    s = observed.shape[-1]
+    bins = bin_of(s, size)
+    starts = np.searchsorted(bins, np.arange(size))
+    counts = np.diff(np.append(starts, s))
+    x = np.add.reduceat(observed.astype(np.float32), starts, axis=-1)
+    x = np.add.reduceat(x, starts, axis=-2)
+    return (x / np.outer(counts, counts)).astype(np.float32)
+
+
+@dataclass
+class ModelGrid:
+    """A partial map on the model's grid (metric crop).
+
+    ``partial``: (C, L, L) float32, max over each pixel's bin (a pixel with any observed
+    cell shows what was seen there). ``seen_any``: (L, L) bool, some cell observed.
+    ``frozen``: (L, L) bool, every cell observed: these pixels never change. The rest
+    (unknown pixels and the boundary ring of partly seen ones) is imagined."""
+
+    window: CropWindow
+    partial: np.ndarray
+    seen_any: np.ndarray
+    frozen: np.ndarray
+
+
+def to_model_grid(data: np.ndarray, observed: np.ndarray, side_cells: int,
+                  size: int) -> ModelGrid:
+    """Cut the metric window of a (C, H, W) map about ``observed`` ((H, W) bool), resize to L."""
+    win = metric_window(observed, side_cells)
+    obs = extract(observed[None], win)[0]
+    frac = known_fraction(obs, size)
+    part = resize(extract(np.asarray(data), win), size).astype(np.float32)
+    return ModelGrid(win, part, frac > 0, frac >= 1.0 - 1e-6)

@@ -34,6 +34,7 @@ class DiTConfig:
     mlp_ratio: float = 4.0
     conditioning: str = 'none'
     cond_width: int = 64
+    t_scale: float = 1.0        # t x t_scale is embedded (1 = the official raw t; new configs 1000)
 
     @property
     def grid(self) -> int:
@@ -221,21 +222,13 @@ class DiT(nn.Module):
         t = torch.as_tensor(t, device=x.device).reshape(-1)
         if t.numel() == 1:
             t = t.expand(n)
-        return self.x_embedder(x) + self.pos_embed, self.t_embedder(t)
+        return self.x_embedder(x) + self.pos_embed, self.t_embedder(t * self.cfg.t_scale)
 
     def forward(self, x, t, cond=None):
         tokens, c = self.embed(x, t)
         for blk in self.blocks:
             tokens = blk(tokens, c)
         return self.unpatchify(self.final_layer(tokens, c))
-
-
-def build_model(cfg: DiTConfig) -> nn.Module:
-    """The DiT for ``cfg`` (the cross-attention variant when ``cfg.conditioning`` asks)."""
-    if cfg.conditioning == 'cross_attention':
-        from goal_core.imagination.conditional import ConditionalDiT
-        return ConditionalDiT(cfg)
-    return DiT(cfg)
 
 
 def count_parameters(model: nn.Module) -> int:

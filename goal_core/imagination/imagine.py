@@ -24,8 +24,10 @@ from goal_core.config import from_dict
 from goal_core.imagination.checkpoint import (extract_state_dict, check_compatible,
                                               infer_dit_config, read_checkpoint)
 from goal_core.imagination.config import ImaginationConfig, ImaginationTrainConfig
-from goal_core.imagination.crop import crop_window, extract, paste, resize
-from goal_core.imagination.dit import build_model
+from goal_core.imagination.crop import (ModelGrid, crop_window, extract, paste, resize,
+                                        to_model_grid)
+from goal_core.imagination.data import grid_side_cells
+from goal_core.imagination.models import build_model
 from goal_core.imagination.sampler import sample
 from goal_core.maps import SemanticMap
 
@@ -60,13 +62,17 @@ class Imaginer:
     """A trained flow model wrapped for map-in, map-out imagination."""
 
     def __init__(self, model: torch.nn.Module, cfg: ImaginationConfig = None,
-                 coupling_kind: str = 'dependent', source_std: float = 1.0, name: str = 'goal'):
+                 coupling_kind: str = 'dependent', source_std: float = 1.0, name: str = 'goal',
+                 crop_mode: str = 'expand', crop_m: float = 16.0):
         self.cfg = cfg or ImaginationConfig()
         self.device = torch.device(self.cfg.device)
         self.model = model.to(self.device).eval()
         self.size = model.cfg.input_size
         self.channels = model.cfg.in_channels
         self.coupling_kind, self.source_std, self.name = coupling_kind, source_std, name
+        if crop_mode not in ('expand', 'metric'):
+            raise ValueError(f"crop_mode must be 'expand' or 'metric', got {crop_mode!r}")
+        self.crop_mode, self.crop_m = crop_mode, float(crop_m)
         self._gen = torch.Generator().manual_seed(self.cfg.seed or 0)
 
     @classmethod
@@ -80,10 +86,13 @@ class Imaginer:
             path = find_asset(DEFAULT_MODEL)
         w = extract_state_dict(read_checkpoint(path), path)
         kind, src_std, crop_expand = 'dependent', 1.0, ImaginationConfig().crop_expand
+        crop_mode, crop_m, noise_std = 'expand', 16.0, ImaginationConfig().noise_std
         if w.config:
             tcfg = from_dict(ImaginationTrainConfig, w.config)
             kind, src_std = tcfg.coupling.kind, tcfg.coupling.source_std
             crop_expand = tcfg.coupling.crop_expand       # infer with the training crop
+            crop_mode, crop_m = tcfg.coupling.crop_mode, tcfg.coupling.crop_m
+            noise_std = tcfg.coupling.noise_std           # start from the training source
             dit_cfg = tcfg.model.dit_config(kind)
         else:
             dit_cfg = infer_dit_config(w.state_dict)
@@ -92,10 +101,13 @@ class Imaginer:
         check_compatible(model, w.state_dict, path)
         model.load_state_dict({k: v.float() for k, v in w.state_dict.items()})
         if cfg is None:
-            cfg = ImaginationConfig(crop_expand=crop_expand)
+            cfg = ImaginationConfig(crop_expand=crop_expand, noise_std=noise_std)
             if 'waypoint_threshold' in w.meta:                # calibrated on val seeds
                 cfg.waypoint_threshold = float(w.meta['waypoint_threshold'])
-        return cls(model, cfg, kind, src_std, name=w.meta.get('name', str(path)))
+            if 'n_steps' in w.meta:                           # the fewest that lose nothing (val)
+                cfg.n_steps = int(w.meta['n_steps'])
+        return cls(model, cfg, kind, src_std, name=w.meta.get('name', str(path)),
+                   crop_mode=crop_mode, crop_m=crop_m)
 
     def _velocity(self, cond):
         def fn(x, t):
@@ -115,6 +127,21 @@ class Imaginer:
             x0, cond, mask = crops + self.cfg.noise_std * noise * unknown, None, unknown
         return sample(self._velocity(cond), x0, n_steps, mask)
 
+    @torch.no_grad()
+    def imagine_grid(self, grid: ModelGrid, n_samples: int, n_steps: int) -> torch.Tensor:
+        """Integrate the flow from a metric-crop grid (``n_samples`` draws of the source noise,
+        as in training); fully observed pixels stay frozen, the rest (unknown and the
+        partly seen boundary) moves."""
+        crop = torch.from_numpy(grid.partial)[None].to(self.device).repeat(n_samples, 1, 1, 1)
+        unknown = torch.from_numpy((~grid.seen_any).astype(np.float32))[None, None].to(self.device)
+        move = torch.from_numpy((~grid.frozen).astype(np.float32))[None, None].to(self.device)
+        noise = torch.randn(crop.shape, generator=self._gen).to(self.device)
+        if self.coupling_kind == 'independent':
+            x0, cond, mask = self.source_std * noise, crop, None
+        else:
+            x0, cond, mask = crop + self.cfg.noise_std * noise * unknown, None, move.expand_as(crop)
+        return sample(self._velocity(cond), x0, n_steps, mask)
+
     def imagine(self, partial: SemanticMap, target: str, n_steps: int = None,
                 n_samples: int = 1) -> ImaginationResult:
         t0 = time.monotonic()
@@ -126,10 +153,16 @@ class Imaginer:
         observed = data.max(axis=0) > 0
         if not observed.any():
             return _empty_result(partial, t0)
-        win = crop_window(observed, self.cfg.crop_expand)
-        crop = torch.from_numpy(np.ascontiguousarray(resize(extract(data, win), self.size)))
-        out = self.imagine_crops(crop[None].to(self.device).repeat(max(1, n_samples), 1, 1, 1),
-                                 n_steps or self.cfg.n_steps)
+        if self.crop_mode == 'metric':
+            side = grid_side_cells(self.crop_m, partial.geometry.resolution_m, self.size)
+            grid = to_model_grid(data, observed, side, self.size)
+            win = grid.window
+            out = self.imagine_grid(grid, max(1, n_samples), n_steps or self.cfg.n_steps)
+        else:
+            win = crop_window(observed, self.cfg.crop_expand)
+            crop = torch.from_numpy(np.ascontiguousarray(resize(extract(data, win), self.size)))
+            out = self.imagine_crops(crop[None].to(self.device).repeat(max(1, n_samples), 1, 1, 1),
+                                     n_steps or self.cfg.n_steps)
         back = resize(out.float().cpu().numpy(), win.side)
         maps = [paste(data, b, win, ~observed) for b in back]
         mean = np.mean(maps, axis=0).astype(np.float32)

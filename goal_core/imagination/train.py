@@ -26,9 +26,10 @@ from goal_core.atomic import atomic_save_with, atomic_write_text
 from goal_core.config import to_dict
 from goal_core.imagination.checkpoint import CheckpointError, read_checkpoint
 from goal_core.imagination.config import ImaginationTrainConfig
-from goal_core.imagination.coupling import interpolate, make_coupling, sample_times
-from goal_core.imagination.data import BatchStream, make_batch
-from goal_core.imagination.dit import build_model, count_parameters
+from goal_core.imagination.coupling import (interpolate, make_coupling, make_grid_coupling,
+                                             sample_times)
+from goal_core.imagination.data import BatchStream, make_batch, make_grid_batch
+from goal_core.imagination.models import build_model, count_parameters
 from goal_core.imagination.optim import EMA, make_optimizer, make_scheduler
 
 logger = logging.getLogger(__name__)
@@ -100,6 +101,8 @@ class Trainer:
     # ---- one step -------------------------------------------------------------------------
     def train_step(self) -> StepResult:
         cfg, tr = self.cfg.coupling, self.cfg.train
+        if cfg.crop_mode == 'metric':
+            return self._grid_step()
         idx = self.stream.next_indices()
         batch = make_batch(self.dataset, idx, self.dit_cfg.input_size, cfg.crop_expand,
                            self.prior, cfg.prior, tr.seed, self.step * self.world + self.rank)
@@ -114,6 +117,36 @@ class Trainer:
         with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=tr.bf16):
             pred = self.net(xt, t, pair.cond)
         loss = torch.mean((pred.float() - (pair.x1 - pair.x0)) ** 2)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        gn = torch.nn.utils.clip_grad_norm_(self.model.parameters(),
+                                            tr.grad_clip if tr.grad_clip > 0 else float('inf'))
+        self.opt.step()
+        self.sched.step()
+        self.ema.update(self.model)
+        self.step += 1
+        return StepResult(self.step, float(loss.detach()), float(gn), self.sched.get_last_lr()[0])
+
+    def _grid_step(self) -> StepResult:
+        """One step of the metric-crop recipe: grid batch, grid coupling, weighted loss on
+        the pixels that may move (unknown + boundary) when ``loss_region = 'moving'``."""
+        cfg, tr = self.cfg.coupling, self.cfg.train
+        idx = self.stream.next_indices()
+        b = make_grid_batch(self.dataset, idx, self.dit_cfg.input_size, cfg.crop_m, self.prior,
+                            cfg.prior, tr.seed, self.step * self.world + self.rank, cfg.target,
+                            cfg.potential_sigma_m)
+        gen = torch.Generator().manual_seed(tr.seed * 1_000_003 + self.step * self.world + self.rank)
+        dev = self.device
+        pair = make_grid_coupling(b.partial.to(dev), b.target.to(dev), b.prior.to(dev),
+                                  b.seen_any.to(dev), b.frozen.to(dev), cfg.kind,
+                                  cfg.prior_lambda, cfg.noise_std, cfg.source_std, gen)
+        t = sample_times(len(idx), cfg.time_sampling, gen, cfg.t0_mass).to(dev)
+        xt = interpolate(pair.x0, pair.x1, t)
+        self.model.train()
+        with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=tr.bf16):
+            pred = self.net(xt, t, pair.cond)
+        loss = weighted_loss(pred.float(), pair.x1 - pair.x0, 1.0 - b.frozen.to(dev),
+                             tr.loss_region, tr.loss_category_weight, tr.loss_free_obstacle_weight)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         gn = torch.nn.utils.clip_grad_norm_(self.model.parameters(),
@@ -161,8 +194,10 @@ class Trainer:
 
     # ---- loop -----------------------------------------------------------------------------
     def run(self, steps: Optional[int] = None, progress: Callable = None,
-            on_step: Callable[[StepResult], None] = None) -> list:
-        """Train until ``steps`` (default: the config's); log and checkpoint on the way."""
+            on_step: Callable[[StepResult], None] = None,
+            on_checkpoint: Callable[['Trainer'], None] = None) -> list:
+        """Train until ``steps`` (default: the config's); log and checkpoint on the way
+        (``on_checkpoint(trainer)`` after each checkpoint, e.g. val metrics)."""
         tr = self.cfg.train
         total = steps if steps is not None else tr.steps
         metrics_path = self.out_dir / METRICS_NAME
@@ -188,9 +223,27 @@ class Trainer:
                 on_step(res)
             if res.step % tr.ckpt_every == 0 or res.step == total:
                 self.save()
+                if on_checkpoint is not None:
+                    on_checkpoint(self)
         if bar is not None:
             bar.close()
         return history
+
+
+def weighted_loss(pred: torch.Tensor, target: torch.Tensor, move: torch.Tensor,
+                  region: str = 'moving', category_weight: float = 1.0,
+                  free_obstacle_weight: float = 1.0) -> torch.Tensor:
+    """Mean squared error, channel-weighted (free/obstacle: channels 0-1; categories: the
+    rest), over the pixels where ``move`` ((N, 1, L, L)) is 1 (``region='moving'``) or all."""
+    from goal_core.maps import FIRST_CATEGORY_CHANNEL
+    c = pred.shape[1]
+    w = torch.full((1, c, 1, 1), float(category_weight), device=pred.device)
+    w[:, :FIRST_CATEGORY_CHANNEL] = float(free_obstacle_weight)
+    err = (pred - target) ** 2 * w
+    if region == 'moving':
+        m = move.expand_as(err)
+        return (err * m).sum() / (m.sum().clamp_min(1.0))
+    return err.mean()
 
 
 def _np_state():

@@ -5,8 +5,9 @@ linked when within ``cluster_radius_cells``):
 
 1. candidates ``N(o_i) = {j != class(i) : d_ij <= tau_d or c_ij >= tau_c}`` (eq. 4);
    when several observed instances share candidates, a candidate in the intersection
-   of the most candidate sets is preferred ("functional clusters"); an empty set falls
-   back to the ``fallback_k`` nearest categories by distance;
+   of the most candidate sets is preferred ("functional clusters"); an empty set, or one
+   of ``max_candidates`` or more (the official rule: >= 8), is replaced by the
+   ``fallback_k`` (5) nearest categories by distance;
 2. ``v`` = unit vector from the centroid ``mu_i`` to its nearest frontier cell (a free
    cell with an unknown 4-neighbour);
 3. ``mu_j = mu_i + (d_ij / resolution_m) * v`` -- metres converted to cells (eq. 5);
@@ -47,6 +48,7 @@ class PriorFieldConfig:
     sigma_max_cells: float = 50.0
     cluster_radius_cells: int = 5
     fallback_k: int = 5
+    max_candidates: int = 8        # a set this large -> the fallback_k nearest (0 = no cap)
     prefer_intersection: bool = True
     threshold: float = 0.5
 
@@ -102,7 +104,8 @@ def candidate_sets(prior: PriorMatrices, cfg: PriorFieldConfig) -> List[np.ndarr
         ok = (prior.distance_m[i] <= cfg.tau_d_m) | (prior.confidence[i] >= cfg.tau_c)
         ok[i] = False
         cand = np.flatnonzero(ok)
-        if cand.size == 0 and cfg.fallback_k > 0:
+        too_many = cfg.max_candidates > 0 and cand.size >= cfg.max_candidates
+        if (cand.size == 0 or too_many) and cfg.fallback_k > 0:
             order = [j for j in np.argsort(prior.distance_m[i], kind='stable') if j != i]
             cand = np.asarray(order[:cfg.fallback_k])
         sets.append(cand)

@@ -5,7 +5,8 @@ import torch
 
 from goal_core.imagination.checkpoint import (CheckpointError, infer_dit_config, load_into,
                                               save_weights)
-from goal_core.imagination.dit import DiT, build_model, model_config
+from goal_core.imagination.dit import DiT, model_config
+from goal_core.imagination.models import build_model
 from goal_core.imagination.imagine import Imaginer
 
 
