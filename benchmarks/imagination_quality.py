@@ -62,11 +62,16 @@ def nearest_distance_m(cell, target_mask: np.ndarray, res: float) -> float:
     return float(np.sqrt(((rows - cell[0]) ** 2 + (cols - cell[1]) ** 2).min()) * res)
 
 
-def load_methods(names, n_steps: int):
+def load_methods(names, n_steps: int, extra=None):
+    """``extra``: {name: checkpoint path} of further models (e.g. a run's best.pt)."""
     from goal_core.imagination.imagine import Imaginer, PriorOnlyImaginer
     from goal_core.assets import find_asset
     out = {}
     for name in names:
+        if extra and name in extra:
+            out[name] = Imaginer.from_checkpoint(extra[name])
+            out[name].cfg.n_steps = n_steps
+            continue
         if name == 'prior_only':
             out[name] = PriorOnlyImaginer()
             continue
@@ -204,7 +209,7 @@ def paired_differences(rows, methods, baseline='prior_only', reps=2000, seed=0):
     by = defaultdict(dict)
     for r in rows:
         by[r['method']][(r['sample'], r['category'])] = r
-    lines = ['| method | metric | method | prior field | difference [95% CI] |',
+    lines = [f'| method | metric | method | {baseline} | difference [95% CI] |',
              '|---|---|---|---|---|']
     rng = np.random.default_rng(seed)
     for m in methods:
@@ -257,7 +262,12 @@ def main(argv=None) -> int:
     ap.add_argument('--calibrate', action='store_true',
                     help='also print confident share / precision per threshold (use --data on val)')
     ap.add_argument('--threads', type=int, default=1)
+    ap.add_argument('--checkpoint', action='append', default=[], metavar='NAME=PT',
+                    help='also score this weights file under NAME (add NAME to --methods)')
+    ap.add_argument('--baselines', default='prior_only',
+                    help='comma list: paired differences of every method against each')
     args = ap.parse_args(argv)
+    extra = dict(c.split('=', 1) for c in args.checkpoint)
     import torch
     torch.set_num_threads(args.threads)
     if Path(args.data, 'manifest.json').exists():
@@ -275,7 +285,7 @@ def main(argv=None) -> int:
               'hit@2m (thresholded) | AUROC | s / imagination |')
         print('|---|---|---|---|---|---|---|---|---|')
         for n in [int(x) for x in args.steps_sweep.split(',')]:
-            rows, timing = evaluate(ds, load_methods(names, n), n, args.max_samples)
+            rows, timing = evaluate(ds, load_methods(names, n, extra), n, args.max_samples)
             for (m, _), s in summarise(rows).items():
                 print(f"| {m} | {n} | {s['n']} | {s['median_forced_m']:.2f} | {s['hit2_forced']:.3f} | "
                       f"{s['confident']:.2f} | {s['hit2']:.3f} | {s['auroc']:.3f} | "
@@ -283,7 +293,7 @@ def main(argv=None) -> int:
                 result[f'{m}@{n}'] = {**s, 's_per_imagination': timing.get(m)}
             sys.stdout.flush()
     else:
-        rows, timing = evaluate(ds, load_methods(names, args.n_steps), args.n_steps,
+        rows, timing = evaluate(ds, load_methods(names, args.n_steps, extra), args.n_steps,
                                 args.max_samples)
         overall, per_cat = summarise(rows), summarise(rows, 'category')
         split = getattr(ds, 'manifest', {}).get('split', 'test')
@@ -292,9 +302,10 @@ def main(argv=None) -> int:
         print(markdown(overall, 'overall'))
         print()
         print(markdown(per_cat, 'per category'))
-        if 'prior_only' in names:
-            print('\n### against the prior field (paired bootstrap over maps)\n')
-            print(paired_differences(rows, [m for m in names if m != 'prior_only']))
+        for base in args.baselines.split(','):
+            if base in names:
+                print(f'\n### against {base} (paired bootstrap over maps)\n')
+                print(paired_differences(rows, [m for m in names if m != base], base))
         if args.calibrate:
             print('\n### threshold calibration\n')
             print(calibration(rows))

@@ -34,7 +34,7 @@ coupling:
 train:
   data: houses:data/imagination/houses_train2400
   out_dir: runs/imagination_goal_v2
-  steps: 8000
+  steps: 2000
   batch_size: 16
   lr: 3.0e-4
   final_lr: 1.0e-5
@@ -47,7 +47,7 @@ train:
   device: cpu
   num_threads: 1
   log_every: 10
-  ckpt_every: 250
+  ckpt_every: 100
   loss_region: moving
   loss_category_weight: 2.0
   loss_free_obstacle_weight: 0.1

@@ -48,6 +48,10 @@ def _register_imagination(sub) -> None:
     p.add_argument('--name', default='', help='model name stored in the exported file')
     p.add_argument('--waypoint-threshold', type=float, default=None,
                    help='store this (val-calibrated) confidence threshold in the exported file')
+    p.add_argument('--best', action='store_true',
+                   help='export the run\'s best.pt (best val hit@2m) instead of the last EMA')
+    p.add_argument('--n-steps', type=int, default=None,
+                   help='store this default number of Euler steps in the exported file')
     p.add_argument('--no-progress', action='store_true')
     p.set_defaults(func=run_imagination)
 
@@ -136,9 +140,20 @@ def run_imagination(args) -> int:
     if args.export and trainer.rank == 0:
         meta = {'name': args.name or Path(args.export).stem, 'step': trainer.step,
                 'wall_time_s': round(trainer.elapsed_s, 1), 'data': cfg.train.data,
-                'n_samples': len(dataset)}
+                'n_samples': len(dataset),
+                'samples_seen': trainer.step * cfg.train.batch_size * trainer.world}
+        weights = trainer.ema.model.state_dict()
+        if args.best:                       # the checkpoint with the best val hit@2m
+            from goal_core.imagination.checkpoint import extract_state_dict, read_checkpoint
+            from goal_core.imagination.monitor import BEST_NAME
+            best = Path(cfg.train.out_dir) / BEST_NAME
+            w = extract_state_dict(read_checkpoint(best), best)
+            weights = w.state_dict
+            meta.update({k: w.meta[k] for k in ('step', 'samples_seen', 'val') if k in w.meta})
         if args.waypoint_threshold is not None:
             meta['waypoint_threshold'] = args.waypoint_threshold
-        save_weights(args.export, trainer.ema.model.state_dict(), to_dict(cfg), meta)
+        if args.n_steps is not None:
+            meta['n_steps'] = args.n_steps
+        save_weights(args.export, weights, to_dict(cfg), meta)
         print(f'wrote {args.export}')
     return 0

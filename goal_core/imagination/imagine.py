@@ -203,3 +203,15 @@ class PriorOnlyImaginer:
         wp, ok = _waypoint(prob, self.threshold)
         return ImaginationResult(SemanticMap(out, partial.geometry, partial.categories), prob, wp,
                                  ok, time.monotonic() - t0)
+
+
+def binary_display_map(data: np.ndarray, sigma_m: float = 1.0, radius_m: float = 0.5,
+                       threshold: float = 0.5) -> np.ndarray:
+    """(C, H, W) bool map for display of a v2 imagination (potential targets): free /
+    obstacle above ``threshold``; a category where its potential says an instance lies
+    within ``radius_m`` (potential >= exp(-radius^2 / 2 sigma^2))."""
+    from goal_core.maps import FIRST_CATEGORY_CHANNEL
+    out = np.asarray(data) >= threshold
+    level = float(np.exp(-0.5 * (radius_m / sigma_m) ** 2))
+    out[FIRST_CATEGORY_CHANNEL:] = np.asarray(data)[FIRST_CATEGORY_CHANNEL:] >= level
+    return out
