@@ -75,8 +75,8 @@ def main(argv=None) -> int:
     if 'paper' in args.models:
         configs.append(('paper DiT-B/16', DiT(MODEL_CONFIGS['DiT-B/16']), False))
     if 'shipped' in args.models and Path(args.shipped).exists():
-        shipped = Imaginer.from_checkpoint(args.shipped).model
-        configs.append((f'shipped {Path(args.shipped).name}', shipped, True))
+        shipped_im = Imaginer.from_checkpoint(args.shipped)   # its own crop and source noise
+        configs.append((f'shipped {Path(args.shipped).name}', shipped_im.model, True))
     elif 'shipped' in args.models:
         configs.append(('DiT-XS/8-64 (untrained)', DiT(MODEL_CONFIGS['DiT-XS/8-64']), True))
     print(f'Imagination speed on {args.device} ({args.threads} threads; CPU, 2 cores, shared), '
@@ -91,7 +91,12 @@ def main(argv=None) -> int:
                 ms = time_eval(model, batch, bf16, args.paper_reps if paper else args.reps, dev,
                                warmup=not paper)
                 if full_ok or args.full:
-                    im = Imaginer(model, ImaginationConfig(device=args.device, bf16=bf16))
+                    if name.startswith('shipped'):
+                        from dataclasses import replace
+                        im = shipped_im
+                        im.cfg = replace(im.cfg, device=args.device, bf16=bf16)
+                    else:
+                        im = Imaginer(model, ImaginationConfig(device=args.device, bf16=bf16))
                     full = f'{time_imagination(im, batch, args.n_steps):.0f}'
                 else:
                     full = f'{args.n_steps * ms:.0f} (n x eval)'

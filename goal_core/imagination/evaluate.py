@@ -59,10 +59,13 @@ def waypoint_metrics(imaginer, dataset, max_samples: int = 80, n_steps: int = 1,
             continue
         partial = SemanticMap(pair.partial.astype(np.float32), pair.geometry, cats)
         res = pair.geometry.resolution_m
+        per_target = not hasattr(imaginer, 'model')      # the prior-only baseline: one call each
         out = imaginer.imagine(partial, cats.names[targets[0]], n_steps=n_steps).imagined.data
         house = pair.full.any(axis=0) & ~pair.partial.any(axis=0)
         for k in targets:
             ch = FIRST_CATEGORY_CHANNEL + k
+            if per_target:
+                out = imaginer.imagine(partial, cats.names[k]).imagined.data
             prob = np.clip(out[ch], 0.0, 1.0)
             cell = divmod(int(np.argmax(prob)), prob.shape[1])
             edt = ndimage.distance_transform_edt(~pair.full[ch]) * res
