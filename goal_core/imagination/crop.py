@@ -91,6 +91,9 @@ def resize(x: np.ndarray, size: int) -> np.ndarray:
         starts = np.searchsorted(bins, np.arange(size))
         y = np.maximum.reduceat(x, starts, axis=-1)
         return np.ascontiguousarray(np.maximum.reduceat(y, starts, axis=-2))
+    if size % s == 0 and x.shape[-2] == s:                  # whole bins: repeat
+        f = size // s
+        return np.repeat(np.repeat(x, f, axis=-2), f, axis=-1)
     idx = bin_of(size, s)
     return np.ascontiguousarray(x[..., idx, :][..., :, idx])
 
@@ -114,8 +117,7 @@ def paste(base: np.ndarray, patch: np.ndarray, win: CropWindow, where: np.ndarra
         return out
     sub = patch[:, r0 - win.top:r1 - win.top, c0 - win.left:c1 - win.left]
     m = where[r0:r1, c0:c1]
-    region = out[:, r0:r1, c0:c1]
-    region[:, m] = sub[:, m]
+    np.copyto(out[:, r0:r1, c0:c1], sub, where=m[None])
     return out
 
 
