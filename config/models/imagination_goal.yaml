@@ -1,3 +1,5 @@
+# SUPERSEDED: models/imagination_goal.pt is now trained with imagination_goal_v2.yaml (issue 15).
+# This file is the session-2 recipe, kept so that run can be reproduced and compared.
 # Shipped GOAL model: DiT-XS/8-64 (4.73M parameters), trained on a CPU.
 # Differences from the paper recipe, all because of the CPU budget: a small DiT on 64x64
 # crops, batch 8, lr 3e-4, a few thousand steps, EMA with warm-up. The crop is a square of

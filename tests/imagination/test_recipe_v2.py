@@ -165,14 +165,32 @@ def test_v2_file_round_trip_and_inference(tmp_path):
     assert not np.allclose(r.samples[0], r.samples[1])           # different draws
 
 
-def test_old_shipped_file_still_loads():
+def test_old_format_files_still_load(tmp_path):
+    """A session-2 file (its config has none of the v2 keys) loads as before: raw t,
+    the expand crop, its training noise."""
+    from goal_core.config import to_dict
+    from goal_core.imagination.checkpoint import save_weights
+    cfg = to_dict(ImaginationTrainConfig(ModelSection(name='DiT-tiny/8-32')))
+    del cfg['model']['t_scale']
+    for k in ('t0_mass', 'crop_mode', 'crop_m', 'target', 'potential_sigma_m'):
+        del cfg['coupling'][k]
+    for k in ('loss_region', 'loss_category_weight', 'loss_free_obstacle_weight', 'val_data',
+              'val_max_samples', 'val_n_steps'):
+        del cfg['train'][k]
+    model = build_model(ImaginationTrainConfig(ModelSection(name='DiT-tiny/8-32'))
+                        .model.dit_config('dependent'))
+    save_weights(tmp_path / 'old.pt', model.state_dict(), cfg, {'waypoint_threshold': 0.05})
+    im = Imaginer.from_checkpoint(tmp_path / 'old.pt')
+    assert im.model.cfg.t_scale == 1.0 and im.crop_mode == 'expand'
+    assert im.cfg.waypoint_threshold == 0.05 and im.cfg.n_steps == ImaginationConfig().n_steps
+
+
+def test_shipped_file_loads():
     path = REPO / 'models' / 'imagination_goal.pt'
     if not path.exists():
         pytest.skip('no shipped file')
-    im = Imaginer.from_checkpoint(path, ImaginationConfig(n_steps=1))
-    assert im.model.cfg.t_scale == 1.0
-    if im.crop_mode == 'expand':
-        assert im.size == 64
+    im = Imaginer.from_checkpoint(path)
+    assert im.size == 64 and im.cfg.n_steps >= 1
 
 
 def test_online_house_cache(tmp_path):
