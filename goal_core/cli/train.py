@@ -4,6 +4,9 @@
 from ``<out_dir>/checkpoint.pt`` when it exists), logs ``metrics.jsonl``, checkpoints
 atomically every ``train.ckpt_every`` steps and, with ``--export``, writes the EMA
 weights (fp16) as a shipped-model file. Under ``torchrun`` it trains with DDP.
+``goal train houses --out DIR --houses N`` builds the house cache that recipe-v2 configs
+train on (``train.data: houses:DIR``; a fresh mask per sample). ``--export --best`` writes
+the run's best VAL checkpoint instead of the last EMA.
 The ``segmentation`` sub-parser belongs to ``goal_core.perception.cli.register_train``.
 """
 
