@@ -4,6 +4,9 @@
 from ``<out_dir>/checkpoint.pt`` when it exists), logs ``metrics.jsonl``, checkpoints
 atomically every ``train.ckpt_every`` steps and, with ``--export``, writes the EMA
 weights (fp16) as a shipped-model file. Under ``torchrun`` it trains with DDP.
+``goal train houses --out DIR --houses N`` builds the house cache that recipe-v2 configs
+train on (``train.data: houses:DIR``; a fresh mask per sample). ``--export --best`` writes
+the run's best VAL checkpoint instead of the last EMA.
 The ``segmentation`` sub-parser belongs to ``goal_core.perception.cli.register_train``.
 """
 
@@ -20,6 +23,7 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest='train_command', metavar='MODEL')
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
     _register_imagination(sub)
+    _register_houses(sub)
     try:
         from goal_core.perception.cli import register_train
     except ImportError:
@@ -49,8 +53,41 @@ def _register_imagination(sub) -> None:
     p.add_argument('--name', default='', help='model name stored in the exported file')
     p.add_argument('--waypoint-threshold', type=float, default=None,
                    help='store this (val-calibrated) confidence threshold in the exported file')
+    p.add_argument('--best', action='store_true',
+                   help='export the run\'s best.pt (best val hit@2m) instead of the last EMA')
+    p.add_argument('--n-steps', type=int, default=None,
+                   help='store this default number of Euler steps in the exported file')
     p.add_argument('--no-progress', action='store_true')
     p.set_defaults(func=run_imagination)
+
+
+def _register_houses(sub) -> None:
+    p = sub.add_parser('houses', help='build (or resume) the house cache for online-mask training',
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument('--out', required=True, help='cache directory (rerun to resume)')
+    p.add_argument('--split', default='train', choices=('train', 'val', 'test'))
+    p.add_argument('--houses', type=int, default=2000)
+    p.add_argument('--offset', type=int, default=0)
+    p.add_argument('--houses-per-shard', type=int, default=50)
+    p.add_argument('--config', help='YAML mirroring goal_core.world.config.DatasetConfig')
+    p.add_argument('--no-progress', action='store_true')
+    p.set_defaults(func=run_houses)
+
+
+def run_houses(args) -> int:
+    from goal_core.cli.common import progress
+    from goal_core.imagination.houses import build_house_cache
+    from goal_core.seeds import split_seeds
+    cfg = None
+    if args.config:
+        from goal_core.config import load_config
+        from goal_core.world.config import DatasetConfig
+        cfg = load_config(DatasetConfig, args.config, {})
+    man = build_house_cache(args.out, list(split_seeds(args.split, args.houses, args.offset)),
+                            args.split, args.houses_per_shard, cfg,
+                            None if args.no_progress else progress)
+    print(f"{args.out}: {man['num_houses']} houses in {len(man['shards'])} shards")
+    return 0
 
 
 def _overrides(items):
@@ -97,16 +134,31 @@ def run_imagination(args) -> int:
               f'on {len(dataset)} samples -> {cfg.train.out_dir}')
     if args.export_only and not args.export:
         raise SystemExit('goal train imagination: --export-only needs --export PT')
+    monitor = None
+    if cfg.train.val_data and not args.export_only:
+        from goal_core.imagination.monitor import ValMonitor
+        monitor = ValMonitor(trainer)
     hist = [] if args.export_only else trainer.run(
-        args.steps, progress=None if args.no_progress else progress)
+        args.steps, progress=None if args.no_progress else progress, on_checkpoint=monitor)
     if hist:
         print(f'step {trainer.step}: loss {hist[-1].loss:.5f} ({trainer.elapsed_s:.0f} s total)')
     if args.export and trainer.rank == 0:
         meta = {'name': args.name or Path(args.export).stem, 'step': trainer.step,
                 'wall_time_s': round(trainer.elapsed_s, 1), 'data': cfg.train.data,
-                'n_samples': len(dataset)}
+                'n_samples': len(dataset),
+                'samples_seen': trainer.step * cfg.train.batch_size * trainer.world}
+        weights = trainer.ema.model.state_dict()
+        if args.best:                       # the checkpoint with the best val hit@2m
+            from goal_core.imagination.checkpoint import extract_state_dict, read_checkpoint
+            from goal_core.imagination.monitor import BEST_NAME
+            best = Path(cfg.train.out_dir) / BEST_NAME
+            w = extract_state_dict(read_checkpoint(best), best)
+            weights = w.state_dict
+            meta.update({k: w.meta[k] for k in ('step', 'samples_seen', 'val') if k in w.meta})
         if args.waypoint_threshold is not None:
             meta['waypoint_threshold'] = args.waypoint_threshold
-        save_weights(args.export, trainer.ema.model.state_dict(), to_dict(cfg), meta)
+        if args.n_steps is not None:
+            meta['n_steps'] = args.n_steps
+        save_weights(args.export, weights, to_dict(cfg), meta)
         print(f'wrote {args.export}')
     return 0
