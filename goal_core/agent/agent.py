@@ -17,13 +17,17 @@ from goal_core.agent.observation import Mapper, Observation
 from goal_core.agent.policies.base import PolicyContext, Proposal, WaypointPolicy
 from goal_core.geometry import Pose2D
 from goal_core.maps import FREE_CHANNEL, MapGeometry, SemanticMap
-from goal_core.planning import STOP, TURN_LEFT, CollisionTracker, PlanResult, recovery_actions
+from goal_core.planning import (STOP, TURN_LEFT, TURN_RIGHT, CollisionTracker, PlanResult,
+                                recovery_actions)
+from goal_core.planning.actions import heading_error
 from goal_core.planning.field_cache import DistanceFieldCache
 from goal_core.planning.fmm import coarse_geodesic_distance
 from goal_core.planning.planner import agent_cell, distance_field, goal_region, plan_from_field
 from goal_core.planning.traversible import TraversibleMap, dilate, disk, traversible_map
 
 logger = logging.getLogger(__name__)
+
+NO_PROGRESS = 'no_progress'
 
 
 @dataclass
@@ -35,6 +39,7 @@ class AgentStats:
     proposals: Dict[str, int] = field(default_factory=dict)
     update_reasons: Dict[str, int] = field(default_factory=dict)
     imaginations: int = 0
+    first_seen_step: Optional[int] = None   # step at which the target first entered the map
     timings: Dict[str, float] = field(default_factory=dict)
 
     def add_time(self, stage: str, seconds: float) -> None:
@@ -54,19 +59,27 @@ class ObjectNavAgent:
 
     # ---------------------------------------------------------------- episode
     def reset(self, target: str, geometry: MapGeometry, seed: Optional[int] = None) -> None:
+        """Start an episode on ``geometry``: the agent's own fixed-size map (the evaluation
+        centres it on the start pose; nothing about the house is in it).
+
+        Every per-step computation runs on the *active window*: the cells within sensor
+        range of any pose so far plus ``cfg.window_margin_m``, rounded out to
+        ``cfg.window_block_cells`` (it only grows), so a large map costs what the explored
+        part of it costs."""
         self.target = target
-        self.geometry = geometry
+        self.full_geometry = geometry
         self.rng = np.random.default_rng(self.seed if seed is None else seed)
         self.mapper.reset(geometry)
         self.policy.reset(target)
         self.rule.reset()
         self.collisions = CollisionTracker(geometry, self.cfg.planner)
-        self.visited = np.zeros(geometry.shape, bool)
-        self.assumed_free = np.zeros(geometry.shape, bool)
-        self.invalid = np.zeros(geometry.shape, bool)
-        self.target_invalid = np.zeros(geometry.shape, bool)
-        self.waypoint: Optional[Tuple[int, int]] = None
+        self._full = {name: np.zeros(geometry.shape, bool)
+                      for name in ('visited', 'assumed_free', 'invalid', 'target_invalid')}
+        self._bbox: Optional[Tuple[int, int, int, int]] = None
+        self._win: Optional[Tuple[int, int, int, int]] = None
+        self.waypoint: Optional[Tuple[int, int]] = None   # full-map (row, col)
         self.waypoint_age = 0
+        self._wp_best, self._wp_stall = np.inf, 0
         self.last_proposal: Optional[Proposal] = None
         self.last_plan: Optional[PlanResult] = None
         self.semantic: Optional[SemanticMap] = None
@@ -74,12 +87,22 @@ class ObjectNavAgent:
         self._prev: Optional[Tuple[Pose2D, str]] = None
         self.stats = AgentStats()
         self.fields = DistanceFieldCache(self.cfg.field_refresh_steps)
+        self._set_window(self._window_for(geometry.world_to_cell(0.0, 0.0), initial=True))
 
     # ------------------------------------------------------------------- step
     def step(self, obs: Observation) -> str:
         """One decision: returns 'move_forward' | 'turn_left' | 'turn_right' | 'stop'."""
+        t0 = time.perf_counter()
+        full = self.full_geometry
+        r, c = (int(v) for v in full.world_to_cell(obs.pose.x, obs.pose.y))
+        win = self._window_for((r, c))
+        if win != self._win:
+            self._set_window(win)
+        self.stats.add_time('planning', time.perf_counter() - t0)
         self._track_motion(obs)
         semantic = self._update_map(obs)
+        if self.stats.first_seen_step is None and self._target_mask(semantic).any():
+            self.stats.first_seen_step = self.stats.steps
         t0 = time.perf_counter()
         grid = self._planning_grid(semantic, obs.pose)
         plan = self._plan_to_goal(semantic, grid, obs.pose)
@@ -110,11 +133,15 @@ class ObjectNavAgent:
         update = self.mapper.update(obs)
         for stage, s in update.timings.items():
             self.stats.add_time(stage, s)
-        self.semantic = update.semantic
-        return update.semantic
+        self.full_semantic = update.semantic
+        r0, r1, c0, c1 = self._win
+        self.semantic = SemanticMap(update.semantic.data[:, r0:r1, c0:c1], self.geometry,
+                                    update.semantic.categories)
+        return self.semantic
 
     def _planning_grid(self, semantic: SemanticMap, pose: Pose2D) -> TraversibleMap:
-        return traversible_map(semantic, self.cfg.planner, self.collisions.mask, self.visited,
+        return traversible_map(semantic, self.cfg.planner,
+                               self.collisions.mask[self._collision_view], self.visited,
                                self._cell(pose))
 
     def _target_mask(self, semantic: SemanticMap) -> np.ndarray:
@@ -137,7 +164,7 @@ class ObjectNavAgent:
         """Plan to the observed target; None (and forget those cells) if it cannot be reached."""
         plan = self._plan(grid, target, pose, is_target=True)
         if plan.reachable and not self.rule.deadlocked():
-            return plan
+            return self._face_before_stop(plan, target, pose)
         if plan.reachable and plan.distance_m <= self.cfg.stuck_stop_distance_m:
             return _replace_action(plan, STOP)
         logger.debug('target cells unreachable or stuck at: forgetting them')
@@ -145,26 +172,56 @@ class ObjectNavAgent:
         self.rule.reset()
         return None
 
+    def _face_before_stop(self, plan: PlanResult, target: np.ndarray,
+                          pose: Pose2D) -> PlanResult:
+        """Success needs the target in view from the stop pose: turn toward the nearest
+        observed target cell first while it lies outside ``cfg.stop_facing_deg``."""
+        if not plan.stop:
+            return plan
+        rr, cc = np.nonzero(target)
+        here = self._cell(pose)
+        k = int(np.argmin((rr - here[0]) ** 2 + (cc - here[1]) ** 2))
+        tx, ty = self.geometry.cell_to_world(rr[k], cc[k])
+        err = heading_error(pose.x, pose.y, pose.yaw, float(tx), float(ty))
+        if abs(err) <= np.radians(self.cfg.stop_facing_deg):
+            return plan
+        return _replace_action(plan, TURN_LEFT if err > 0 else TURN_RIGHT)
+
     def _plan_to_waypoint(self, semantic: SemanticMap, grid: TraversibleMap,
                           pose: Pose2D) -> Optional[PlanResult]:
         """Plan to the waypoint, replacing it first when the update rule (or staleness) says so."""
         has_goal = self.waypoint is not None
         plan = self._plan(grid, self._waypoint_mask(), pose) if has_goal else None
         dist_cells = plan.distance_m / self.geometry.resolution_m if plan else np.inf
-        observed = has_goal and bool(grid.known[self.waypoint])
+        observed = has_goal and bool(grid.known[self._local(self.waypoint)])
         decision = self.rule.decide(has_goal, dist_cells, self.waypoint_age, observed)
-        stale = has_goal and not decision.update and self.policy.is_stale(
-            self._context(semantic, grid, pose, lazy=True), self.waypoint)
-        if decision.update or stale:
-            reason = decision.reason or 'stale'
+        stalled = has_goal and not decision.update and self._no_progress(plan)
+        stale = has_goal and not decision.update and not stalled and self.policy.is_stale(
+            self._context(semantic, grid, pose, lazy=True), self._local(self.waypoint))
+        if decision.update or stale or stalled:
+            reason = decision.reason or (NO_PROGRESS if stalled else 'stale')
             self.stats.update_reasons[reason] = self.stats.update_reasons.get(reason, 0) + 1
-            if reason in (DEADLOCK, UNREACHABLE) and has_goal:
-                radius = self.cfg.goal_update.invalid_radius_m / self.geometry.resolution_m
-                self.invalid |= _disk_at(self.geometry.shape, self.waypoint, radius)
+            if reason in (DEADLOCK, UNREACHABLE, NO_PROGRESS) and has_goal:
+                radius_m = (self.cfg.exploration.blacklist_radius_m if reason == NO_PROGRESS
+                            else self.cfg.goal_update.invalid_radius_m)
+                self.invalid |= _disk_at(self.geometry.shape, self._local(self.waypoint),
+                                         radius_m / self.geometry.resolution_m)
             self._new_waypoint(semantic, grid, pose)
             plan = self._plan(grid, self._waypoint_mask(), pose) if self.waypoint else None
         self.waypoint_age += 1
         return plan
+
+    def _no_progress(self, plan: Optional[PlanResult]) -> bool:
+        """Blacklist rule (explore_lite's progress timeout, counted in steps): the geodesic
+        distance to the waypoint has not dropped by ``no_progress_min_m`` for
+        ``no_progress_steps`` steps."""
+        ex = self.cfg.exploration
+        d = plan.distance_m if plan is not None else np.inf
+        if np.isfinite(d) and d < self._wp_best - ex.no_progress_min_m:
+            self._wp_best, self._wp_stall = d, 0
+            return False
+        self._wp_stall += 1
+        return self._wp_stall >= ex.no_progress_steps
 
     def _new_waypoint(self, semantic: SemanticMap, grid: TraversibleMap, pose: Pose2D) -> None:
         ctx = self._context(semantic, grid, pose)
@@ -175,8 +232,10 @@ class ObjectNavAgent:
             self.stats.add_time('imagination', prop.elapsed_s)
         self.stats.proposals[prop.source] = self.stats.proposals.get(prop.source, 0) + 1
         self.last_proposal = prop
-        self.waypoint = prop.cell
+        self.waypoint = None if prop.cell is None else (prop.cell[0] + self._win[0],
+                                                        prop.cell[1] + self._win[2])
         self.waypoint_age = 0
+        self._wp_best, self._wp_stall = np.inf, 0
 
     def _context(self, semantic, grid, pose, lazy: bool = False) -> PolicyContext:
         cell = self._cell(pose)
@@ -195,11 +254,11 @@ class ObjectNavAgent:
                 | seen_free) & ~grid.occupied
         return PolicyContext(semantic, self.target, cell, grid.traversible, dist,
                              grid.known | seen_free, free, self.invalid, self.stats.steps,
-                             self.rng)
+                             self.rng, grid.occupied)
 
     def _waypoint_mask(self) -> np.ndarray:
         m = np.zeros(self.geometry.shape, bool)
-        m[self.waypoint] = True
+        m[self._local(self.waypoint)] = True
         return m
 
     def _plan(self, grid: TraversibleMap, goal: np.ndarray, pose: Pose2D,
@@ -232,6 +291,52 @@ class ObjectNavAgent:
         if plan is None or not plan.reachable:
             return TURN_LEFT  # nothing to go to: look around
         return plan.action
+
+    # ---------------------------------------------------------- active window
+    def _window_for(self, cell, initial: bool = False) -> Tuple[int, int, int, int]:
+        """(r0, r1, c0, c1) of the active window once the agent is at full-map ``cell``."""
+        g = self.full_geometry
+        reach = int(np.ceil((self.cfg.sensor_range_m + self.cfg.window_margin_m)
+                            / g.resolution_m))
+        r, c = int(cell[0]), int(cell[1])
+        box = (r - reach, r + reach + 1, c - reach, c + reach + 1)
+        if initial:
+            return self._win or (0, 1, 0, 1)
+        if self._bbox is not None:
+            b = self._bbox
+            box = (min(b[0], box[0]), max(b[1], box[1]), min(b[2], box[2]), max(b[3], box[3]))
+        self._bbox = box
+        k = max(1, self.cfg.window_block_cells)
+        r0, r1 = (box[0] // k) * k, -(-box[1] // k) * k
+        c0, c1 = (box[2] // k) * k, -(-box[3] // k) * k
+        return (max(r0, 0), min(r1, g.height), max(c0, 0), min(c1, g.width))
+
+    def _set_window(self, win: Tuple[int, int, int, int]) -> None:
+        """Switch the per-step views (masks, geometry) to the window ``win``."""
+        r0, r1, c0, c1 = win
+        self._win = win
+        g = self.full_geometry
+        if r1 <= r0 or c1 <= c0:
+            r0, r1, c0, c1 = 0, 1, 0, 1
+        self.geometry = MapGeometry(r1 - r0, c1 - c0,
+                                    (g.origin_xy_m[0] + c0 * g.resolution_m,
+                                     g.origin_xy_m[1] + r0 * g.resolution_m), g.resolution_m)
+        sl = (slice(r0, r1), slice(c0, c1))
+        self.visited = self._full['visited'][sl]
+        self.assumed_free = self._full['assumed_free'][sl]
+        self.invalid = self._full['invalid'][sl]
+        self.target_invalid = self._full['target_invalid'][sl]
+        self._collision_view = sl
+        self.fields.clear()
+
+    @property
+    def window(self) -> Tuple[int, int, int, int]:
+        """(r0, r1, c0, c1) of the active window in the full map."""
+        return self._win
+
+    def _local(self, cell):
+        """Full-map (row, col) -> active-window (row, col)."""
+        return (int(cell[0]) - self._win[0], int(cell[1]) - self._win[2])
 
     def _cell(self, pose: Pose2D) -> Tuple[int, int]:
         r, c = self.geometry.world_to_cell(pose.x, pose.y)

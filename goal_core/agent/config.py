@@ -61,6 +61,38 @@ class PolicyConfig:
 
 
 @dataclass(frozen=True)
+class ExplorationConfig:
+    """Frontier utility, blacklist and area-potential settings (tuned on 'val' seeds only;
+    ``docs/benchmark.md`` gives the sources).
+
+    Attributes:
+        closing_cells: side of the square closing applied to the explored and free maps
+            before frontiers are extracted (SemExp / PONI: 5).
+        min_segment_m: frontier segments shorter than this are dropped (explore_lite 0.5 m).
+        gain_per_m: utility per metre of frontier segment length (explore_lite gain_scale).
+        cost_per_m: utility lost per metre of geodesic distance (explore_lite
+            potential_scale, in metres here); utility = gain * length - cost * distance.
+        no_progress_steps / no_progress_min_m: a waypoint whose geodesic distance has not
+            dropped by ``no_progress_min_m`` for this many steps is abandoned and
+            blacklisted (explore_lite's progress timeout), for every policy.
+        blacklist_radius_m: radius forbidden around an abandoned waypoint.
+        area_norm_m2: PONI's area-potential normaliser (MP3D script: 40 m^2).
+        area_segments: only the this-many longest frontier segments get an area potential
+            (PONI: 5).
+    """
+
+    closing_cells: int = 5
+    min_segment_m: float = 0.5
+    gain_per_m: float = 1.0
+    cost_per_m: float = 0.5
+    no_progress_steps: int = 30
+    no_progress_min_m: float = 0.25
+    blacklist_radius_m: float = 1.0
+    area_norm_m2: float = 40.0
+    area_segments: int = 5
+
+
+@dataclass(frozen=True)
 class ObjectNavConfig:
     """Everything the ObjectNav agent needs besides its models.
 
@@ -74,14 +106,24 @@ class ObjectNavConfig:
         blind_zone_m / camera_hfov_deg: the floor this close in front of the camera is not
             in view; the agent treats that wedge as explored free space for frontier and
             waypoint choices (not for collision checking). 0 disables.
+        stop_facing_deg: before stopping, turn until the nearest observed target cell is
+            within this of the heading (success needs the target in view).
+        sensor_range_m / window_margin_m / window_block_cells: the active window (see
+            ``ObjectNavAgent.reset``): cells within sensor range of any pose so far, plus
+            the margin, rounded out to blocks of this many cells.
     """
 
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     goal_update: GoalUpdateConfig = field(default_factory=GoalUpdateConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     turn_angle_deg: float = 30.0
     stuck_stop_distance_m: float = 0.3
     forget_target_radius_cells: int = 10
     field_refresh_steps: int = 10
     blind_zone_m: float = 1.45
     camera_hfov_deg: float = _CAMERA.hfov_deg
+    stop_facing_deg: float = 30.0
+    sensor_range_m: float = _CAMERA.max_depth_m
+    window_margin_m: float = 3.0
+    window_block_cells: int = 40

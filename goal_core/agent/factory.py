@@ -44,20 +44,21 @@ def build_policy(name: str, truth: Optional[SemanticMap] = None,
                  imaginer=None):
     """A waypoint policy by name (``truth`` is needed by 'oracle' only)."""
     if name == 'frontier':
-        return FrontierPolicy(cfg.policy)
+        return FrontierPolicy(cfg.policy, cfg.exploration)
     if name == 'random':
         return RandomPolicy(cfg.policy)
     if name == 'oracle':
         if truth is None:
             raise ValueError("the 'oracle' policy needs the true map")
-        return ImaginationPolicy(OracleImaginer(truth), 'oracle', cfg.policy)
+        return ImaginationPolicy(OracleImaginer(truth), 'oracle', cfg.policy, cfg.exploration)
     if name == 'prior_only':
         if imaginer is None:
             from goal_core.imagination.imagine import PriorOnlyImaginer
             imaginer = PriorOnlyImaginer()
-        return ImaginationPolicy(imaginer, name, cfg.policy)
+        return ImaginationPolicy(imaginer, name, cfg.policy, cfg.exploration)
     if name in POLICY_MODELS:
-        return ImaginationPolicy(imaginer or load_imaginer(name, checkpoint), name, cfg.policy)
+        return ImaginationPolicy(imaginer or load_imaginer(name, checkpoint), name, cfg.policy,
+                                 cfg.exploration)
     raise UnknownPolicyError(f'unknown policy {name!r}; choose one of {", ".join(POLICIES)}')
 
 

@@ -12,6 +12,7 @@ from typing import Optional
 
 import numpy as np
 
+from goal_core.agent.detection import DetectionConfig, ObjectDetector
 from goal_core.agent.observation import MapUpdate, Observation
 from goal_core.categories import CategorySet, get_category_set
 from goal_core.geometry import CameraIntrinsics
@@ -43,22 +44,27 @@ class LabelMapper:
     """Projects labelled depth pixels onto the grid and keeps the element-wise max."""
 
     def __init__(self, intrinsics: CameraIntrinsics, categories: CategorySet = None,
-                 cfg: LabelMapperConfig = LabelMapperConfig()):
+                 cfg: LabelMapperConfig = LabelMapperConfig(),
+                 detection: DetectionConfig = DetectionConfig()):
         self.intrinsics = intrinsics
         self.categories = categories or get_category_set()
         self.cfg = cfg
+        self.detection = detection
         self.semantic: Optional[SemanticMap] = None
+        self.detector: Optional[ObjectDetector] = None
         self._rays = None
 
     def reset(self, geometry: MapGeometry) -> None:
         self.semantic = SemanticMap.empty(geometry, self.categories)
+        self.detector = ObjectDetector(len(self.categories), geometry.shape, self.detection)
 
     def update(self, obs: Observation) -> MapUpdate:
         if obs.depth_m is None or obs.labels is None or obs.T_map_optical is None:
             raise ValueError('LabelMapper needs depth_m, labels and T_map_optical')
         t0 = time.perf_counter()
         project_labels(self.semantic, obs.depth_m, obs.labels, obs.T_map_optical,
-                       self._ray_grid(obs.depth_m.shape), self.cfg, len(self.categories))
+                       self._ray_grid(obs.depth_m.shape), self.cfg, len(self.categories),
+                       self.detector)
         return MapUpdate(self.semantic, {'mapping': time.perf_counter() - t0})
 
     def _ray_grid(self, shape):
@@ -73,8 +79,11 @@ class LabelMapper:
 
 def project_labels(semantic: SemanticMap, depth_m: np.ndarray, labels: np.ndarray,
                    T_map_optical: np.ndarray, rays, cfg: LabelMapperConfig,
-                   n_categories: int) -> None:
-    """Fuse one labelled depth image into ``semantic`` in place."""
+                   n_categories: int, detector: Optional[ObjectDetector] = None) -> None:
+    """Fuse one labelled depth image into ``semantic`` in place.
+
+    Object cells go through ``detector`` (``goal_core.agent.detection``: height band and
+    minimum voxels per cell); without one, every object point marks its cell."""
     xr, yr, v, u = rays
     d = depth_m[v, u].astype(np.float64)
     lab = labels[v, u].astype(np.int64)
@@ -92,4 +101,9 @@ def project_labels(semantic: SemanticMap, depth_m: np.ndarray, labels: np.ndarra
     solid = (lab < floor) & (z >= cfg.obstacle_min_z_m) & (z <= cfg.obstacle_max_z_m)
     data[OBSTACLE_CHANNEL, rows[solid], cols[solid]] = 1.0
     obj = lab < wall
-    data[FIRST_CATEGORY_CHANNEL + lab[obj], rows[obj], cols[obj]] = 1.0
+    if detector is None:
+        data[FIRST_CATEGORY_CHANNEL + lab[obj], rows[obj], cols[obj]] = 1.0
+        return
+    newly = detector.update(lab[obj], rows[obj], cols[obj], z[obj])
+    if newly.size:
+        data[FIRST_CATEGORY_CHANNEL:].reshape(-1)[newly] = 1.0

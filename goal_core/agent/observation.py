@@ -64,7 +64,33 @@ class EvidenceMapper:
         self.semantic = SemanticMap.empty(geometry, self.categories)
 
     def update(self, obs: Observation) -> MapUpdate:
+        """Fuse ``obs.visible``: a map on this grid, or on any grid whose cells line up with
+        it (e.g. ``goal_core.eval.visibility.visible_window``); cells outside are dropped."""
         if obs.visible is None:
             raise ValueError('EvidenceMapper needs Observation.visible')
-        np.maximum(self.semantic.data, obs.visible.data, out=self.semantic.data)
+        fuse_aligned(self.semantic, obs.visible)
         return MapUpdate(self.semantic, {})
+
+
+def fuse_aligned(dst: SemanticMap, src: SemanticMap) -> None:
+    """Element-wise max of ``src`` into ``dst`` where their cell grids overlap (in place).
+
+    The grids must have the same resolution and origins a whole number of cells apart."""
+    g, s = dst.geometry, src.geometry
+    if g == s:
+        np.maximum(dst.data, src.data, out=dst.data)
+        return
+    if abs(g.resolution_m - s.resolution_m) > 1e-9:
+        raise ValueError(f'cannot fuse a {s.resolution_m} m grid into a {g.resolution_m} m grid')
+    dc = (s.origin_xy_m[0] - g.origin_xy_m[0]) / g.resolution_m
+    dr = (s.origin_xy_m[1] - g.origin_xy_m[1]) / g.resolution_m
+    r_off, c_off = int(round(dr)), int(round(dc))
+    if abs(dr - r_off) > 1e-3 or abs(dc - c_off) > 1e-3:
+        raise ValueError('evidence grid is not aligned with the map cells '
+                         f'(offset {dr:.3f}, {dc:.3f} cells)')
+    r0, c0 = max(r_off, 0), max(c_off, 0)
+    r1, c1 = min(r_off + s.height, g.height), min(c_off + s.width, g.width)
+    if r0 >= r1 or c0 >= c1:
+        return
+    view = dst.data[:, r0:r1, c0:c1]
+    np.maximum(view, src.data[:, r0 - r_off:r1 - r_off, c0 - c_off:c1 - c_off], out=view)

@@ -22,6 +22,9 @@ class EvalConfig:
         min_geodesic_m: shortest allowed start-to-target distance.
         save_maps: keep the final and imagined maps of this many episodes (figures).
         record_trajectory: keep per-step positions in the records.
+        map_size_m: side of the agent's square map, centred on the start pose (SemExp /
+            PONI / GOAL on MP3D: 48 m); nothing about the house is given to the agent.
+        success_distance_m / require_visible: the success rule (``goal_core.eval.success``).
     """
 
     mode: str = 'gt'
@@ -33,9 +36,14 @@ class EvalConfig:
     min_geodesic_m: float = 1.0
     save_maps: int = 4
     record_trajectory: bool = True
+    map_size_m: float = 48.0
+    success_distance_m: float = 1.0
+    require_visible: bool = True
 
     def __post_init__(self):
         if self.mode not in MODES:
             raise ValueError(f'unknown mode {self.mode!r}; choose one of {", ".join(MODES)}')
+        if self.map_size_m <= 2.0:
+            raise ValueError(f'map_size_m must exceed 2 m, got {self.map_size_m}')
         if self.max_steps < 1:
             raise ValueError(f'max_steps must be >= 1, got {self.max_steps}')

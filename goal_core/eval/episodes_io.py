@@ -37,13 +37,14 @@ def scene_specs(seeds: Optional[Iterable[int]] = None, scenes: Optional[Path] = 
 
 
 def make_episode_set(specs: List[str], n: int, per_scene: int = 1,
-                     min_geodesic_m: float = 1.0) -> List[Tuple[str, Episode]]:
-    """Up to ``n`` (spec, episode) pairs, ``per_scene`` from each scene in order."""
+                     map_size_m: Optional[float] = None) -> List[Tuple[str, Episode]]:
+    """Up to ``n`` (spec, episode) pairs, ``per_scene`` from each scene in order
+    (Habitat rules, ``goal_core.eval.world.episodes_for``)."""
     out: List[Tuple[str, Episode]] = []
     for spec in specs:
         if len(out) >= n:
             break
-        for ep in episodes_for(spec, per_scene, min_geodesic_m)[:n - len(out)]:
+        for ep in episodes_for(spec, per_scene, map_size_m=map_size_m)[:n - len(out)]:
             out.append((spec, ep))
     if not out:
         raise EpisodeSetError('no usable episodes in the given scenes')
@@ -52,18 +53,22 @@ def make_episode_set(specs: List[str], n: int, per_scene: int = 1,
     return out
 
 
-def load_or_make_episode_set(path: Path, specs: List[str], n: int,
-                             per_scene: int = 1) -> List[Tuple[str, Episode]]:
+EPISODE_RULES_VERSION = 2  # bump when the episode rules change
+
+
+def load_or_make_episode_set(path: Path, specs: List[str], n: int, per_scene: int = 1,
+                             map_size_m: Optional[float] = None) -> List[Tuple[str, Episode]]:
     """The cached set at ``path`` if it was made for the same request, else a new one."""
     request = {'specs': specs[:max(n, 1) * 4], 'n': n, 'per_scene': per_scene,
-               'world': world_fingerprint(specs[0]) if specs else None}
+               'world': world_fingerprint(specs[0]) if specs else None,
+               'rules': EPISODE_RULES_VERSION, 'map_size_m': map_size_m}
     path = Path(path)
     if path.exists():
         doc = json.loads(path.read_text())
         if doc.get('request') == request:
             return [(e['spec'], Episode.from_dict(e['episode'])) for e in doc['episodes']]
         logger.info('%s was made for another request; sampling a new episode set', path)
-    pairs = make_episode_set(specs, n, per_scene)
+    pairs = make_episode_set(specs, n, per_scene, map_size_m)
     atomic_write_json(path, {'request': request, 'episodes': [
         {'spec': s, 'episode': e.to_dict()} for s, e in pairs]}, indent=None)
     return pairs
@@ -81,10 +86,12 @@ def world_fingerprint(spec: str) -> int:
 
 def episode_jobs(out_dir, policy: str, n: int, seeds=None, scenes=None, split: str = 'test',
                  per_scene: int = 1, save_maps: int = 0,
-                 set_path: Optional[Path] = None) -> List[EpisodeJob]:
+                 set_path: Optional[Path] = None,
+                 map_size_m: Optional[float] = None) -> List[EpisodeJob]:
     """The jobs of one policy over the (cached) episode set."""
     count = -(-n // max(per_scene, 1)) * 2  # spare seeds for houses without episodes
     specs = scene_specs(seeds, scenes, split, count)
-    pairs = load_or_make_episode_set(set_path or Path(out_dir) / SET_FILE, specs, n, per_scene)
+    pairs = load_or_make_episode_set(set_path or Path(out_dir) / SET_FILE, specs, n, per_scene,
+                                     map_size_m)
     return [EpisodeJob(spec, ep, policy, save_maps=k < save_maps)
             for k, (spec, ep) in enumerate(pairs)]

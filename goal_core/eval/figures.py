@@ -69,17 +69,24 @@ def plot_trajectory(record: EpisodeRecord, truth: SemanticMap, path,
     if maps is not None and 'imagined' in maps:
         panels.append(('last imagination', maps['imagined']))
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 5), squeeze=False)
-    x0, x1, y0, y1 = geo.extent_m
+    res = geo.resolution_m
+    win_origin = tuple(maps['origin_xy_m']) if maps is not None and 'origin_xy_m' in maps \
+        else geo.origin_xy_m
+    full_origin = tuple(maps['full_origin_xy_m']) if maps is not None and \
+        'full_origin_xy_m' in maps else geo.origin_xy_m
     traj = np.asarray(record.trajectory) if record.trajectory else np.zeros((0, 2))
-    for ax, (title, data) in zip(axes[0], panels):
+    for k, (ax, (title, data)) in enumerate(zip(axes[0], panels)):
+        ox, oy = geo.origin_xy_m if k == 0 else win_origin
+        h, w = np.asarray(data).shape[-2:]
         ax.imshow(map_image(np.asarray(data, np.float32), ch), origin='lower',
-                  extent=(x0, x1, y0, y1), interpolation='nearest')
+                  extent=(ox, ox + w * res, oy, oy + h * res), interpolation='nearest')
         if len(traj):
             ax.plot(traj[:, 0], traj[:, 1], '-', color='tab:blue', lw=1.2)
             ax.plot(traj[0, 0], traj[0, 1], 'o', color='tab:green', ms=6)
             ax.plot(traj[-1, 0], traj[-1, 1], 'x', color='k', ms=8)
         for _, row, col, _src in record.waypoints:
-            wx, wy = geo.cell_to_world(row, col)
+            wx = full_origin[0] + (col + 0.5) * res
+            wy = full_origin[1] + (row + 0.5) * res
             ax.plot(wx, wy, '+', color='tab:orange', ms=7)
         ax.set_title(title)
         ax.set_axis_off()

@@ -31,6 +31,10 @@ class EpisodeRecord:
         waypoints: [[step, row, col, source], ...] long-term goals as chosen.
         scene: the scene spec (a seed or a scene file).
         error: a message if the episode crashed (then success is False).
+        first_seen_step: step at which the target first entered the agent's map (None:
+            never).
+        visible_at_stop: the target was in view from the final pose.
+        euclidean_m / visible_after_turn: copied from the episode (subsets, ratio table).
     """
 
     episode_id: str
@@ -52,6 +56,10 @@ class EpisodeRecord:
     waypoints: List[list] = field(default_factory=list)
     scene: str = ''
     error: Optional[str] = None
+    first_seen_step: Optional[int] = None
+    visible_at_stop: Optional[bool] = None
+    euclidean_m: Optional[float] = None
+    visible_after_turn: Optional[bool] = None
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -26,10 +26,13 @@ from goal_core.agent.factory import POLICY_MODELS, build_agent, build_mapper, bu
 from goal_core.agent.observation import Observation
 from goal_core.atomic import atomic_save_with
 from goal_core.embodiment import AgentConfig, CameraConfig
+from goal_core.geometry import Pose2D
+from goal_core.maps import MapGeometry
 from goal_core.eval.config import EvalConfig
 from goal_core.eval.metrics import spl_term
 from goal_core.eval.records import EpisodeRecord, record_path, save_record
-from goal_core.eval.visibility import visible_evidence
+from goal_core.eval.success import SuccessConfig, judge_stop
+from goal_core.eval.visibility import visible_window
 from goal_core.eval.world import EpisodeWorld, load_world
 from goal_core.world.episodes import Episode
 
@@ -62,12 +65,26 @@ def observe(sim, world: EpisodeWorld, mode: str, collided: Optional[bool]) -> Ob
     pose = sim.pose
     if mode == 'gt2d':
         return Observation(pose, collided=collided,
-                           visible=visible_evidence(world.gt.semantic, pose,
-                                                    heights_m=world.gt.heights_m))
+                           visible=visible_window(world.observable, pose,
+                                                  heights_m=world.gt.heights_m))
     frame = sim.observe()
     labels = frame.labels if mode == 'gt' else None
     return Observation(pose, rgb=frame.rgb, depth_m=frame.depth_m, labels=labels,
                        T_map_optical=frame.T_map_optical, collided=collided)
+
+
+def agent_map_geometry(start: Pose2D, size_m: float, lattice: MapGeometry) -> MapGeometry:
+    """The agent's square map of side ``size_m`` centred on ``start``.
+
+    Its cells line up with ``lattice`` (the simulator's raster; only its sub-cell phase is
+    used, so 2-D evidence can be pasted without resampling): nothing about the house's
+    size or position reaches the agent."""
+    res = lattice.resolution_m
+    n = int(round(size_m / res))
+    ox, oy = lattice.origin_xy_m
+    c = math.floor((start.x - ox) / res) - n // 2
+    r = math.floor((start.y - oy) / res) - n // 2
+    return MapGeometry(n, n, (ox + c * res, oy + r * res), res)
 
 
 def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cfg: EvalConfig,
@@ -75,14 +92,16 @@ def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cf
                 maps_path: Optional[Path] = None) -> EpisodeRecord:
     """Run one episode to ``stop`` or ``cfg.max_steps`` actions; return its record.
 
-    The agent's grid is the ground-truth map's geometry (house footprint plus a 0.5 m
-    margin): it knows the house's bounding box, nothing of what lies inside.
+    The agent's map is ``cfg.map_size_m`` square centred on the start pose
+    (``agent_map_geometry``): it knows nothing of the house beyond what it observes.
+    Success follows ``goal_core.eval.success`` (stop near a view point, target in view).
 
     ``on_step(step, obs, action, agent)`` is called after every decision (recordings).
     """
     sim = make_sim(world, cfg)
     sim.reset(episode.start)
-    agent.reset(episode.target, world.gt.geometry, seed=_episode_seed(episode))
+    geometry = agent_map_geometry(episode.start, cfg.map_size_m, world.gt.geometry)
+    agent.reset(episode.target, geometry, seed=_episode_seed(episode))
     render_s, collided, called_stop = 0.0, None, False
     traj = [[round(sim.pose.x, 3), round(sim.pose.y, 3)]]
     waypoints, last_wp = [], None
@@ -105,22 +124,26 @@ def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cf
         if cfg.record_trajectory:
             traj.append([round(result.pose.x, 3), round(result.pose.y, 3)])
     state = sim.state
-    dist = world.distances.distance(episode.target, state.pose.x, state.pose.y)
-    success = bool(called_stop and dist <= 1e-9)
+    check = judge_stop(world.distances, world.observable, world.gt.heights_m, episode.target,
+                       state.pose, called_stop,
+                       SuccessConfig(cfg.success_distance_m, cfg.require_visible))
     shortest = episode.geodesic_m
-    spl = spl_term(success, shortest, state.path_length_m)
+    spl = spl_term(check.success, shortest, state.path_length_m)
     timings = dict(agent.stats.timings)
     timings['render' if cfg.mode != 'gt2d' else 'visibility'] = render_s
     if maps_path is not None:
         _save_maps(maps_path, agent, traj)
+    eu = episode.euclidean_m
     return EpisodeRecord(
         episode_id=episode.episode_id, seed=episode.seed, target=episode.target,
-        policy=policy_name, mode=cfg.mode, success=success, called_stop=called_stop,
+        policy=policy_name, mode=cfg.mode, success=check.success, called_stop=called_stop,
         spl=float(spl), geodesic_m=float(shortest), path_length_m=float(state.path_length_m),
-        dts_m=float(dist), steps=int(state.steps), collisions=int(state.collisions),
+        dts_m=float(check.distance_m), steps=int(state.steps), collisions=int(state.collisions),
         imaginations=agent.stats.imaginations, timings_s=timings,
         trajectory=traj if cfg.record_trajectory else [], waypoints=waypoints,
-        scene=world.spec)
+        scene=world.spec, first_seen_step=agent.stats.first_seen_step,
+        visible_at_stop=check.visible, euclidean_m=float(eu) if math.isfinite(eu) else None,
+        visible_after_turn=episode.visible_after_turn)
 
 
 def _episode_seed(episode: Episode) -> int:
@@ -133,10 +156,13 @@ def _episode_seed(episode: Episode) -> int:
 def _save_maps(path: Path, agent: ObjectNavAgent, traj) -> None:
     sem = agent.semantic
     prop = agent.last_proposal
-    arrays = {'partial': (sem.data > 0.5).astype(np.uint8), 'trajectory': np.asarray(traj)}
+    arrays = {'partial': (sem.data > 0.5).astype(np.uint8), 'trajectory': np.asarray(traj),
+              'origin_xy_m': np.asarray(sem.geometry.origin_xy_m),
+              'full_origin_xy_m': np.asarray(agent.full_geometry.origin_xy_m)}
     if prop is not None and prop.target_prob is not None:
         arrays['target_prob'] = prop.target_prob.astype(np.float16)
-    if prop is not None and prop.imagined is not None:
+    if prop is not None and prop.imagined is not None and \
+            prop.imagined.data.shape == sem.data.shape:
         arrays['imagined'] = (prop.imagined.data > 0.5).astype(np.uint8)
     atomic_save_with(path, lambda p: np.savez_compressed(p, **arrays), suffix='.npz')
 
@@ -176,7 +202,7 @@ def _worker_agent(policy: str, world: EpisodeWorld) -> ObjectNavAgent:
             from goal_core.agent.factory import load_imaginer
             imaginers[policy] = load_imaginer(policy, _WORKER['checkpoints'].get(policy))
         imaginer = imaginers[policy]
-    pol = build_policy(policy, world.gt.semantic, agent_cfg, imaginer=imaginer)
+    pol = build_policy(policy, world.observable, agent_cfg, imaginer=imaginer)
     if _WORKER.get('mapper') is None:
         _WORKER['mapper'] = build_mapper(cfg.mode, camera_for(cfg).intrinsics,
                                          world.gt.semantic.categories)

@@ -79,3 +79,50 @@ def frontier_targets(front: np.ndarray, min_cluster_cells: int = 1) -> np.ndarra
     keep = counts[ids[pick]] >= min_cluster_cells
     out[rows[pick[keep]], cols[pick[keep]]] = True
     return out
+
+
+def close_explored(free: np.ndarray, known: np.ndarray, occupied: Optional[np.ndarray] = None,
+                   size_cells: int = 5) -> Tuple[np.ndarray, np.ndarray]:
+    """(free, known) after a ``size_cells`` square morphological closing (SemExp / PONI).
+
+    Sparse depth leaves striping holes inside seen floor; without the closing those holes
+    are "frontiers". Closed free space never covers an ``occupied`` cell (a closing must
+    not open a wall)."""
+    free = np.asarray(free, dtype=bool)
+    known = np.asarray(known, dtype=bool) | free
+    if size_cells <= 1:
+        return free, known
+    st = np.ones((size_cells, size_cells), bool)
+    pad = size_cells
+    closed_free = ndimage.binary_closing(np.pad(free, pad), structure=st)[pad:-pad, pad:-pad]
+    closed_known = ndimage.binary_closing(np.pad(known, pad), structure=st)[pad:-pad, pad:-pad]
+    if occupied is not None:
+        closed_free &= ~np.asarray(occupied, dtype=bool)
+    return closed_free | free, closed_known | known
+
+
+def frontier_segments(front: np.ndarray, min_cells: int = 1):
+    """8-connected frontier segments: ``(labels, sizes, targets)`` with ``labels`` (H, W)
+    int (0 = none), ``sizes[k]`` the cell count of segment ``k + 1`` and ``targets[k]`` its
+    member closest to the centroid as (row, col); segments under ``min_cells`` are
+    dropped (their label set to 0)."""
+    labels, n = ndimage.label(np.asarray(front, bool), structure=np.ones((3, 3), bool))
+    if n == 0:
+        return labels, np.zeros(0, np.int64), np.zeros((0, 2), np.int64)
+    rows, cols = np.nonzero(labels)
+    ids = labels[rows, cols]
+    counts = np.bincount(ids, minlength=n + 1)
+    mean_r = np.bincount(ids, weights=rows, minlength=n + 1) / np.maximum(counts, 1)
+    mean_c = np.bincount(ids, weights=cols, minlength=n + 1) / np.maximum(counts, 1)
+    d2 = (rows - mean_r[ids]) ** 2 + (cols - mean_c[ids]) ** 2
+    order = np.lexsort((d2, ids))
+    first = np.ones(order.size, bool)
+    first[1:] = ids[order][1:] != ids[order][:-1]
+    pick = order[first]                       # one per label, in label order 1..n
+    keep_label = np.zeros(n + 1, bool)
+    keep_label[1:] = counts[1:] >= min_cells
+    relabel = np.zeros(n + 1, np.int64)
+    relabel[keep_label] = np.arange(1, int(keep_label.sum()) + 1)
+    ok = keep_label[ids[pick]]
+    targets = np.stack([rows[pick[ok]], cols[pick[ok]]], axis=1)
+    return relabel[labels], counts[1:][keep_label[1:]], targets

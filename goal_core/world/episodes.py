@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import asdict, dataclass
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -35,23 +35,152 @@ SNAP_RADIUS_M = 0.3  # an off-grid position takes the best reachable cell this c
 
 @dataclass(frozen=True)
 class Episode:
-    """One ObjectNav episode (``geodesic_m``: start to the nearest view point, metres)."""
+    """One ObjectNav episode (``geodesic_m``: start to the nearest view point, metres).
+
+    ``euclidean_m``: straight line from the start to the nearest view point (nan if not
+    measured); ``visible_after_turn``: the target comes into view during a 360 deg turn
+    on the start cell (None if not checked)."""
 
     episode_id: str
     seed: int
     start: Pose2D
     target: str
     geodesic_m: float
+    euclidean_m: float = math.nan
+    visible_after_turn: Optional[bool] = None
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if not math.isfinite(d['euclidean_m']):
+            d['euclidean_m'] = None
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> 'Episode':
         start = d['start']
+        eu = d.get('euclidean_m')
+        vis = d.get('visible_after_turn')
         return cls(str(d['episode_id']), int(d['seed']),
                    Pose2D(float(start['x']), float(start['y']), float(start['yaw'])),
-                   str(d['target']), float(d['geodesic_m']))
+                   str(d['target']), float(d['geodesic_m']),
+                   math.nan if eu is None else float(eu), None if vis is None else bool(vis))
+
+
+@dataclass(frozen=True)
+class EpisodeRules:
+    """Habitat ObjectNav episode rules (habitat-lab's object-nav generator; see
+    ``docs/benchmark.md``).
+
+    Attributes:
+        min_geodesic_m / max_geodesic_m: start to the nearest view point (1-30 m).
+        ratio_threshold / ratio_scale / ratio_offset: an episode with geodesic/euclidean
+            ratio ``r < ratio_threshold`` is kept only with probability
+            ``min(1, ratio_scale * (r - ratio_offset) ** 2)`` (20 (r - 0.98)^2).
+        reject_visible_start: drop starts from whose pose (heading included) the target
+            is in view (needs a visibility function).
+        turn_headings: headings checked for ``Episode.visible_after_turn`` (12 = 30 deg).
+        max_target_offset_m: the nearest view point must lie within this of the start in
+            x and in y (keeps the target inside an agent map of twice this side); None
+            = no limit.
+        max_tries_per_episode: rejection-sampling budget.
+    """
+
+    min_geodesic_m: float = 1.0
+    max_geodesic_m: float = 30.0
+    ratio_threshold: float = 1.1
+    ratio_scale: float = 20.0
+    ratio_offset: float = 0.98
+    reject_visible_start: bool = True
+    turn_headings: int = 12
+    max_target_offset_m: Optional[float] = None
+    max_tries_per_episode: int = 300
+
+
+def keep_probability(geodesic_m: float, euclidean_m: float,
+                     rules: EpisodeRules = EpisodeRules()) -> float:
+    """Probability that Habitat's "too easy" rejection keeps an episode (1 above the
+    ratio threshold)."""
+    if euclidean_m <= 0:
+        return 1.0
+    r = geodesic_m / euclidean_m
+    if r >= rules.ratio_threshold:
+        return 1.0
+    return float(min(1.0, rules.ratio_scale * (r - rules.ratio_offset) ** 2))
+
+
+VisibleFn = Callable[[str, Pose2D], bool]
+
+
+def sample_objectnav_episodes(scene: Scene, n: int, rng: np.random.Generator,
+                              rules: EpisodeRules = EpisodeRules(),
+                              categories: Optional[Sequence[str]] = None,
+                              visible: Optional[VisibleFn] = None,
+                              agent_cfg: AgentConfig = AgentConfig(),
+                              gt: Optional[GroundTruthMap] = None) -> List[Episode]:
+    """``n`` episodes under the Habitat rules (``EpisodeRules``).
+
+    A target category is drawn uniformly among ``categories`` (default: all) present in
+    the house; a start uniformly among collision-free navigable cells in the geodesic
+    range; the ratio rejection and (with ``visible(target, pose)``) the not-in-view rule
+    are applied; rejected draws are redrawn (target and start). Ids are ``f'{seed}-{k}'``.
+    """
+    if n < 0:
+        raise ValueError(f'n must be >= 0, got {n}')
+    names = tuple(categories) if categories is not None else \
+        get_category_set(scene.category_set).names
+    gt = gt if gt is not None else full_semantic_map(scene)
+    distances = TargetDistances(gt, agent_cfg)
+    starts = start_cells(scene, gt, agent_cfg)
+    rows, cols = np.nonzero(starts)
+    candidates = sorted(name for name in names if distances.present(name))
+    seed = -1 if scene.seed is None else int(scene.seed)
+    res = gt.geometry.resolution_m
+    usable: Dict[str, tuple] = {}
+    episodes: List[Episode] = []
+    tries = 0
+    budget = max(1, n) * rules.max_tries_per_episode
+    while len(episodes) < n and candidates and tries < budget:
+        tries += 1
+        target = candidates[int(rng.integers(len(candidates)))]
+        if target not in usable:
+            region = distances.success_region(target)
+            d = distances.field(target)[starts]
+            from scipy import ndimage
+            edt, idx = ndimage.distance_transform_edt(~region, return_indices=True)
+            e = edt[starts] * res
+            ok = np.isfinite(d) & (d >= rules.min_geodesic_m) & (d <= rules.max_geodesic_m)
+            if rules.max_target_offset_m is not None:
+                near_r, near_c = idx[0][starts], idx[1][starts]
+                lim = rules.max_target_offset_m / res
+                ok &= (np.abs(near_r - rows) <= lim) & (np.abs(near_c - cols) <= lim)
+            ok = np.flatnonzero(ok)
+            if len(ok) == 0:
+                logger.info('scene %s: target %r has no start in [%.1f, %.1f] m; skipped',
+                            scene.name or scene.seed, target, rules.min_geodesic_m,
+                            rules.max_geodesic_m)
+                candidates.remove(target)
+                continue
+            usable[target] = (ok, d, e)
+        ok, d, e = usable[target]
+        pick = int(ok[int(rng.integers(len(ok)))])
+        if rng.random() >= keep_probability(float(d[pick]), float(e[pick]), rules):
+            continue
+        x, y = gt.geometry.cell_to_world(rows[pick], cols[pick])
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        pose = Pose2D(float(x), float(y), yaw)
+        after_turn = None
+        if visible is not None:
+            if rules.reject_visible_start and visible(target, pose):
+                continue
+            step = 2 * math.pi / max(1, rules.turn_headings)
+            after_turn = any(visible(target, Pose2D(pose.x, pose.y, yaw + k * step))
+                             for k in range(max(1, rules.turn_headings)))
+        episodes.append(Episode(f'{seed}-{len(episodes)}', seed, pose, target,
+                                float(d[pick]), float(e[pick]), after_turn))
+    if n > 0 and len(episodes) < n:
+        logger.warning('scene %s: %d of %d episodes under the rules',
+                       scene.name or scene.seed, len(episodes), n)
+    return episodes
 
 
 class EpisodeFormatError(ValueError):

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 
+from goal_core.agent.detection import DetectionConfig
 from goal_core.agent.label_mapper import LabelMapper
 from goal_core.agent.observation import Observation
 from goal_core.eval.visibility import VisibilityConfig, visible_evidence
@@ -14,7 +15,7 @@ from goal_core.maps import MapGeometry, SemanticMap
 def test_label_projection_puts_a_wall_and_a_chair_where_they_are():
     k = CameraIntrinsics.from_hfov(16, 12, 79.0)
     geo = MapGeometry(100, 100, (-2.5, -2.5), 0.05)
-    mapper = LabelMapper(k)
+    mapper = LabelMapper(k, detection=DetectionConfig(min_points_per_cell=1))
     mapper.reset(geo)
     depth = np.full((12, 16), 2.0, np.float32)
     labels = np.full((12, 16), 21, np.int16)      # wall

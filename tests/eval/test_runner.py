@@ -38,17 +38,19 @@ def episode(world, eid='toy-0'):
 
 
 class PointingImaginer:
-    """Imagines the target at one fixed cell; counts its calls."""
+    """Imagines the target at one fixed world point (x, y); counts its calls."""
 
-    def __init__(self, cell):
-        self.cell, self.calls = cell, 0
+    def __init__(self, xy):
+        self.xy, self.calls = xy, 0
 
     def imagine(self, partial, target, n_steps=None, n_samples=1):
         from goal_core.agent.policies.oracle import OracleImagination
         self.calls += 1
         prob = np.zeros(partial.geometry.shape, np.float32)
-        prob[self.cell] = 1.0
-        return OracleImagination(partial, prob, self.cell, True)
+        r, c = (int(v) for v in partial.geometry.world_to_cell(*self.xy))
+        cell = (int(np.clip(r, 0, prob.shape[0] - 1)), int(np.clip(c, 0, prob.shape[1] - 1)))
+        prob[cell] = 1.0
+        return OracleImagination(partial, prob, cell, True)
 
 
 @pytest.mark.parametrize('policy', ['frontier', 'oracle'])
@@ -68,8 +70,7 @@ def test_oracle_is_efficient_and_imagination_runs_only_when_due():
     oracle = run_episode(world, ep, ObjectNavAgent(build_policy('oracle', world.gt.semantic),
                                                    EvidenceMapper()), CFG, 'oracle')
     assert oracle.spl > 0.6
-    row, col = world.gt.geometry.world_to_cell(7.4, 2.5)
-    imaginer = PointingImaginer((int(row), int(col)))
+    imaginer = PointingImaginer((7.4, 2.5))
     agent = ObjectNavAgent(ImaginationPolicy(imaginer, 'goal'), EvidenceMapper())
     r = run_episode(world, ep, agent, CFG, 'goal')
     assert r.success

@@ -87,10 +87,16 @@ def test_imagination_policy_takes_argmax_over_unobserved_cells():
     assert prop.cell == (20, 25) and prop.source == 'imagination' and imaginer.calls == 1
 
 
-def test_imagination_policy_falls_back_to_frontier_when_not_confident():
+def test_confidence_is_judged_on_the_chosen_cell_not_the_imaginers_flag():
+    # The flag says "confident" (the observed 0.95 peak), the chosen cell has only 0.9:
+    # below a 0.92 threshold the policy falls back to PONI's area potential.
+    prop = ImaginationPolicy(FakeImaginer((20, 25), confident=True), 'goal',
+                             PolicyConfig(confidence_threshold=0.92)).propose(_ctx())
+    assert prop.source == 'area_potential' and prop.cell[1] == 9  # the frontier column
+    # The flag says "not confident", but the chosen cell passes 0.85: imagination wins.
     prop = ImaginationPolicy(FakeImaginer((20, 25), confident=False), 'goal',
-                             PolicyConfig(frontier_min_cluster_cells=1)).propose(_ctx())
-    assert prop.source == 'frontier' and prop.cell[1] == 9  # the frontier column
+                             PolicyConfig(confidence_threshold=0.85)).propose(_ctx())
+    assert prop.source == 'imagination' and prop.cell == (20, 25)
 
 
 def test_invalid_cells_are_never_chosen():

@@ -27,6 +27,7 @@ class PolicyContext:
         invalid: (H, W) bool cells no waypoint may be placed in (abandoned areas).
         step: agent step index.
         rng: the episode's random generator.
+        occupied: (H, W) bool observed obstacle cells (None if not known).
     """
 
     semantic: SemanticMap
@@ -39,6 +40,7 @@ class PolicyContext:
     invalid: np.ndarray
     step: int
     rng: np.random.Generator
+    occupied: Optional[np.ndarray] = None
 
 
 @dataclass

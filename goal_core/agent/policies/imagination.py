@@ -2,7 +2,10 @@
 
 Also serves the ablations (``goal_no_llm``, ``independent_coupling``: the same class with
 other weights), the prior-only baseline and the oracle (an imaginer that returns the true
-map). Falls back to the nearest frontier while imagination is not confident.
+map). Confidence is judged on the chosen cell: its imagined target probability must reach
+the threshold (``PolicyConfig.confidence_threshold``, else the imaginer's calibrated
+``waypoint_threshold``). Otherwise the waypoint is the frontier segment with the highest
+PONI area potential computed on the imagined floor (the official GOAL fallback).
 """
 
 from __future__ import annotations
@@ -13,9 +16,11 @@ from typing import Optional
 
 import numpy as np
 
-from goal_core.agent.config import PolicyConfig
+from goal_core.agent.config import ExplorationConfig, PolicyConfig
 from goal_core.agent.policies.base import Cell, PolicyContext, Proposal
-from goal_core.agent.policies.frontier import FrontierPolicy
+from goal_core.agent.policies.frontier import (area_potential, find_segments, frontier_near,
+                                               pick_segment, random_reachable)
+from goal_core.maps import FREE_CHANNEL
 
 logger = logging.getLogger(__name__)
 
@@ -27,11 +32,12 @@ class ImaginationPolicy:
     """Waypoint = argmax of the imagined target channel over reachable, unobserved,
     valid cells; frontier fallback when the imaginer is not confident."""
 
-    def __init__(self, imaginer, name: str = 'goal', cfg: PolicyConfig = PolicyConfig()):
+    def __init__(self, imaginer, name: str = 'goal', cfg: PolicyConfig = PolicyConfig(),
+                 explore: ExplorationConfig = ExplorationConfig()):
         self.imaginer = imaginer
         self.name = name
         self.cfg = cfg
-        self.fallback = FrontierPolicy(cfg)
+        self.explore = explore
         self._last_source = 'none'
         self._memo = None
 
@@ -47,13 +53,27 @@ class ImaginationPolicy:
         if cell is not None and not self._confident(result, cell):
             cell = None
         if cell is None:
-            prop = self.fallback.propose(ctx)
+            prop = self.fallback(ctx, result.imagined)
             prop.imagined, prop.target_prob, prop.elapsed_s = (result.imagined,
                                                                result.target_prob, elapsed)
         else:
             prop = Proposal(cell, 'imagination', result.imagined, result.target_prob, elapsed)
         self._last_source = prop.source
         return prop
+
+    def fallback(self, ctx: PolicyContext, imagined) -> Proposal:
+        """The frontier segment with the highest area potential on the imagined floor."""
+        seg = find_segments(ctx, self.explore)
+        floor = None
+        if imagined is not None:
+            floor = np.asarray(imagined.data[FREE_CHANNEL]) > 0.5
+            if not (floor & ~ctx.known).any():
+                floor = None                      # nothing imagined: all unknown counts
+        score = area_potential(ctx, seg, floor, self.explore)
+        cell = pick_segment(seg, score, self.cfg.frontier_min_distance_m)
+        if cell is None:
+            return random_reachable(ctx, source='frontier_random')
+        return Proposal(cell, 'area_potential')
 
     def _imagine(self, ctx: PolicyContext):
         """Imagine, or reuse the last imagination when the map has not changed since."""
@@ -65,10 +85,19 @@ class ImaginationPolicy:
         self._memo = (key, result)
         return result, True
 
+    def threshold(self) -> float:
+        """Probability the chosen cell needs: the configured one, else the imaginer's."""
+        if self.cfg.confidence_threshold is not None:
+            return float(self.cfg.confidence_threshold)
+        cfg = getattr(self.imaginer, 'cfg', None)
+        for value in (getattr(cfg, 'waypoint_threshold', None),
+                      getattr(self.imaginer, 'threshold', None)):
+            if value is not None:
+                return float(value)
+        return 0.5
+
     def _confident(self, result, cell: Cell) -> bool:
-        if self.cfg.confidence_threshold is None:
-            return bool(result.confident)
-        return float(result.target_prob[cell]) >= self.cfg.confidence_threshold
+        return float(result.target_prob[cell]) >= self.threshold()
 
     def choose_cell(self, target_prob: np.ndarray, ctx: PolicyContext) -> Optional[Cell]:
         """Argmax of ``target_prob`` over reachable, unobserved, valid cells (None if too low)."""
@@ -87,6 +116,6 @@ class ImaginationPolicy:
         return tuple(int(v) for v in np.unravel_index(k, prob.shape))
 
     def is_stale(self, ctx: PolicyContext, cell: Cell) -> bool:
-        if self._last_source == 'frontier':
-            return self.fallback.is_stale(ctx, cell)
+        if self._last_source == 'area_potential':
+            return not frontier_near(ctx, cell, self.explore.closing_cells)
         return False

@@ -1,0 +1,129 @@
+"""The one target-detection rule: when does a category count as seen in a map cell?
+
+Every policy and every observation mode goes through this module, so no policy can see
+more than another. The ground-truth-label mode follows the official GOAL / SemExp code
+(`docs/benchmark.md`): object points above ``max_object_height_m`` (0.85 m) are dropped
+before projection, the remaining points are de-duplicated into 5 cm voxels, and a
+(category, cell) is marked once at least ``min_points_per_cell`` (5) distinct voxels of
+that category have been seen in its column (accumulated over the episode, as the
+official code accumulates its point cloud). The 2-D visibility mode (``gt2d``) has no
+points: an object cell counts once a ray reaches it, and only objects with a part at or
+below ``max_object_height_m`` can be detected (the same height band).
+
+The learned mode adds two filters the perception issue tunes on val seeds:
+``min_confidence`` (a point's class probability) and ``min_sightings`` in the last
+``window_frames`` frames (a cell must be detected in that many recent frames). The
+ground-truth mode uses the same code with ``min_sightings = window_frames = 1``.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Deque, Optional
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    """Attributes:
+        max_object_height_m: object points above this height are dropped (official 0.85 m).
+        min_object_height_m: and below this (floor noise).
+        voxel_m: points are de-duplicated into cubes of this side (5 cm, as the map cells).
+        min_points_per_cell: distinct voxels of a category a cell needs (official 5).
+        min_confidence: learned mode: points below this class probability are ignored
+            (official ``seg_pred_thr`` 0.7; gt labels have confidence 1).
+        min_sightings / window_frames: learned mode: a cell is confirmed once it was
+            detected in at least ``min_sightings`` of the last ``window_frames`` frames.
+    """
+
+    max_object_height_m: float = 0.85
+    min_object_height_m: float = 0.0
+    voxel_m: float = 0.05
+    min_points_per_cell: int = 5
+    min_confidence: float = 0.0
+    min_sightings: int = 1
+    window_frames: int = 1
+
+    def __post_init__(self):
+        if self.max_object_height_m <= self.min_object_height_m:
+            raise ValueError('max_object_height_m must exceed min_object_height_m')
+        if self.voxel_m <= 0 or self.min_points_per_cell < 1:
+            raise ValueError('voxel_m must be > 0 and min_points_per_cell >= 1')
+        if not 1 <= self.min_sightings <= self.window_frames:
+            raise ValueError(f'need 1 <= min_sightings ({self.min_sightings}) <= '
+                             f'window_frames ({self.window_frames})')
+        if not 0.0 <= self.min_confidence <= 1.0:
+            raise ValueError(f'min_confidence must be in [0, 1], got {self.min_confidence}')
+
+
+def in_height_band(z_m: np.ndarray, cfg: DetectionConfig) -> np.ndarray:
+    """(N,) bool: object points whose height may be used for detection."""
+    z = np.asarray(z_m)
+    return (z >= cfg.min_object_height_m) & (z <= cfg.max_object_height_m)
+
+
+def instance_detectable(bottom_m: float, cfg: DetectionConfig) -> bool:
+    """Whether an object whose lowest point is at ``bottom_m`` can ever be detected."""
+    return bottom_m <= cfg.max_object_height_m
+
+
+class ObjectDetector:
+    """Accumulates object points of one episode and says which (category, cell) are detected.
+
+    ``update`` takes one frame's object points (category index, row, col, height, and an
+    optional confidence) and returns the flat indices into (K, H, W) of the cells newly
+    detected in this frame; ``detected`` holds every detection so far.
+    """
+
+    def __init__(self, n_categories: int, shape, cfg: DetectionConfig = DetectionConfig()):
+        self.cfg = cfg
+        self.k = int(n_categories)
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.counts = np.zeros((self.k,) + self.shape, np.uint8)
+        self.detected = np.zeros((self.k,) + self.shape, bool)
+        self._seen = np.zeros(0, np.int64)          # sorted voxel keys seen so far
+        self._recent: Deque[np.ndarray] = deque(maxlen=cfg.window_frames)
+        self._levels = int(np.ceil((cfg.max_object_height_m - cfg.min_object_height_m)
+                                   / cfg.voxel_m)) + 1
+
+    def update(self, category: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+               z_m: np.ndarray, confidence: Optional[np.ndarray] = None) -> np.ndarray:
+        """Fuse one frame; returns the flat (K*H*W) indices of newly detected cells."""
+        cfg = self.cfg
+        category = np.asarray(category, np.int64)
+        ok = in_height_band(z_m, cfg) & (category >= 0) & (category < self.k)
+        ok &= (rows >= 0) & (rows < self.shape[0]) & (cols >= 0) & (cols < self.shape[1])
+        if confidence is not None:
+            ok &= np.asarray(confidence) >= cfg.min_confidence
+        cat, r, c = category[ok], np.asarray(rows)[ok], np.asarray(cols)[ok]
+        z = np.floor((np.asarray(z_m)[ok] - cfg.min_object_height_m) / cfg.voxel_m)
+        z = np.clip(z.astype(np.int64), 0, self._levels - 1)
+        cell = (cat * self.shape[0] + r) * self.shape[1] + c
+        keys = np.unique(cell * self._levels + z)
+        if self._seen.size:
+            pos = np.searchsorted(self._seen, keys)
+            pos = np.minimum(pos, self._seen.size - 1)
+            new = keys[self._seen[pos] != keys]
+        else:
+            new = keys
+        if new.size:
+            self._seen = np.union1d(self._seen, new)
+            flat = new // self._levels
+            np.add.at(self.counts.reshape(-1), flat, 1)
+        # Cells that pass the point rule in this frame (sighting = the cell is in view and
+        # has enough evidence so far).
+        frame_cells = np.unique(cell)
+        passing = frame_cells[self.counts.reshape(-1)[frame_cells] >= cfg.min_points_per_cell]
+        self._recent.append(passing)
+        if cfg.min_sightings <= 1:
+            confirmed = passing
+        else:
+            allc = np.concatenate(list(self._recent))
+            ids, n = np.unique(allc, return_counts=True)
+            confirmed = ids[n >= cfg.min_sightings]
+        flat_det = self.detected.reshape(-1)
+        newly = confirmed[~flat_det[confirmed]]
+        flat_det[newly] = True
+        return newly
