@@ -1,13 +1,17 @@
-"""ObjectNav benchmark: SR / SPL / DTS of every waypoint policy on the same held-out episodes.
+"""ObjectNav benchmark: every waypoint policy on the same held-out episodes (docs/benchmark.md).
 
-    nice -n 10 .venv/bin/python benchmarks/objectnav.py --episodes 200 --mode gt --workers 2
+    nice -n 19 .venv/bin/python benchmarks/objectnav.py --episodes 300 --mode gt2d --workers 1
+    nice -n 19 .venv/bin/python benchmarks/objectnav.py --episodes 300 --limit 150 --mode gt \
+        --policies random,frontier,goal,oracle --workers 1
 
-Episodes come from the 'test' seed split (held out; never tune on them: use --split val).
-The run is resumable (one JSON per finished episode under --out) and interleaved: episodes
-are scheduled in rounds of --chunk per policy, so a run cut short by --budget-min still
-compares every policy on the same episodes. The table is computed on the episodes that
-every listed policy has finished. Policies whose weights are not shipped are skipped (and
-say so). Prints the markdown tables and writes them to benchmarks/results/objectnav_<mode>.md.
+Episodes come from the 'test' seed split (held out; never tune on them: use --split val)
+under the Habitat rules (geodesic 1-30 m, ratio rejection, target not in view from the
+start); the set is sampled once into ``--out/<split>_episodes_<n>.json`` and shared by every
+mode, so ``--limit`` runs the first episodes of the same set. The run is resumable (one JSON
+per finished episode under --out; rerun the same command after a kill) and interleaved in
+rounds of --chunk episodes per policy, so a run cut short still compares every policy on
+the same episodes: the tables use the episodes every listed policy has finished. Prints the
+markdown tables and writes them to benchmarks/results/objectnav_<split>_<mode>.md.
 """
 
 from __future__ import annotations
@@ -21,13 +25,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from goal_core.agent.config import ObjectNavConfig, PolicyConfig  # noqa: E402
+from goal_core.agent.config import ExplorationConfig, ObjectNavConfig, PolicyConfig  # noqa: E402
 from goal_core.agent.factory import POLICY_MODELS  # noqa: E402
 from goal_core.atomic import atomic_write_text  # noqa: E402
 from goal_core.eval.config import EvalConfig  # noqa: E402
 from goal_core.eval.episodes_io import episode_jobs  # noqa: E402
 from goal_core.eval.records import load_records  # noqa: E402
-from goal_core.eval.report import difficulty_table, results_table, speed_table  # noqa: E402
+from goal_core.eval.report import difficulty_table, headline_table, speed_table  # noqa: E402
 from goal_core.eval.runner import EpisodeJob, run_episodes  # noqa: E402
 
 DEFAULT_POLICIES = 'random,frontier,prior_only,goal_no_llm,independent_coupling,goal,oracle'
@@ -69,22 +73,31 @@ def interleave(per_policy, chunk: int):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    p.add_argument('--episodes', type=int, default=200)
-    p.add_argument('--mode', default='gt', choices=('gt', 'learned', 'gt2d'))
+    p.add_argument('--episodes', type=int, default=300, help='size of the episode set')
+    p.add_argument('--limit', type=int, default=None,
+                   help='run only the first LIMIT episodes of the set (e.g. gt mode)')
+    p.add_argument('--mode', default='gt2d', choices=('gt', 'learned', 'gt2d'))
     p.add_argument('--policies', default=DEFAULT_POLICIES)
     p.add_argument('--split', default='test', choices=('test', 'val'))
-    p.add_argument('--workers', type=int, default=2)
-    p.add_argument('--chunk', type=int, default=10, help='episodes per policy per round')
+    p.add_argument('--workers', type=int, default=1)
+    p.add_argument('--chunk', type=int, default=5, help='episodes per policy per round')
     p.add_argument('--budget-min', type=float, default=None,
                    help='start no new episode after this many minutes')
     p.add_argument('--max-steps', type=int, default=500)
+    p.add_argument('--map-size-m', type=float, default=48.0,
+                   help="side of the agent's map, centred on the start")
     p.add_argument('--out', type=Path, default=ROOT / 'runs' / 'objectnav',
                    help='per-episode records (resumable); the tables go to benchmarks/results/')
+    p.add_argument('--results', type=Path, default=ROOT / 'benchmarks' / 'results',
+                   help='folder of the markdown tables')
     p.add_argument('--n-steps', type=int, default=16,
                    help='Euler steps per imagination (CPU budget; the paper uses 96)')
     p.add_argument('--confidence-threshold', type=float, default=None,
                    help="imagination counts as confident when the chosen cell's probability is "
-                        "at least this (default: the imaginer's own flag); tune on --split val")
+                        "at least this (default: the imaginer's calibrated threshold); tune on "
+                        "--split val")
+    p.add_argument('--cost-per-m', type=float, default=None,
+                   help='frontier utility: cost per metre of distance (tune on --split val)')
     p.add_argument('--figures', type=int, default=2,
                    help='trajectory figures per policy (plus per-category SR) in the run folder')
     p.add_argument('--report-only', action='store_true', help='only tabulate finished episodes')
@@ -97,19 +110,25 @@ def main(argv=None) -> int:
     policies = [q for q in policies if q not in skipped]
     for q in skipped:
         print(f'note: {q} skipped: {POLICY_MODELS[q]} is not shipped', file=sys.stderr)
+    set_path = args.out / f'{args.split}_episodes_{args.episodes}_{args.map_size_m:g}m.json'
     per_policy = {}
     for q in policies:
         jobs = episode_jobs(run_dir, q, args.episodes, split=args.split, save_maps=3,
-                            set_path=run_dir / 'episode_set.json')
+                            set_path=set_path, map_size_m=args.map_size_m)
+        jobs = jobs[:args.limit] if args.limit else jobs
         per_policy[q] = [EpisodeJob(j.spec, j.episode, q, j.save_maps, str(run_dir / q))
                          for j in jobs]
+    episode_ids = {j.episode.episode_id for jobs in per_policy.values() for j in jobs}
     if not args.report_only:
-        cfg = EvalConfig(mode=args.mode, max_steps=args.max_steps)
+        cfg = EvalConfig(mode=args.mode, max_steps=args.max_steps, map_size_m=args.map_size_m)
         deadline = time.time() + 60 * args.budget_min if args.budget_min else None
         all_jobs = interleave(per_policy, args.chunk)
         t0 = time.time()
+        explore = ExplorationConfig() if args.cost_per_m is None else \
+            ExplorationConfig(cost_per_m=args.cost_per_m)
         agent_cfg = ObjectNavConfig(policy=PolicyConfig(
-            n_steps=args.n_steps, confidence_threshold=args.confidence_threshold))
+            n_steps=args.n_steps, confidence_threshold=args.confidence_threshold),
+            exploration=explore)
         done = run_episodes(all_jobs, run_dir, cfg, agent_cfg, workers=args.workers,
                             deadline=deadline, checkpoints=pin_weights(run_dir, policies),
                             on_record=lambda r: print(
@@ -117,38 +136,77 @@ def main(argv=None) -> int:
                                 f'{r.target:>16} success={int(r.success)} steps={r.steps}',
                                 file=sys.stderr, flush=True))
         print(f'{len(done)} episodes run in {time.time() - t0:.0f} s', file=sys.stderr)
-    text = report(run_dir, policies, args, skipped)
+    text = report(run_dir, policies, args, skipped, episode_ids)
     print(text)
     return 0
 
 
-def report(run_dir: Path, policies, args, skipped) -> str:
-    records = {q: {r.episode_id: r for r in load_records(run_dir / q)} for q in policies}
+def completion(run_dir: Path, policies, episode_ids) -> str:
+    """Episodes finished per policy and the run's rate (episodes/min, from file times)."""
+    times, counts = [], {}
+    for q in policies:
+        files = [f for f in (run_dir / q / 'episodes').glob('*.json')
+                 if f.stem in episode_ids] if (run_dir / q / 'episodes').is_dir() else []
+        counts[q] = len(files)
+        times += [f.stat().st_mtime for f in files]
+    rate = ''
+    if len(times) > 1:
+        span = (max(times) - min(times)) / 60.0
+        rate = f'; {len(times) / max(span, 1e-9):.2f} episodes/min over the run so far'
+    return ', '.join(f'{q} {counts[q]}' for q in policies) + rate
+
+
+def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
+    from goal_core.eval.report import paired_table, subset_table
+    records = {q: {r.episode_id: r for r in load_records(run_dir / q)
+                   if r.episode_id in episode_ids} for q in policies}
     common = set.intersection(*(set(v) for v in records.values())) if records else set()
     by_policy = {q: [records[q][e] for e in sorted(common)] for q in policies}
-    counts = ', '.join(f'{q} {len(records[q])}' for q in policies)
+    n_set = args.limit or args.episodes
     head = (f'# ObjectNav benchmark ({args.mode} observations, {args.split} seeds)\n\n'
-            f'Machine: CPU (2 cores, shared). Episodes compared: {len(common)} common to all '
-            f'policies (finished per policy: {counts}). Max {args.max_steps} steps; success = '
-            f'stop inside the 1.0 m success region; SPL against the FMM geodesic shortest path; '
-            f'95% bootstrap CIs; {args.n_steps} Euler steps per imagination; imagination '
-            f'confidence threshold {args.confidence_threshold} (None = the imaginer\'s flag).\n')
+            f'Protocol: docs/benchmark.md (agent map {args.map_size_m:g} m centred on the start; '
+            f'Habitat episode rules; success = stop within 1 m of a view point with the target '
+            f'in view; one detection rule). Machine: CPU (2 cores, shared). Episodes compared: '
+            f'{len(common)} of {n_set}, common to all policies (finished per policy: '
+            f'{completion(run_dir, policies, episode_ids)}). Max {args.max_steps} steps; SPL '
+            f'against the geodesic to the nearest view point; 95% bootstrap CIs; '
+            f'{args.n_steps} Euler steps per imagination; imagination confidence threshold '
+            f"{args.confidence_threshold} (None = the imaginer's calibrated threshold).\n")
     if skipped:
         head += f'\nSkipped (weights not shipped): {", ".join(skipped)}.\n'
     head += weights_line(run_dir)
-    text = head + '\n' + results_table(by_policy) + '\n## SR by shortest-path length\n\n' + \
-        difficulty_table(by_policy) + '\n## Loop speed (ms per agent step)\n\n' + \
+    text = head + '\n' + headline_table(by_policy) + \
+        '\n## Paired differences to frontier (same episodes, paired bootstrap 95% CI, points)\n\n' + \
+        paired_table(by_policy, 'frontier') + \
+        '\n## SR by geodesic distance to the nearest view point\n\n' + \
+        difficulty_table(by_policy) + \
+        '\n## Target in view after a 360 deg turn at the start (reported apart)\n\n' + \
+        subset_table(by_policy) + '\n## Loop speed (ms per agent step)\n\n' + \
         speed_table(by_policy)
-    text += '\n' + verdict(by_policy)
+    text += '\n' + sanity(by_policy) + verdict(by_policy)
     if args.figures > 0 and common:
         from goal_core.eval.report import _figures
-        _figures(run_dir, by_policy, args.figures)
-        text += f'\nFigures: {run_dir}/category_sr.png, {run_dir}/trajectories/\n'
-
-    out = ROOT / 'benchmarks' / 'results' / f'objectnav_{args.split}_{args.mode}.md'
+        try:
+            _figures(run_dir, by_policy, args.figures)
+            text += f'\nFigures: {run_dir}/category_sr.png, {run_dir}/trajectories/\n'
+        except Exception as exc:  # a figure is never worth losing the table
+            logging.getLogger(__name__).warning('figures failed: %s', exc)
+    suffix = f'_{args.limit}' if args.limit else ''
+    out = args.results / f'objectnav_{args.split}_{args.mode}{suffix}.md'
     atomic_write_text(out, text)
-    atomic_write_text(run_dir / 'summary.md', text)
+    atomic_write_text(run_dir / f'summary{suffix}.md', text)
     return text + f'\n(written to {out})\n'
+
+
+def sanity(by_policy) -> str:
+    """The benchmark's own check: random below frontier in SPL, oracle far above both."""
+    from goal_core.eval.metrics import spl
+    if not all(q in by_policy and by_policy[q] for q in ('random', 'frontier', 'oracle')):
+        return 'Sanity check (random < frontier < oracle in SPL): not evaluated.\n'
+    r, f, o = (100 * spl(by_policy[q]) for q in ('random', 'frontier', 'oracle'))
+    ok = r < f and o > max(r, f) + 10
+    return (f'Sanity check: SPL random {r:.1f} < frontier {f:.1f} < oracle {o:.1f} '
+            f'(oracle >= 10 points above both): {"passed" if ok else "FAILED"}.\n')
 
 
 def weights_line(run_dir: Path) -> str:

@@ -16,14 +16,16 @@ from goal_core.agent.goal_rule import DEADLOCK, UNREACHABLE, GoalUpdateRule
 from goal_core.agent.observation import Mapper, Observation
 from goal_core.agent.policies.base import PolicyContext, Proposal, WaypointPolicy
 from goal_core.geometry import Pose2D
-from goal_core.maps import FREE_CHANNEL, MapGeometry, SemanticMap
+from goal_core.maps import (FIRST_CATEGORY_CHANNEL, FREE_CHANNEL, OBSTACLE_CHANNEL,
+                            MapGeometry, SemanticMap)
 from goal_core.planning import (STOP, TURN_LEFT, TURN_RIGHT, CollisionTracker, PlanResult,
                                 recovery_actions)
 from goal_core.planning.actions import heading_error
 from goal_core.planning.field_cache import DistanceFieldCache
 from goal_core.planning.fmm import coarse_geodesic_distance
 from goal_core.planning.planner import agent_cell, distance_field, goal_region, plan_from_field
-from goal_core.planning.traversible import TraversibleMap, dilate, disk, traversible_map
+from goal_core.planning.traversible import (TraversibleMap, dilate, disk,
+                                            traversible_from_occupancy)
 
 logger = logging.getLogger(__name__)
 
@@ -87,6 +89,7 @@ class ObjectNavAgent:
         self._prev: Optional[Tuple[Pose2D, str]] = None
         self.stats = AgentStats()
         self.fields = DistanceFieldCache(self.cfg.field_refresh_steps)
+        self._objmax = np.zeros(geometry.shape, np.float32)  # max over category channels
         self._set_window(self._window_for(geometry.world_to_cell(0.0, 0.0), initial=True))
 
     # ------------------------------------------------------------------- step
@@ -135,14 +138,31 @@ class ObjectNavAgent:
             self.stats.add_time(stage, s)
         self.full_semantic = update.semantic
         r0, r1, c0, c1 = self._win
+        box = update.changed if update.changed is not None else self._win
+        b0, b1, b2, b3 = box
+        if b1 > b0 and b3 > b2:
+            self._objmax[b0:b1, b2:b3] = update.semantic.data[FIRST_CATEGORY_CHANNEL:,
+                                                              b0:b1, b2:b3].max(axis=0)
         self.semantic = SemanticMap(update.semantic.data[:, r0:r1, c0:c1], self.geometry,
                                     update.semantic.categories)
         return self.semantic
 
     def _planning_grid(self, semantic: SemanticMap, pose: Pose2D) -> TraversibleMap:
-        return traversible_map(semantic, self.cfg.planner,
-                               self.collisions.mask[self._collision_view], self.visited,
-                               self._cell(pose))
+        """``traversible_map`` of the window, from the cached category summary."""
+        pc = self.cfg.planner
+        thr = pc.obstacle_threshold
+        data = semantic.data
+        objects = self._objmax[self._collision_view] > thr
+        obstacle = data[OBSTACLE_CHANNEL] > thr
+        free = data[FREE_CHANNEL] > thr
+        occupied = obstacle | objects if pc.objects_are_obstacles else obstacle
+        known = free | obstacle | objects
+        grid = traversible_from_occupancy(occupied, known, pc,
+                                          self.collisions.mask[self._collision_view],
+                                          self.visited, self._cell(pose),
+                                          self.geometry.resolution_m, free=free)
+        grid.walls = obstacle & ~objects
+        return grid
 
     def _target_mask(self, semantic: SemanticMap) -> np.ndarray:
         seen = semantic.category(self.target) > self.cfg.policy.target_threshold

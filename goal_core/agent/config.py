@@ -72,6 +72,8 @@ class ExplorationConfig:
         gain_per_m: utility per metre of frontier segment length (explore_lite gain_scale).
         cost_per_m: utility lost per metre of geodesic distance (explore_lite
             potential_scale, in metres here); utility = gain * length - cost * distance.
+        stick_bonus / stick_radius_m: a frontier segment within ``stick_radius_m`` of the
+            previous waypoint gets this much extra utility (hysteresis against dithering).
         no_progress_steps / no_progress_min_m: a waypoint whose geodesic distance has not
             dropped by ``no_progress_min_m`` for this many steps is abandoned and
             blacklisted (explore_lite's progress timeout), for every policy.
@@ -85,6 +87,8 @@ class ExplorationConfig:
     min_segment_m: float = 0.5
     gain_per_m: float = 1.0
     cost_per_m: float = 0.5
+    stick_bonus: float = 2.0
+    stick_radius_m: float = 1.5
     no_progress_steps: int = 30
     no_progress_min_m: float = 0.25
     blacklist_radius_m: float = 1.0

@@ -62,10 +62,10 @@ class LabelMapper:
         if obs.depth_m is None or obs.labels is None or obs.T_map_optical is None:
             raise ValueError('LabelMapper needs depth_m, labels and T_map_optical')
         t0 = time.perf_counter()
-        project_labels(self.semantic, obs.depth_m, obs.labels, obs.T_map_optical,
-                       self._ray_grid(obs.depth_m.shape), self.cfg, len(self.categories),
-                       self.detector)
-        return MapUpdate(self.semantic, {'mapping': time.perf_counter() - t0})
+        box = project_labels(self.semantic, obs.depth_m, obs.labels, obs.T_map_optical,
+                             self._ray_grid(obs.depth_m.shape), self.cfg, len(self.categories),
+                             self.detector)
+        return MapUpdate(self.semantic, {'mapping': time.perf_counter() - t0}, changed=box)
 
     def _ray_grid(self, shape):
         """(x/z, y/z, row index, col index) of the sampled pixels, cached per image size."""
@@ -79,11 +79,12 @@ class LabelMapper:
 
 def project_labels(semantic: SemanticMap, depth_m: np.ndarray, labels: np.ndarray,
                    T_map_optical: np.ndarray, rays, cfg: LabelMapperConfig,
-                   n_categories: int, detector: Optional[ObjectDetector] = None) -> None:
+                   n_categories: int, detector: Optional[ObjectDetector] = None):
     """Fuse one labelled depth image into ``semantic`` in place.
 
     Object cells go through ``detector`` (``goal_core.agent.detection``: height band and
-    minimum voxels per cell); without one, every object point marks its cell."""
+    minimum voxels per cell); without one, every object point marks its cell. Returns the
+    (r0, r1, c0, c1) box of cells the image reached."""
     xr, yr, v, u = rays
     d = depth_m[v, u].astype(np.float64)
     lab = labels[v, u].astype(np.int64)
@@ -94,6 +95,8 @@ def project_labels(semantic: SemanticMap, depth_m: np.ndarray, labels: np.ndarra
     rows, cols = semantic.geometry.world_to_cell(world[:, 0], world[:, 1])
     inside = semantic.geometry.contains(rows, cols)
     rows, cols, z, lab = rows[inside], cols[inside], world[inside, 2], lab[inside]
+    box = ((int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1)
+           if rows.size else (0, 0, 0, 0))
     data = semantic.data
     wall, floor = n_categories, n_categories + 1
     is_floor = (lab == floor) & (z <= cfg.floor_max_z_m)
@@ -103,7 +106,8 @@ def project_labels(semantic: SemanticMap, depth_m: np.ndarray, labels: np.ndarra
     obj = lab < wall
     if detector is None:
         data[FIRST_CATEGORY_CHANNEL + lab[obj], rows[obj], cols[obj]] = 1.0
-        return
+        return box
     newly = detector.update(lab[obj], rows[obj], cols[obj], z[obj])
     if newly.size:
         data[FIRST_CATEGORY_CHANNEL:].reshape(-1)[newly] = 1.0
+    return box

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, Optional, Protocol
+from typing import Dict, Optional, Protocol, Tuple
 
 import numpy as np
 
@@ -37,10 +37,15 @@ class Observation:
 
 @dataclass
 class MapUpdate:
-    """A mapper's result: the current map and seconds spent per stage."""
+    """A mapper's result: the current map and seconds spent per stage.
+
+    ``changed``: (r0, r1, c0, c1) box holding every cell this update changed, if the
+    mapper knows it (None = anything may have changed); lets the agent refresh its
+    per-cell summaries locally."""
 
     semantic: SemanticMap
     timings: Dict[str, float] = field(default_factory=dict)
+    changed: Optional[Tuple[int, int, int, int]] = None
 
 
 class Mapper(Protocol):
@@ -68,18 +73,19 @@ class EvidenceMapper:
         it (e.g. ``goal_core.eval.visibility.visible_window``); cells outside are dropped."""
         if obs.visible is None:
             raise ValueError('EvidenceMapper needs Observation.visible')
-        fuse_aligned(self.semantic, obs.visible)
-        return MapUpdate(self.semantic, {})
+        box = fuse_aligned(self.semantic, obs.visible)
+        return MapUpdate(self.semantic, {}, changed=box)
 
 
-def fuse_aligned(dst: SemanticMap, src: SemanticMap) -> None:
-    """Element-wise max of ``src`` into ``dst`` where their cell grids overlap (in place).
+def fuse_aligned(dst: SemanticMap, src: SemanticMap) -> Tuple[int, int, int, int]:
+    """Element-wise max of ``src`` into ``dst`` where their cell grids overlap (in place);
+    returns the (r0, r1, c0, c1) box of ``dst`` that was touched (empty if none).
 
     The grids must have the same resolution and origins a whole number of cells apart."""
     g, s = dst.geometry, src.geometry
     if g == s:
         np.maximum(dst.data, src.data, out=dst.data)
-        return
+        return (0, g.height, 0, g.width)
     if abs(g.resolution_m - s.resolution_m) > 1e-9:
         raise ValueError(f'cannot fuse a {s.resolution_m} m grid into a {g.resolution_m} m grid')
     dc = (s.origin_xy_m[0] - g.origin_xy_m[0]) / g.resolution_m
@@ -91,6 +97,7 @@ def fuse_aligned(dst: SemanticMap, src: SemanticMap) -> None:
     r0, c0 = max(r_off, 0), max(c_off, 0)
     r1, c1 = min(r_off + s.height, g.height), min(c_off + s.width, g.width)
     if r0 >= r1 or c0 >= c1:
-        return
+        return (0, 0, 0, 0)
     view = dst.data[:, r0:r1, c0:c1]
     np.maximum(view, src.data[:, r0 - r_off:r1 - r_off, c0 - c_off:c1 - c_off], out=view)
+    return (r0, r1, c0, c1)

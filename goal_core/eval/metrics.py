@@ -106,3 +106,57 @@ def timing_breakdown(records: Sequence[EpisodeRecord]) -> Dict[str, float]:
         for k, v in r.timings_s.items():
             total[k] = total.get(k, 0.0) + v
     return {k: v / steps for k, v in sorted(total.items())} if steps else {}
+
+
+def success_within(records: Sequence[EpisodeRecord], k: int) -> float:
+    """Fraction of episodes that succeeded using at most ``k`` actions (the stop included)."""
+    if not records:
+        return math.nan
+    return float(np.mean([r.success and r.steps <= k for r in records]))
+
+
+def first_sighting(records: Sequence[EpisodeRecord]) -> Tuple[float, float]:
+    """(median step of the first target sighting over episodes where it happened, fraction
+    of episodes where the target was ever seen)."""
+    if not records:
+        return math.nan, math.nan
+    seen = [r.first_seen_step for r in records if r.first_seen_step is not None]
+    med = float(np.median(seen)) if seen else math.nan
+    return med, len(seen) / len(records)
+
+
+def paired_difference(a: Sequence[float], b: Sequence[float], n_boot: int = 2000,
+                      seed: int = 0, level: float = 0.95) -> Estimate:
+    """Mean of ``a - b`` over paired episodes with a paired percentile-bootstrap CI
+    (episodes are resampled together, so the pairing's correlation is kept)."""
+    a = np.asarray(list(a), dtype=np.float64)
+    b = np.asarray(list(b), dtype=np.float64)
+    if a.shape != b.shape:
+        raise ValueError(f'paired samples differ in length: {a.size} vs {b.size}')
+    return bootstrap_ci(a - b, n_boot, seed, level)
+
+
+def per_episode(records: Sequence[EpisodeRecord], metric: str) -> List[float]:
+    """One value per record: 'sr', 'spl', 'dts' or 'sr@K' (success within K steps)."""
+    if metric == 'sr':
+        return [float(r.success) for r in records]
+    if metric == 'spl':
+        return [spl_term(r.success, r.geodesic_m, r.path_length_m) for r in records]
+    if metric == 'dts':
+        return [_finite_dts(r) for r in records]
+    if metric.startswith('sr@'):
+        k = int(metric[3:])
+        return [float(r.success and r.steps <= k) for r in records]
+    raise ValueError(f'unknown metric {metric!r}')
+
+
+def paired_vs(records: Sequence[EpisodeRecord], baseline: Sequence[EpisodeRecord],
+              metric: str, n_boot: int = 2000) -> Estimate:
+    """``metric`` of ``records`` minus ``baseline`` on the episodes both have (by id)."""
+    base = {r.episode_id: r for r in baseline}
+    pairs = [(r, base[r.episode_id]) for r in records if r.episode_id in base]
+    if not pairs:
+        return Estimate(math.nan, math.nan, math.nan)
+    a = per_episode([p[0] for p in pairs], metric)
+    b = per_episode([p[1] for p in pairs], metric)
+    return paired_difference(a, b, n_boot)

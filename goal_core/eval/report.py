@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Dict, List, Sequence
 
 from goal_core.atomic import atomic_write_json, atomic_write_text
-from goal_core.eval.metrics import summarize, timing_breakdown
+from goal_core.eval.metrics import (first_sighting, paired_vs, success_within, summarize,
+                                    timing_breakdown)
 from goal_core.eval.records import EpisodeRecord
 
 logger = logging.getLogger(__name__)
@@ -43,8 +44,69 @@ def speed_table(by_policy: Dict[str, Sequence[EpisodeRecord]]) -> str:
     return '\n'.join(lines) + '\n'
 
 
+K_STEPS = (100, 200, 300, 500)
+DISTANCE_BINS_M = (1.0, 3.0, 5.0, 10.0, 20.0, 30.0)
+
+
+def headline_table(by_policy: Dict[str, Sequence[EpisodeRecord]], n_boot: int = 2000,
+                   k_steps=K_STEPS) -> str:
+    """Markdown: SR, SPL, DTS (95% CIs), success within k steps, first sighting."""
+    ks = ' | '.join(f'SR@{k} %' for k in k_steps)
+    lines = [f'| policy | episodes | SR % [95% CI] | SPL % [95% CI] | DTS m [95% CI] | {ks} | '
+             'first sighting (median step, seen %) | stopped % | crashed |',
+             '|---|---:|---|---|---|' + '---:|' * len(k_steps) + '---|---:|---:|']
+    for policy, recs in by_policy.items():
+        s = summarize(recs, n_boot)
+        within = ' | '.join(f'{100 * success_within(recs, k):.1f}' for k in k_steps)
+        med, frac = first_sighting(recs)
+        seen = f'{med:.0f}, {100 * frac:.0f}' if med == med else f'-, {100 * frac:.0f}'
+        stopped = 100.0 * sum(r.called_stop for r in recs) / max(len(recs), 1)
+        crashed = sum(r.error is not None for r in recs)
+        lines.append(f'| {policy} | {s.n} | {s.sr.fmt(100)} | {s.spl.fmt(100)} | '
+                     f'{s.dts.fmt(1, 2)} | {within} | {seen} | {stopped:.0f} | {crashed} |')
+    return '\n'.join(lines) + '\n'
+
+
+def paired_table(by_policy: Dict[str, Sequence[EpisodeRecord]], baseline: str = 'frontier',
+                 metrics=('sr', 'spl', 'sr@200'), n_boot: int = 2000) -> str:
+    """Markdown: each policy minus ``baseline`` on the same episodes, paired bootstrap 95%
+    CIs (percentage points; DTS in metres)."""
+    if baseline not in by_policy:
+        return f'(no {baseline} records: no paired differences)\n'
+    head = ' | '.join(f'{m.upper()} diff [95% CI]' for m in metrics)
+    lines = [f'| policy - {baseline} | pairs | {head} |', '|---|---:|' + '---|' * len(metrics)]
+    base = by_policy[baseline]
+    ids = {r.episode_id for r in base}
+    for policy, recs in by_policy.items():
+        if policy == baseline:
+            continue
+        n = sum(r.episode_id in ids for r in recs)
+        cells = []
+        for m in metrics:
+            est = paired_vs(recs, base, m, n_boot)
+            cells.append(est.fmt(1, 2) if m == 'dts' else est.fmt(100))
+        lines.append(f'| {policy} | {n} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def subset_table(by_policy: Dict[str, Sequence[EpisodeRecord]]) -> str:
+    """Markdown: SR / SPL on episodes whose target is / is not in view after a 360 deg turn
+    at the start (Habitat does not exclude those; they are reported apart)."""
+    from goal_core.eval.metrics import spl, success_rate
+    lines = ['| policy | SR % in view after turn (n) | SPL % | SR % not in view (n) | SPL % |',
+             '|---|---:|---:|---:|---:|']
+    for policy, recs in by_policy.items():
+        cells = []
+        for flag in (True, False):
+            sel = [r for r in recs if r.visible_after_turn is flag]
+            cells.append(f'{100 * success_rate(sel):.1f} ({len(sel)}) | {100 * spl(sel):.1f}'
+                         if sel else '- (0) | -')
+        lines.append(f'| {policy} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
 def difficulty_table(by_policy: Dict[str, Sequence[EpisodeRecord]],
-                     edges=(0.0, 3.0, 6.0, float('inf'))) -> str:
+                     edges=DISTANCE_BINS_M) -> str:
     """Markdown table: SR % per shortest-path-length bin (episode difficulty)."""
     names = [f'{a:g}-{b:g} m' if b != float('inf') else f'>= {a:g} m'
              for a, b in zip(edges[:-1], edges[1:])]

@@ -62,10 +62,10 @@ def visible_window(truth: SemanticMap, pose: Pose2D, cfg: VisibilityConfig = Vis
         h, w = r1 - r0, c1 - c0
     wgeo = MapGeometry(h, w, (geo.origin_xy_m[0] + c0 * geo.resolution_m,
                               geo.origin_xy_m[1] + r0 * geo.resolution_m), geo.resolution_m)
+    hit = np.zeros((h, w), bool)
+    hit[rows[seen] - r0, cols[seen] - c0] = True
     out = np.zeros((truth.data.shape[0], h, w), np.float32)
-    for mask in (seen_floor, seen_occ):
-        r, c = rows[mask], cols[mask]
-        out[:, r - r0, c - c0] = truth.data[:, r, c]
+    out[:, hit] = truth.data[:, r0:r0 + h, c0:c0 + w][:, hit]
     return SemanticMap(out, wgeo, truth.categories)
 
 

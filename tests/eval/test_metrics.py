@@ -63,3 +63,42 @@ def test_record_round_trip_with_infinite_distance(tmp_path):
     save_record(tmp_path, r)
     back = load_records(tmp_path)
     assert len(back) == 1 and back[0].episode_id == 'ep/1' and math.isinf(back[0].dts_m)
+
+
+def test_success_within_k_steps_and_first_sighting():
+    from goal_core.eval.metrics import first_sighting, success_within
+    recs = [rec('a', True, 4, 5, 0, steps=80), rec('b', True, 4, 5, 0, steps=250),
+            rec('c', False, 4, 5, 2, steps=500), rec('d', True, 4, 5, 0, steps=300)]
+    recs[0].first_seen_step, recs[1].first_seen_step, recs[3].first_seen_step = 60, 200, 100
+    assert success_within(recs, 100) == pytest.approx(0.25)
+    assert success_within(recs, 200) == pytest.approx(0.25)
+    assert success_within(recs, 300) == pytest.approx(0.75)
+    assert success_within(recs, 500) == pytest.approx(0.75)
+    assert first_sighting(recs) == (pytest.approx(100.0), pytest.approx(0.75))
+
+
+def test_paired_bootstrap_of_a_difference():
+    import numpy as np
+    from goal_core.eval.metrics import paired_difference, paired_vs
+    a = [1, 1, 0, 1, 1, 0, 1, 1]
+    b = [0, 1, 0, 1, 0, 0, 1, 1]
+    est = paired_difference(a, b, n_boot=4000)
+    assert est.value == pytest.approx(0.25)
+    assert 0.0 <= est.low < 0.25 < est.high <= 1.0   # a is never worse: no pair below 0
+    same = paired_difference(a, a)
+    assert same.value == same.low == same.high == 0.0
+    # Correlated pairs: the paired CI is narrower than the difference of marginal CIs.
+    rng = np.random.default_rng(0)
+    base = rng.random(300)
+    x, y = base + 0.05, base + 0.01 * rng.standard_normal(300)
+    paired = paired_difference(x, y)
+    mx, my = bootstrap_ci(x), bootstrap_ci(y)
+    assert paired.low > 0 and (paired.high - paired.low) < (mx.high - mx.low) / 3
+    assert my.high > mx.low  # the marginal intervals overlap
+    with pytest.raises(ValueError, match='length'):
+        paired_difference([1, 0], [1])
+    # paired_vs matches episodes by id and ignores unpaired ones.
+    ra = [rec('e1', True, 4, 4, 0), rec('e2', True, 4, 8, 0), rec('e3', True, 4, 4, 0)]
+    rb = [rec('e2', False, 4, 4, 1), rec('e1', True, 4, 4, 0)]
+    assert paired_vs(ra, rb, 'sr').value == pytest.approx(0.5)
+    assert paired_vs(ra, rb, 'spl').value == pytest.approx((0 + 0.5) / 2)

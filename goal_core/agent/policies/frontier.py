@@ -83,17 +83,27 @@ class FrontierPolicy:
         self.cfg = cfg
         self.explore = explore
         self._source = 'none'
+        self._last = None
 
     def reset(self, target: str) -> None:
         self._source = 'none'
+        self._last = None
 
     def propose(self, ctx: PolicyContext) -> Proposal:
         seg = find_segments(ctx, self.explore)
-        utility = self.explore.gain_per_m * seg.length_m - self.explore.cost_per_m * seg.distance_m
+        ex = self.explore
+        utility = ex.gain_per_m * seg.length_m - ex.cost_per_m * seg.distance_m
+        if self._last is not None and len(seg):
+            # Hysteresis: the segment next to the last waypoint keeps a bonus, so two
+            # similar segments far apart do not make the agent dither between them.
+            near = np.hypot(seg.targets[:, 0] - self._last[0], seg.targets[:, 1] - self._last[1])
+            res = ctx.semantic.geometry.resolution_m
+            utility = utility + np.where(near * res <= ex.stick_radius_m, ex.stick_bonus, 0.0)
         cell = pick_segment(seg, utility, self.cfg.frontier_min_distance_m)
         prop = Proposal(cell, 'frontier') if cell is not None else \
             random_reachable(ctx, source='frontier_random')
         self._source = prop.source
+        self._last = prop.cell
         return prop
 
     def is_stale(self, ctx: PolicyContext, cell: Cell) -> bool:
