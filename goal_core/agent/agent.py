@@ -316,8 +316,10 @@ class ObjectNavAgent:
     def _window_for(self, cell, initial: bool = False) -> Tuple[int, int, int, int]:
         """(r0, r1, c0, c1) of the active window once the agent is at full-map ``cell``."""
         g = self.full_geometry
-        reach = int(np.ceil((self.cfg.sensor_range_m + self.cfg.window_margin_m)
-                            / g.resolution_m))
+        margin = getattr(self.policy, 'window_margin_m', None)
+        margin = self.cfg.window_margin_m if margin is None else max(margin,
+                                                                     self.cfg.window_margin_m)
+        reach = int(np.ceil((self.cfg.sensor_range_m + margin) / g.resolution_m))
         r, c = int(cell[0]), int(cell[1])
         box = (r - reach, r + reach + 1, c - reach, c + reach + 1)
         if initial:

@@ -35,6 +35,8 @@ class EpisodeRecord:
             never).
         visible_at_stop: the target was in view from the final pose.
         euclidean_m / visible_after_turn: copied from the episode (subsets, ratio table).
+        cpu_s / wall_s: process CPU seconds and wall seconds of the whole episode loop
+            (CPU time is the load-independent speed figure on a shared machine).
     """
 
     episode_id: str
@@ -60,6 +62,8 @@ class EpisodeRecord:
     visible_at_stop: Optional[bool] = None
     euclidean_m: Optional[float] = None
     visible_after_turn: Optional[bool] = None
+    cpu_s: Optional[float] = None
+    wall_s: Optional[float] = None
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -31,16 +31,21 @@ def results_table(by_policy: Dict[str, Sequence[EpisodeRecord]], n_boot: int = 2
 
 
 def speed_table(by_policy: Dict[str, Sequence[EpisodeRecord]]) -> str:
-    """Markdown table: agent steps/s and milliseconds per step in each stage."""
-    head = '| policy | steps | steps/s | ' + ' | '.join(f'{s} ms' for s in STAGES) + ' |'
-    lines = [head, '|---|---:|---:|' + '---:|' * len(STAGES)]
+    """Markdown table: agent steps per wall second and per CPU second (the load-independent
+    figure on a shared machine), and wall milliseconds per step in each stage."""
+    head = ('| policy | steps | steps/s (wall) | steps/s (CPU) | ' +
+            ' | '.join(f'{s} ms' for s in STAGES) + ' |')
+    lines = [head, '|---|---:|---:|---:|' + '---:|' * len(STAGES)]
     for policy, recs in by_policy.items():
         per = timing_breakdown(recs)
         steps = sum(r.steps for r in recs)
         total = sum(per.values())
         rate = f'{1.0 / total:.1f}' if total > 0 else 'n/a'
+        timed = [r for r in recs if r.cpu_s]
+        cpu = sum(r.cpu_s for r in timed)
+        cpu_rate = f'{sum(r.steps for r in timed) / cpu:.1f}' if cpu > 0 else 'n/a'
         cells = ' | '.join(f'{1000 * per[s]:.1f}' if s in per else '-' for s in STAGES)
-        lines.append(f'| {policy} | {steps} | {rate} | {cells} |')
+        lines.append(f'| {policy} | {steps} | {rate} | {cpu_rate} | {cells} |')
     return '\n'.join(lines) + '\n'
 
 

@@ -98,6 +98,7 @@ def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cf
 
     ``on_step(step, obs, action, agent)`` is called after every decision (recordings).
     """
+    cpu0, wall0 = time.process_time(), time.perf_counter()
     sim = make_sim(world, cfg)
     sim.reset(episode.start)
     geometry = agent_map_geometry(episode.start, cfg.map_size_m, world.gt.geometry)
@@ -143,7 +144,8 @@ def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cf
         trajectory=traj if cfg.record_trajectory else [], waypoints=waypoints,
         scene=world.spec, first_seen_step=agent.stats.first_seen_step,
         visible_at_stop=check.visible, euclidean_m=float(eu) if math.isfinite(eu) else None,
-        visible_after_turn=episode.visible_after_turn)
+        visible_after_turn=episode.visible_after_turn,
+        cpu_s=round(time.process_time() - cpu0, 3), wall_s=round(time.perf_counter() - wall0, 3))
 
 
 def _episode_seed(episode: Episode) -> int:

@@ -26,6 +26,10 @@ logger = logging.getLogger(__name__)
 
 # Ties in the target probability are broken toward the agent: score = p - TIE_PER_M * d.
 TIE_PER_M = 1e-4
+# Imagination may place the target this far beyond sensor range of any pose so far (the
+# agent's active window grows by it): 5 m + 7 m = 12 m, the half-side of the official GOAL
+# 480 x 480 local map at 5 cm.
+IMAGINATION_MARGIN_M = 7.0
 
 
 class ImaginationPolicy:
@@ -38,6 +42,7 @@ class ImaginationPolicy:
         self.name = name
         self.cfg = cfg
         self.explore = explore
+        self.window_margin_m = IMAGINATION_MARGIN_M
         self._last_source = 'none'
         self._memo = None
 

@@ -32,10 +32,33 @@ class OracleImaginer:
         data = resample_to(self.truth, partial)
         imagined = SemanticMap(data, partial.geometry, partial.categories)
         prob = imagined.category(target).copy()
+        if prob.max() <= 0:
+            prob = self._beacon(partial, target, prob)
         cell = None
         if prob.max() > 0:
             cell = tuple(int(v) for v in np.unravel_index(int(np.argmax(prob)), prob.shape))
         return OracleImagination(imagined, prob, cell, prob.max() > 0)
+
+
+    def _beacon(self, partial: SemanticMap, target: str, prob: np.ndarray) -> np.ndarray:
+        """No target inside the agent's map yet: mark the map cell nearest (straight line)
+        to the nearest true instance, so the oracle heads for it."""
+        cells = self.truth.category(target) > 0.5
+        if not cells.any():
+            return prob
+        rr, cc = np.nonzero(cells)
+        tx, ty = self.truth.geometry.cell_to_world(rr, cc)
+        g = partial.geometry
+        x0, x1, y0, y1 = g.extent_m
+        cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+        k = int(np.argmin((tx - cx) ** 2 + (ty - cy) ** 2))
+        half = g.resolution_m / 2.0
+        px = float(np.clip(tx[k], x0 + half, x1 - half))
+        py = float(np.clip(ty[k], y0 + half, y1 - half))
+        r, c = (int(v) for v in g.world_to_cell(px, py))
+        out = prob.copy()
+        out[r, c] = 1.0
+        return out
 
 
 def resample_to(source: SemanticMap, like: SemanticMap) -> np.ndarray:
