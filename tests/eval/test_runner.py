@@ -105,3 +105,31 @@ def test_run_episodes_saves_each_record_and_resumes(tmp_path, monkeypatch):
     assert saved['policy'] == 'frontier' and saved['success'] is True
     again = run_episodes(jobs, tmp_path, CFG, ObjectNavConfig(), workers=1)
     assert again == []  # nothing left to do
+
+
+def test_the_agent_map_is_centred_on_the_start_and_knows_nothing_of_the_house():
+    from goal_core.eval.runner import agent_map_geometry
+    world = two_rooms()
+    start = Pose2D(1.0, 1.0, 0.0)
+    geo = agent_map_geometry(start, 48.0, world.gt.geometry)
+    assert geo.shape == (960, 960)
+    r, c = geo.world_to_cell(start.x, start.y)
+    assert (int(r), int(c)) == (480, 480)
+    # Cells line up with the simulator's raster (an integer offset) ...
+    dx = (geo.origin_xy_m[0] - world.gt.geometry.origin_xy_m[0]) / geo.resolution_m
+    assert abs(dx - round(dx)) < 1e-9
+    # ... and the map reaches far beyond the 8 x 3 m house on every side.
+    x0, x1, y0, y1 = geo.extent_m
+    assert x0 < -20 and x1 > 24 and y0 < -20 and y1 > 24
+
+
+def test_random_goals_are_not_confined_to_the_true_house():
+    world = two_rooms()
+    agent = ObjectNavAgent(build_policy('random'), EvidenceMapper())
+    r = run_episode(world, episode(world), agent, EvalConfig(mode='gt2d', max_steps=60), 'random')
+    ox, oy = agent.full_geometry.origin_xy_m
+    res = agent.full_geometry.resolution_m
+    xs = [ox + (w[2] + 0.5) * res for w in r.waypoints]
+    ys = [oy + (w[1] + 0.5) * res for w in r.waypoints]
+    outside = [not (0 <= x <= 8 and 0 <= y <= 3) for x, y in zip(xs, ys)]
+    assert r.waypoints and any(outside)   # it does not know where the house ends
