@@ -259,6 +259,66 @@ def _program_v3(rng, areas: List[float]) -> List[str]:
     return kinds
 
 
+def _hops(n: int, edges) -> np.ndarray:
+    """(n, n) fewest shared-wall steps between rooms (n + 1 where unreachable)."""
+    nbrs = [[] for _ in range(n)]
+    for e in edges:
+        nbrs[e.a].append(e.b)
+        nbrs[e.b].append(e.a)
+    out = np.full((n, n), n + 1, dtype=np.int32)
+    for s0 in range(n):
+        out[s0, s0] = 0
+        frontier, d = [s0], 0
+        while frontier:
+            d += 1
+            nxt = []
+            for u in frontier:
+                for q in nbrs[u]:
+                    if out[s0, q] > d:
+                        out[s0, q] = d
+                        nxt.append(q)
+            frontier = nxt
+    return out
+
+
+PUBLIC_KINDS = ('living_room', 'kitchen', 'dining_room')
+PRIVATE_KINDS = ('bedroom', 'bathroom', 'closet')
+
+
+def _zoning_cost(hops: np.ndarray, weight: float = 0.5):
+    """Soft zoning for the room typing: the living room, kitchen and dining room close
+    together (a day zone), every bathroom near a bedroom, bedrooms near each other (a
+    night zone). Counted in shared-wall steps beyond the first."""
+    rows = hops.tolist()     # plain ints: this runs a few hundred times per house
+
+    def cost(kinds: List[str]) -> float:
+        public, beds, baths = [], [], []
+        seen = set()
+        for i, k in enumerate(kinds):
+            if k in PUBLIC_KINDS and k not in seen:
+                seen.add(k)
+                public.append(i)
+            elif k == 'bedroom':
+                beds.append(i)
+            elif k == 'bathroom':
+                baths.append(i)
+        c = 0.0
+        for a in range(len(public)):
+            ra = rows[public[a]]
+            for b in public[a + 1:]:
+                c += max(0, ra[b] - 1)
+        if beds:
+            for i in baths:
+                r = rows[i]
+                c += 0.5 * max(0, min(r[j] for j in beds) - 2)
+            if len(beds) > 1:
+                for i in beds:
+                    r = rows[i]
+                    c += 0.5 * max(0, min(r[j] for j in beds if j != i) - 2)
+        return weight * c
+    return cost
+
+
 def plan_wings_layout(rng: np.random.Generator, cfg: HouseConfig) -> Layout:
     """Draw a version-3 plan (module docstring); retries until the rules hold."""
     for attempt in range(cfg.max_layout_attempts):
@@ -276,6 +336,8 @@ def plan_wings_layout(rng: np.random.Generator, cfg: HouseConfig) -> Layout:
                 continue
         n_free = _room_count(rng, sum(_area(b) for b in plan.blocks), len(plan.corridors), cfg)
         rects = plan.corridors + _fill_blocks(rng, plan.blocks, n_free, cfg)
+        if not cfg.rooms_range[0] <= len(rects) <= cfg.rooms_range[1]:
+            continue    # more blocks than rooms allowed (or blocks too small to cut)
         ox, oy = min(r[0] for r in rects), min(r[1] for r in rects)
         rects = [(round(r[0] - ox, 6), round(r[1] - oy, 6), round(r[2] - ox, 6),
                   round(r[3] - oy, 6)) for r in rects]
@@ -283,7 +345,8 @@ def plan_wings_layout(rng: np.random.Generator, cfg: HouseConfig) -> Layout:
         edges = _edges(rects, cfg)
         if not _connected(len(rects), edges, set(range(len(rects)))):
             continue
-        kinds = _assign_kinds(rng, rects, corridors, edges, program=_program_v3)
+        kinds = _assign_kinds(rng, rects, corridors, edges, program=_program_v3,
+                              extra_cost=_zoning_cost(_hops(len(rects), edges)))
         if kinds is None:
             continue
         rooms = [Room(i, k, *r) for i, (k, r) in enumerate(zip(kinds, rects))]

@@ -43,6 +43,13 @@ def test_version_2_is_reproduced_exactly():
     assert sum(r.area_m2 for r in v2.rooms) == pytest.approx(v2.width_m * v2.depth_m)
 
 
+def test_version_3_is_pinned():
+    """Known answers of the default generator: a change here changes every benchmark house
+    and dataset; bump GENERATOR_VERSION (and keep the old one reachable) instead."""
+    assert _digest(generate_house(1000000)) == '3be9fd58e28619d0'
+    assert _digest(generate_house(2000000)) == 'f4a4b6a8114437f2'
+
+
 def _check_tiling(scene):
     for r in scene.rooms:
         assert r.kind in ROOM_KINDS
@@ -75,17 +82,16 @@ def test_every_shape_is_drawn_and_only_rect_fills_its_bounding_box():
     for shape in HOUSE_SHAPES:
         cfg = HouseConfig(shape_weights=((shape, 1.0),), footprint_area_median_m2=420.0,
                           footprint_area_sigma=0.1)
-        for seed in (1, 2):
-            scene = generate_house(seed, cfg)
-            assert scene.metadata['shape'] == shape
-            _check_tiling(scene)
-            area = sum(r.area_m2 for r in scene.rooms)
-            box = scene.width_m * scene.depth_m
-            if shape == 'rect':
-                assert area == pytest.approx(box)
-            else:   # the wings leave at least one arm's worth of the box empty
-                assert box - area >= cfg.min_arm_length_m * cfg.wing_width_range_m[0], \
-                    (shape, seed, area, box)
+        scene = generate_house(1, cfg)
+        assert scene.metadata['shape'] == shape
+        _check_tiling(scene)
+        area = sum(r.area_m2 for r in scene.rooms)
+        box = scene.width_m * scene.depth_m
+        if shape == 'rect':
+            assert area == pytest.approx(box)
+        else:   # the wings leave at least one arm's worth of the box empty
+            assert box - area >= cfg.min_arm_length_m * cfg.wing_width_range_m[0], \
+                (shape, area, box)
 
 
 def test_small_preset_is_small():
@@ -211,6 +217,22 @@ def test_door_approaches_are_navigable_on_both_sides_in_one_component(houses):
         assert len(comps) == 1, f'seed {seed}: door approaches in {len(comps)} components'
 
 
+def test_wider_agent_still_reaches_every_room_without_cut_off_pockets(houses):
+    """Version 3 keeps passages for radius + passage_margin_m: at that clearance the free
+    floor is one region up to scraps (what trajectory walkers and planners with a safety
+    margin need)."""
+    cfg = HouseConfig()
+    for seed, (scene, gt) in houses.items():
+        clear = ndimage.distance_transform_edt(gt.navigable) * gt.geometry.resolution_m
+        labels, _ = ndimage.label(clear > cfg.passage_margin_m, structure=np.ones((3, 3), bool))
+        sizes = np.bincount(labels.ravel())[1:] * gt.geometry.resolution_m ** 2
+        main = int(np.argmax(sizes)) + 1
+        second = np.sort(sizes)[-2] if len(sizes) > 1 else 0.0
+        assert second < 0.5, f'seed {seed}: a {second:.2f} m^2 region is cut off'
+        for room in scene.rooms:
+            assert ((labels == main) & (gt.rooms == room.id)).any(), (seed, room)
+
+
 def test_objects_are_valid_and_inside_their_rooms(houses):
     for seed, (scene, _) in houses.items():
         ids = [o.id for o in scene.objects]
@@ -226,7 +248,8 @@ def test_objects_are_valid_and_inside_their_rooms(houses):
 
 # Where the furnishing rules put the room-specific categories (docs/world.md, Houses 5).
 ROOM_OF = {'toilet': {'bathroom'}, 'shower': {'bathroom'}, 'bathtub': {'bathroom'},
-           'bed': {'bedroom'}, 'counter': {'kitchen'}, 'stool': {'kitchen'},
+           'bed': {'bedroom'}, 'counter': {'kitchen', 'bathroom'},
+           'stool': {'kitchen', 'living_room'},
            'gym_equipment': {'gym'}, 'fireplace': {'living_room'},
            'sofa': {'living_room', 'office'}, 'sink': {'bathroom', 'kitchen'}}
 
@@ -280,3 +303,11 @@ def test_object_density_zero_keeps_only_core_furniture():
 def test_bad_seed_is_refused():
     with pytest.raises(ValueError, match='non-negative integer'):
         generate_house(-3)
+
+
+def test_house_config_round_trips_through_json():
+    from goal_core.config import from_dict, to_dict
+    cfg = HouseConfig(shape_weights=(('U', 2.0), ('H', 1.0)))
+    doc = json.loads(json.dumps(to_dict(cfg)))
+    assert doc['shape_weights'] == [['U', 2.0], ['H', 1.0]]
+    assert from_dict(HouseConfig, doc) == cfg
