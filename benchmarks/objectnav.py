@@ -181,8 +181,8 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
         '\n## SR by geodesic distance to the nearest view point\n\n' + \
         difficulty_table(by_policy) + \
         '\n## Target in view after a 360 deg turn at the start (reported apart)\n\n' + \
-        subset_table(by_policy) + '\n## Loop speed (ms per agent step)\n\n' + \
-        speed_table(by_policy)
+        subset_table(by_policy) + '\n## Loop speed (per agent step; stage ms are CPU estimates, see the note)\n\n' + \
+        speed_table(by_policy) + SPEED_NOTE
     text += '\n' + sanity(by_policy) + verdict(by_policy)
     if args.figures > 0 and common:
         from goal_core.eval.report import _figures
@@ -196,6 +196,13 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     atomic_write_text(out, text)
     atomic_write_text(run_dir / f'summary{suffix}.md', text)
     return text + f'\n(written to {out})\n'
+
+
+SPEED_NOTE = ('\nThe machine is shared (load average 10-16 on 2 cores during these runs), so '
+              'wall-clock rates are several times lower than the code\'s own speed. '
+              'steps/s (CPU) = agent steps per process CPU second (one thread, the '
+              'load-independent figure); stage columns = wall ms per step x the episode\'s '
+              'CPU/wall ratio. Targets: >= 25 steps/s in gt2d, >= 12 in gt.\n')
 
 
 def sanity(by_policy) -> str:

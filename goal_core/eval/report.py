@@ -31,22 +31,36 @@ def results_table(by_policy: Dict[str, Sequence[EpisodeRecord]], n_boot: int = 2
 
 
 def speed_table(by_policy: Dict[str, Sequence[EpisodeRecord]]) -> str:
-    """Markdown table: agent steps per wall second and per CPU second (the load-independent
-    figure on a shared machine), and wall milliseconds per step in each stage."""
+    """Markdown table: agent steps per wall second and per CPU second, and milliseconds per
+    step in each stage. On a shared machine wall time is inflated by the load: the stage
+    columns are wall milliseconds scaled by each episode's CPU/wall ratio (an estimate of
+    the CPU each stage used), and steps/s (CPU) is steps over process CPU seconds."""
     head = ('| policy | steps | steps/s (wall) | steps/s (CPU) | ' +
             ' | '.join(f'{s} ms' for s in STAGES) + ' |')
     lines = [head, '|---|---:|---:|---:|' + '---:|' * len(STAGES)]
     for policy, recs in by_policy.items():
-        per = timing_breakdown(recs)
         steps = sum(r.steps for r in recs)
-        total = sum(per.values())
+        wall = timing_breakdown(recs)
+        total = sum(wall.values())
         rate = f'{1.0 / total:.1f}' if total > 0 else 'n/a'
-        timed = [r for r in recs if r.cpu_s]
+        timed = [r for r in recs if r.cpu_s and r.wall_s]
         cpu = sum(r.cpu_s for r in timed)
         cpu_rate = f'{sum(r.steps for r in timed) / cpu:.1f}' if cpu > 0 else 'n/a'
+        per = _cpu_scaled_stages(timed) if timed else wall
         cells = ' | '.join(f'{1000 * per[s]:.1f}' if s in per else '-' for s in STAGES)
         lines.append(f'| {policy} | {steps} | {rate} | {cpu_rate} | {cells} |')
     return '\n'.join(lines) + '\n'
+
+
+def _cpu_scaled_stages(records: Sequence[EpisodeRecord]) -> Dict[str, float]:
+    """Seconds per step per stage, each episode's stage times scaled by its CPU/wall."""
+    steps = sum(max(r.steps, 0) for r in records)
+    total: Dict[str, float] = {}
+    for r in records:
+        scale = min(1.0, r.cpu_s / r.wall_s)
+        for k, v in r.timings_s.items():
+            total[k] = total.get(k, 0.0) + v * scale
+    return {k: v / steps for k, v in sorted(total.items())} if steps else {}
 
 
 K_STEPS = (100, 200, 300, 500)
