@@ -44,11 +44,14 @@ def register(subparsers) -> None:
                    help='gt: rendered depth + true labels; learned: RGB-D + learned '
                         'segmentation; gt2d: 2-D visibility on the true map (no rendering)')
     p.add_argument('--max-steps', type=int, default=500)
+    p.add_argument('--map-size-m', type=float, default=48.0,
+                   help="side of the agent's square map, centred on the start pose")
     p.add_argument('--workers', type=int, default=1, help='episodes run in parallel')
     p.add_argument('--checkpoint', help='imagination weights for a learned policy')
     p.add_argument('--confidence-threshold', type=float,
                    help="imagination is confident when the chosen cell's probability reaches "
-                        "this (default: the imaginer's own flag); tune it on --split val")
+                        "this (default: the imaginer's calibrated threshold); tune it on "
+                        "--split val")
     p.add_argument('--n-steps', type=int, help="Euler steps per imagination (default: the "
                    "imaginer's own)")
     p.add_argument('--out', type=Path, help='output folder (default runs/eval/<policy>_<mode>)')
@@ -76,12 +79,13 @@ def run(args) -> int:
         print('--rerun-recording needs --episode-id', file=sys.stderr)
         return 2
     cfg = EvalConfig(mode=args.mode, max_steps=args.max_steps,
-                     episodes_per_scene=args.episodes_per_scene)
+                     episodes_per_scene=args.episodes_per_scene, map_size_m=args.map_size_m)
     out = args.out or Path('runs') / 'eval' / f'{args.policy}_{args.mode}'
     try:
         jobs = _single_seed_job(args) or episode_jobs(out, args.policy, args.episodes, seeds=args.seeds,
                             scenes=args.scenes, split=args.split,
-                            per_scene=args.episodes_per_scene, save_maps=args.figures)
+                            per_scene=args.episodes_per_scene, save_maps=args.figures,
+                            map_size_m=args.map_size_m)
     except (EpisodeSetError, ValueError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
@@ -115,7 +119,7 @@ def _single_seed_job(args):
     if args.seeds is not None and seed not in args.seeds:
         return None
     check_split([seed], args.split)
-    eps = episodes_for(str(seed), k + 1)
+    eps = episodes_for(str(seed), k + 1, map_size_m=args.map_size_m)
     return [EpisodeJob(str(seed), eps[k], args.policy)] if len(eps) > k else None
 
 
