@@ -102,6 +102,9 @@ class ObjectDetector:
         z = np.clip(z.astype(np.int64), 0, self._levels - 1)
         cell = (cat * self.shape[0] + r) * self.shape[1] + c
         keys = np.unique(cell * self._levels + z)
+        # Cells that already passed the point rule need no more voxels: skip their keys, so
+        # the voxel set stays small over a long episode (same result).
+        keys = keys[self.counts.reshape(-1)[keys // self._levels] < cfg.min_points_per_cell]
         if self._seen.size:
             pos = np.searchsorted(self._seen, keys)
             pos = np.minimum(pos, self._seen.size - 1)
