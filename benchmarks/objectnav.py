@@ -32,7 +32,7 @@ from goal_core.eval.config import EvalConfig  # noqa: E402
 from goal_core.eval.episodes_io import episode_jobs  # noqa: E402
 from goal_core.eval.records import load_records  # noqa: E402
 from goal_core.eval.report import difficulty_table, headline_table, speed_table  # noqa: E402
-from goal_core.eval.runner import EpisodeJob, run_episodes  # noqa: E402
+from goal_core.eval.runner import EpisodeJob, episode_key, run_episodes  # noqa: E402
 
 DEFAULT_POLICIES = 'random,frontier,prior_only,goal_no_llm,independent_coupling,goal,oracle'
 
@@ -119,6 +119,9 @@ def main(argv=None) -> int:
         per_policy[q] = [EpisodeJob(j.spec, j.episode, q, j.save_maps, str(run_dir / q))
                          for j in jobs]
     episode_ids = {j.episode.episode_id for jobs in per_policy.values() for j in jobs}
+    unique = {j.episode.episode_id: j for jobs in per_policy.values() for j in jobs}
+    args.episode_list = [j.episode for j in unique.values()]
+    args.episode_keys = [episode_key(j.spec, j.episode) for j in unique.values()]
     if not args.report_only:
         cfg = EvalConfig(mode=args.mode, max_steps=args.max_steps, map_size_m=args.map_size_m)
         deadline = time.time() + 60 * args.budget_min if args.budget_min else None
@@ -157,9 +160,11 @@ def completion(run_dir: Path, policies, episode_ids) -> str:
 
 
 def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
-    from goal_core.eval.report import paired_table, subset_table
+    from goal_core.eval.report import episode_table, paired_table, subset_table
+    keys = {e.episode_id: k for e, k in zip(args.episode_list, args.episode_keys)}
     records = {q: {r.episode_id: r for r in load_records(run_dir / q)
-                   if r.episode_id in episode_ids} for q in policies}
+                   if r.episode_id in keys and r.episode_key in (None, keys[r.episode_id])}
+               for q in policies}
     common = set.intersection(*(set(v) for v in records.values())) if records else set()
     by_policy = {q: [records[q][e] for e in sorted(common)] for q in policies}
     n_set = args.limit or args.episodes
@@ -178,6 +183,8 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     text = head + '\n' + headline_table(by_policy) + \
         '\n## Paired differences to frontier (same episodes, paired bootstrap 95% CI, points)\n\n' + \
         paired_table(by_policy, 'frontier') + \
+        '\n## Episode set (all episodes of this run, Habitat rules)\n\n' + \
+        episode_table(args.episode_list) + \
         '\n## SR by geodesic distance to the nearest view point\n\n' + \
         difficulty_table(by_policy) + \
         '\n## Target in view after a 360 deg turn at the start (reported apart)\n\n' + \

@@ -108,6 +108,27 @@ def paired_table(by_policy: Dict[str, Sequence[EpisodeRecord]], baseline: str = 
     return '\n'.join(lines) + '\n'
 
 
+def episode_table(episodes, edges=DISTANCE_BINS_M) -> str:
+    """Markdown: the episode set by geodesic-distance bin (count, median geodesic/euclidean
+    ratio, target in view after a turn)."""
+    import numpy as np
+    lines = ['| geodesic bin | episodes | median geodesic/euclidean | in view after turn |',
+             '|---|---:|---:|---:|']
+    for a, b in zip(edges[:-1], edges[1:]):
+        sel = [e for e in episodes if a <= e.geodesic_m < b or (b == edges[-1] and
+                                                                  e.geodesic_m == b)]
+        ratios = [e.geodesic_m / e.euclidean_m for e in sel
+                  if e.euclidean_m == e.euclidean_m and e.euclidean_m > 0]
+        med = f'{np.median(ratios):.2f}' if ratios else '-'
+        turn = sum(bool(e.visible_after_turn) for e in sel)
+        lines.append(f'| {a:g}-{b:g} m | {len(sel)} | {med} | {turn} |')
+    geo = [e.geodesic_m for e in episodes]
+    lines.append(f'| all | {len(episodes)} | median geodesic {np.median(geo):.1f} m | '
+                 f'{sum(bool(e.visible_after_turn) for e in episodes)} |' if geo else
+                 '| all | 0 | - | - |')
+    return '\n'.join(lines) + '\n'
+
+
 def subset_table(by_policy: Dict[str, Sequence[EpisodeRecord]]) -> str:
     """Markdown: SR / SPL on episodes whose target is / is not in view after a 360 deg turn
     at the start (Habitat does not exclude those; they are reported apart)."""

@@ -219,7 +219,9 @@ def _run_job(args) -> EpisodeRecord:
         world = _worker_world(job.spec)
         agent = _worker_agent(job.policy, world)
         maps = Path(out_dir) / 'maps' / f'{job.episode.episode_id}.npz' if job.save_maps else None
-        return run_episode(world, job.episode, agent, cfg, job.policy, maps_path=maps)
+        rec = run_episode(world, job.episode, agent, cfg, job.policy, maps_path=maps)
+        rec.episode_key = episode_key(job.spec, job.episode)
+        return rec
     except Exception as exc:  # keep the run going; the record says what broke
         logger.error('episode %s (%s) failed: %s', job.episode.episode_id, job.policy,
                      traceback.format_exc())
@@ -229,12 +231,31 @@ def _run_job(args) -> EpisodeRecord:
                              error=f'{type(exc).__name__}: {exc}')
 
 
+def episode_key(spec: str, episode: Episode) -> str:
+    """A short fingerprint of (scene spec, episode): a record made for another episode
+    under the same id (the world or the rules changed) is not reused."""
+    doc = json.dumps({'spec': str(spec), 'episode': episode.to_dict()}, sort_keys=True)
+    return f'{zlib.crc32(doc.encode()):08x}'
+
+
+def record_matches(doc: dict, job: EpisodeJob) -> bool:
+    """Whether a saved record (dict) belongs to ``job``'s episode (records written before
+    keys existed are trusted)."""
+    key = doc.get('episode_key')
+    return key is None or key == episode_key(job.spec, job.episode)
+
+
 def pending_jobs(jobs: Iterable[EpisodeJob], out_dir) -> List[EpisodeJob]:
-    """Jobs without a finished record on disk (a crashed episode's record is retried)."""
+    """Jobs without a finished record on disk (a crashed episode's record, or one made for
+    another episode under the same id, is run again)."""
     todo = []
     for j in jobs:
         path = record_path(j.out_dir or out_dir, j.episode.episode_id)
-        if not path.exists() or json.loads(path.read_text()).get('error'):
+        if not path.exists():
+            todo.append(j)
+            continue
+        doc = json.loads(path.read_text())
+        if doc.get('error') or not record_matches(doc, j):
             todo.append(j)
     return todo
 

@@ -133,3 +133,19 @@ def test_random_goals_are_not_confined_to_the_true_house():
     ys = [oy + (w[1] + 0.5) * res for w in r.waypoints]
     outside = [not (0 <= x <= 8 and 0 <= y <= 3) for x, y in zip(xs, ys)]
     assert r.waypoints and any(outside)   # it does not know where the house ends
+
+
+def test_a_record_made_for_another_episode_under_the_same_id_is_rerun(tmp_path):
+    from goal_core.eval.runner import episode_key, pending_jobs
+    world = two_rooms()
+    ep = episode(world)
+    job = EpisodeJob('two_rooms', ep, 'frontier')
+    rec = run_episode(world, ep, ObjectNavAgent(build_policy('frontier'), EvidenceMapper()),
+                      EvalConfig(mode='gt2d', max_steps=5), 'frontier')
+    from goal_core.eval.records import save_record
+    rec.episode_key = episode_key(job.spec, ep)
+    save_record(tmp_path, rec)
+    assert pending_jobs([job], tmp_path) == []
+    moved = EpisodeJob('two_rooms', Episode(ep.episode_id, -1, Pose2D(2.0, 1.0, 0.0), 'chair',
+                                            ep.geodesic_m), 'frontier')
+    assert pending_jobs([moved], tmp_path) == [moved]
