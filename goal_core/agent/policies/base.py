@@ -49,7 +49,8 @@ class Proposal:
 
     Attributes:
         cell: (row, col), or ``None`` when the policy has nothing to offer.
-        source: 'imagination' | 'frontier' | 'random' | 'oracle' | 'none'.
+        source: 'imagination' | 'frontier' | 'area_potential' | 'frontier_random' |
+            'random' | 'none'.
         imagined: the imagined full map when imagination ran (else ``None``).
         target_prob: (H, W) imagined target probability when imagination ran.
         elapsed_s: seconds spent in imagination for this proposal.
