@@ -31,6 +31,13 @@ class EpisodeRecord:
         waypoints: [[step, row, col, source], ...] long-term goals as chosen.
         scene: the scene spec (a seed or a scene file).
         error: a message if the episode crashed (then success is False).
+        first_seen_step: step at which the target first entered the agent's map (None:
+            never).
+        visible_at_stop: the target was in view from the final pose.
+        euclidean_m / visible_after_turn: copied from the episode (subsets, ratio table).
+        episode_key: fingerprint of the scene spec and episode (``runner.episode_key``).
+        cpu_s / wall_s: process CPU seconds and wall seconds of the whole episode loop
+            (CPU time is the load-independent speed figure on a shared machine).
     """
 
     episode_id: str
@@ -52,6 +59,13 @@ class EpisodeRecord:
     waypoints: List[list] = field(default_factory=list)
     scene: str = ''
     error: Optional[str] = None
+    first_seen_step: Optional[int] = None
+    visible_at_stop: Optional[bool] = None
+    euclidean_m: Optional[float] = None
+    visible_after_turn: Optional[bool] = None
+    cpu_s: Optional[float] = None
+    wall_s: Optional[float] = None
+    episode_key: Optional[str] = None
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -38,17 +38,19 @@ def episode(world, eid='toy-0'):
 
 
 class PointingImaginer:
-    """Imagines the target at one fixed cell; counts its calls."""
+    """Imagines the target at one fixed world point (x, y); counts its calls."""
 
-    def __init__(self, cell):
-        self.cell, self.calls = cell, 0
+    def __init__(self, xy):
+        self.xy, self.calls = xy, 0
 
     def imagine(self, partial, target, n_steps=None, n_samples=1):
         from goal_core.agent.policies.oracle import OracleImagination
         self.calls += 1
         prob = np.zeros(partial.geometry.shape, np.float32)
-        prob[self.cell] = 1.0
-        return OracleImagination(partial, prob, self.cell, True)
+        r, c = (int(v) for v in partial.geometry.world_to_cell(*self.xy))
+        cell = (int(np.clip(r, 0, prob.shape[0] - 1)), int(np.clip(c, 0, prob.shape[1] - 1)))
+        prob[cell] = 1.0
+        return OracleImagination(partial, prob, cell, True)
 
 
 @pytest.mark.parametrize('policy', ['frontier', 'oracle'])
@@ -68,8 +70,7 @@ def test_oracle_is_efficient_and_imagination_runs_only_when_due():
     oracle = run_episode(world, ep, ObjectNavAgent(build_policy('oracle', world.gt.semantic),
                                                    EvidenceMapper()), CFG, 'oracle')
     assert oracle.spl > 0.6
-    row, col = world.gt.geometry.world_to_cell(7.4, 2.5)
-    imaginer = PointingImaginer((int(row), int(col)))
+    imaginer = PointingImaginer((7.4, 2.5))
     agent = ObjectNavAgent(ImaginationPolicy(imaginer, 'goal'), EvidenceMapper())
     r = run_episode(world, ep, agent, CFG, 'goal')
     assert r.success
@@ -104,3 +105,47 @@ def test_run_episodes_saves_each_record_and_resumes(tmp_path, monkeypatch):
     assert saved['policy'] == 'frontier' and saved['success'] is True
     again = run_episodes(jobs, tmp_path, CFG, ObjectNavConfig(), workers=1)
     assert again == []  # nothing left to do
+
+
+def test_the_agent_map_is_centred_on_the_start_and_knows_nothing_of_the_house():
+    from goal_core.eval.runner import agent_map_geometry
+    world = two_rooms()
+    start = Pose2D(1.0, 1.0, 0.0)
+    geo = agent_map_geometry(start, 48.0, world.gt.geometry)
+    assert geo.shape == (960, 960)
+    r, c = geo.world_to_cell(start.x, start.y)
+    assert (int(r), int(c)) == (480, 480)
+    # Cells line up with the simulator's raster (an integer offset) ...
+    dx = (geo.origin_xy_m[0] - world.gt.geometry.origin_xy_m[0]) / geo.resolution_m
+    assert abs(dx - round(dx)) < 1e-9
+    # ... and the map reaches far beyond the 8 x 3 m house on every side.
+    x0, x1, y0, y1 = geo.extent_m
+    assert x0 < -20 and x1 > 24 and y0 < -20 and y1 > 24
+
+
+def test_random_goals_are_not_confined_to_the_true_house():
+    world = two_rooms()
+    agent = ObjectNavAgent(build_policy('random'), EvidenceMapper())
+    r = run_episode(world, episode(world), agent, EvalConfig(mode='gt2d', max_steps=60), 'random')
+    ox, oy = agent.full_geometry.origin_xy_m
+    res = agent.full_geometry.resolution_m
+    xs = [ox + (w[2] + 0.5) * res for w in r.waypoints]
+    ys = [oy + (w[1] + 0.5) * res for w in r.waypoints]
+    outside = [not (0 <= x <= 8 and 0 <= y <= 3) for x, y in zip(xs, ys)]
+    assert r.waypoints and any(outside)   # it does not know where the house ends
+
+
+def test_a_record_made_for_another_episode_under_the_same_id_is_rerun(tmp_path):
+    from goal_core.eval.runner import episode_key, pending_jobs
+    world = two_rooms()
+    ep = episode(world)
+    job = EpisodeJob('two_rooms', ep, 'frontier')
+    rec = run_episode(world, ep, ObjectNavAgent(build_policy('frontier'), EvidenceMapper()),
+                      EvalConfig(mode='gt2d', max_steps=5), 'frontier')
+    from goal_core.eval.records import save_record
+    rec.episode_key = episode_key(job.spec, ep)
+    save_record(tmp_path, rec)
+    assert pending_jobs([job], tmp_path) == []
+    moved = EpisodeJob('two_rooms', Episode(ep.episode_id, -1, Pose2D(2.0, 1.0, 0.0), 'chair',
+                                            ep.geodesic_m), 'frontier')
+    assert pending_jobs([moved], tmp_path) == [moved]

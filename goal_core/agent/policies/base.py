@@ -27,6 +27,7 @@ class PolicyContext:
         invalid: (H, W) bool cells no waypoint may be placed in (abandoned areas).
         step: agent step index.
         rng: the episode's random generator.
+        occupied: (H, W) bool observed obstacle cells (None if not known).
     """
 
     semantic: SemanticMap
@@ -39,6 +40,7 @@ class PolicyContext:
     invalid: np.ndarray
     step: int
     rng: np.random.Generator
+    occupied: Optional[np.ndarray] = None
 
 
 @dataclass
@@ -47,7 +49,8 @@ class Proposal:
 
     Attributes:
         cell: (row, col), or ``None`` when the policy has nothing to offer.
-        source: 'imagination' | 'frontier' | 'random' | 'oracle' | 'none'.
+        source: 'imagination' | 'frontier' | 'area_potential' | 'frontier_random' |
+            'random' | 'none'.
         imagined: the imagined full map when imagination ran (else ``None``).
         target_prob: (H, W) imagined target probability when imagination ran.
         elapsed_s: seconds spent in imagination for this proposal.
