@@ -7,17 +7,26 @@
     use_sim_time: false
 mapping_node:
   ros__parameters:
-    map_frame: map
-    pose_frames:
-    - map
-    - odom
+    fixed_frame: ''
+    camera_frame: ''
     pose_source: odom
-    camera_height_m: 0.88
-    camera_tilt_deg: 0.0
+    camera_xyz_m:
+    - 0.0
+    - 0.0
+    - 0.88
+    camera_rpy_deg:
+    - 0.0
+    - 0.0
+    - 0.0
+    sync_slop_s: 0.02
+    pose_max_age_s: 0.1
     publish_period_s: 0.0
     max_published_points: 0
+    incremental_cloud: false
+    full_cloud_every: 1
     sync_queue: 10
-    input_qos: sensor
+    input_qos: auto
+    max_image_pixels: 16777216
     use_label_image: false
     mapping:
       voxel_size_m: 0.05
@@ -35,16 +44,17 @@ mapping_node:
       n_label_classes: 0
 segmentation_node:
   ros__parameters:
-    map_frame: map
+    fixed_frame: ''
     category_set: mp3d21
     model_path: ''
     label_source: auto
-    input_qos: sensor
+    input_qos: auto
     segment_every: 5
     segment_async: true
     torch_threads: 1
     map_margin_m: 3.0
     min_map_size_m: 8.0
+    max_map_size_m: 200.0
     projection:
       floor_min_height_m: -0.15
       floor_max_height_m: 0.1
@@ -60,7 +70,7 @@ segmentation_node:
       floor_label_slack_m: 0.15
 imagination_node:
   ros__parameters:
-    map_frame: map
+    fixed_frame: ''
     category_set: mp3d21
     model_path: ''
     prior_only: false
@@ -71,10 +81,7 @@ imagination_node:
     max_map_age_s: 0.0
 planner_node:
   ros__parameters:
-    map_frame: map
-    pose_frames:
-    - map
-    - odom
+    fixed_frame: ''
     category_set: mp3d21
     goal_category: ''
     policy_name: goal
@@ -83,6 +90,9 @@ planner_node:
     retry_imagine_steps: 10
     lockstep: true
     control_period_s: 0.5
+    cmd_vel_stamped: false
+    base_frame: base_link
+    pose_max_age_s: 0.2
     planner:
       agent_radius_m: 0.18
       inflation_margin_m: 0.05
@@ -131,9 +141,9 @@ sim_node:
     height: 480
     hfov_deg: 79.0
     depth_encoding: 32FC1
+    republish_period_s: 1.0
     action_timeout_s: 60.0
     step_period_s: 0.5
-    map_frame: map
     odom_frame: odom
     base_frame: base_link
     camera_frame: camera_color_optical_frame

@@ -92,8 +92,9 @@ def yaw_to_quaternion(yaw: float):
 
 
 def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
-    """Yaw (about +z) of a quaternion (x, y, z, w)."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """Yaw (about +z) of a quaternion (x, y, z, w); any non-zero norm (the form below does
+    not depend on the scale, so a quaternion of norm 1.01 still gives its true yaw)."""
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
 
 
 def quaternion_to_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:

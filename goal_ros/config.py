@@ -23,33 +23,51 @@ class MappingNodeConfig:
     """mapping_node: RGB-D frames + camera pose -> accumulated colour cloud.
 
     Attributes:
-        map_frame: frame of the published cloud (REP 105 map).
-        pose_frames: frames accepted on odom / camera_pose; odom is taken to coincide with
-            map (no drift correction without tf2).
-        pose_source: 'odom' (nav_msgs/Odometry of base_link plus the extrinsics below) or
-            'pose' (geometry_msgs/PoseStamped of the optical frame in map).
-        camera_height_m: base_link -> optical frame: camera height above the floor.
-        camera_tilt_deg: base_link -> optical frame: downward tilt.
+        fixed_frame: frame of the published cloud; '' = the frame the poses come in (odom
+            for nav_msgs/Odometry, REP 105), otherwise poses must carry this frame.
+        camera_frame: optical frame the rgb, depth and camera_info must carry ('' = any, but
+            all three the same).
+        pose_source: 'odom' (nav_msgs/Odometry of base_link plus the camera mount below) or
+            'pose' (geometry_msgs/PoseStamped of the optical frame in the fixed frame).
+        camera_xyz_m: base_link -> camera_link translation (x forward, y left, z up).
+        camera_rpy_deg: base_link -> camera_link roll, pitch, yaw (pitch > 0 looks down);
+            camera_link -> optical frame is the fixed REP 103 rotation.
+        sync_slop_s: rgb, depth and camera_info whose stamps differ by at most this are one
+            frame (message_filters ApproximateTime).
+        pose_max_age_s: the pose at an image stamp is interpolated from the odometry around
+            it; without a sample on both sides, the nearest within this age is used, else
+            the frame waits for newer odometry (or is dropped as too old).
         publish_period_s: minimum time between published clouds (0 = every frame).
         max_published_points: the published cloud is subsampled to this many points (0 = all).
-        sync_queue: frames kept per topic while waiting for matching stamps.
-        input_qos: 'sensor' (best effort, matches any camera driver) or 'reliable' (no frame
-            is ever dropped; the simulator pipeline uses it, it needs reliable publishers).
+        incremental_cloud: publish only the voxels added or changed by each frame on
+            ``cloud/updates`` (and the whole cloud on ``cloud`` every full_cloud_every frames).
+        full_cloud_every: with incremental_cloud, every n-th frame also publishes the whole
+            cloud (1 = every frame).
+        sync_queue: frames kept per topic while waiting for partners (and matched frames
+            waiting for a pose).
+        input_qos: 'auto' (reliable when every publisher is reliable, else best effort),
+            'sensor' (best effort) or 'reliable'.
+        max_image_pixels: larger images are refused (width * height).
         use_label_image: also match a per-pixel label image (labels/image, 16SC1, -1 none)
             and publish each voxel's majority label in the cloud's label field (simulator
             ground truth; the fallback when no segmentation model is shipped).
         mapping: core PointCloudMapper settings.
     """
 
-    map_frame: str = 'map'
-    pose_frames: Tuple[str, ...] = ('map', 'odom')
+    fixed_frame: str = ''
+    camera_frame: str = ''
     pose_source: str = 'odom'
-    camera_height_m: float = _CAMERA.height_m
-    camera_tilt_deg: float = 0.0
+    camera_xyz_m: Tuple[float, ...] = (0.0, 0.0, _CAMERA.height_m)
+    camera_rpy_deg: Tuple[float, ...] = (0.0, 0.0, 0.0)
+    sync_slop_s: float = 0.02
+    pose_max_age_s: float = 0.1
     publish_period_s: float = 0.0
     max_published_points: int = 0
+    incremental_cloud: bool = False
+    full_cloud_every: int = 1
     sync_queue: int = 10
-    input_qos: str = 'sensor'
+    input_qos: str = 'auto'
+    max_image_pixels: int = 4096 * 4096
     use_label_image: bool = False
     mapping: MappingConfig = field(default_factory=MappingConfig)
 
@@ -59,10 +77,12 @@ class SegmentationNodeConfig:
     """segmentation_node: cloud -> labelled cloud, semantic map, occupancy map.
 
     Attributes:
-        map_frame: frame of every output.
+        fixed_frame: frame of every output; '' = the incoming cloud's frame, otherwise
+            clouds must carry this frame.
         category_set: category set of the semantic map channels (mp3d21, hm3d6, gibson15).
         model_path: segmentation checkpoint ('' = the shipped default).
-        input_qos: QoS of the cloud subscription: 'sensor' (best effort) or 'reliable'.
+        input_qos: QoS of the cloud subscription: 'auto' (reliable when every publisher is
+            reliable, else best effort), 'sensor' (best effort) or 'reliable'.
         label_source: 'model' (segment with the network), 'cloud' (use the incoming cloud's
             label field) or 'auto' (the network if it loads, else the cloud's labels).
         segment_every: re-run the network on every n-th cloud (GOAL: 5); labels of new
@@ -73,19 +93,23 @@ class SegmentationNodeConfig:
         torch_threads: CPU threads for the network (0 = torch's default).
         map_margin_m: published maps cover the cloud's extent plus this margin.
         min_map_size_m: published maps are at least this wide and tall.
+        max_map_size_m: published maps are at most this wide and tall: points outside a
+            window of this size around the cloud's median are left out (one far outlier
+            must not allocate a giant grid).
         projection: core project_to_map settings.
     """
 
-    map_frame: str = 'map'
+    fixed_frame: str = ''
     category_set: str = 'mp3d21'
     model_path: str = ''
     label_source: str = 'auto'
-    input_qos: str = 'sensor'
+    input_qos: str = 'auto'
     segment_every: int = 5
     segment_async: bool = True
     torch_threads: int = 1
     map_margin_m: float = 3.0
     min_map_size_m: float = 8.0
+    max_map_size_m: float = 200.0
     projection: ProjectionConfig = field(default_factory=ProjectionConfig)
 
 
@@ -94,7 +118,7 @@ class ImaginationNodeConfig:
     """imagination_node: the imagine service (nav_msgs/srv/GetMap).
 
     Attributes:
-        map_frame: frame of every output.
+        fixed_frame: frame the semantic maps must carry ('' = any; outputs take the map's).
         category_set: category set of the incoming semantic map.
         model_path: flow-model checkpoint ('' = the shipped default).
         prior_only: use the non-learned prior baseline instead of the flow model.
@@ -106,7 +130,7 @@ class ImaginationNodeConfig:
         max_map_age_s: refuse a semantic map older than this (0 = any age).
     """
 
-    map_frame: str = 'map'
+    fixed_frame: str = ''
     category_set: str = 'mp3d21'
     model_path: str = ''
     prior_only: bool = False
@@ -122,8 +146,8 @@ class PlannerNodeConfig:
     """planner_node: map + odom + goal -> plan, cmd_vel and discrete action.
 
     Attributes:
-        map_frame: frame of plans and waypoints.
-        pose_frames: frames accepted on odom.
+        fixed_frame: frame maps, odometry and waypoints must carry ('' = the maps' frame;
+            odometry must be in it too); plans are published in it.
         category_set: category set of the semantic map.
         goal_category: target category (also set by the goal_category topic).
         policy_name: 'goal' (imagination waypoints) or 'frontier' (nearest frontier only).
@@ -134,13 +158,17 @@ class PlannerNodeConfig:
             for this many steps before asking again.
         lockstep: act once per new map stamp (simulation, bags); false acts on a timer.
         control_period_s: timer period when not in lockstep.
+        cmd_vel_stamped: publish cmd_vel as geometry_msgs/TwistStamped (Jazzy
+            diff_drive_controller) instead of Twist.
+        base_frame: frame_id of a stamped cmd_vel.
+        pose_max_age_s: the robot pose at a map's stamp is interpolated from odometry; the
+            nearest sample within this age is used otherwise, else the newest.
         planner: core FMM planner settings.
         goal_update: core adaptive re-imagination rule.
         policy: core waypoint-policy settings.
     """
 
-    map_frame: str = 'map'
-    pose_frames: Tuple[str, ...] = ('map', 'odom')
+    fixed_frame: str = ''
     category_set: str = 'mp3d21'
     goal_category: str = ''
     policy_name: str = 'goal'
@@ -149,6 +177,9 @@ class PlannerNodeConfig:
     retry_imagine_steps: int = 10
     lockstep: bool = True
     control_period_s: float = 0.5
+    cmd_vel_stamped: bool = False
+    base_frame: str = 'base_link'
+    pose_max_age_s: float = 0.2
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     goal_update: GoalUpdateConfig = field(default_factory=GoalUpdateConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
@@ -171,16 +202,20 @@ class SimNodeConfig:
         height: camera image height (pixels).
         hfov_deg: camera horizontal field of view.
         depth_encoding: '32FC1' (metres) or '16UC1' (millimetres).
-        action_timeout_s: re-publish the current frame when no action came for this long.
+        republish_period_s: re-publish the current frame, same stamp, when no action came
+            for this long (a frame lost on the way is replaced; nodes ignore the copy of a
+            frame they already have).
+        action_timeout_s: re-publish the current frame with a new stamp when no action came
+            for this long (a decision lost on the way is asked for again).
         step_period_s: simulated seconds per step (drives /clock).
-        map_frame: world frame.
         odom_frame: odometry frame (coincides with map in simulation).
         base_frame: robot body frame.
         camera_frame: optical frame of the camera images.
         publish_labels: also publish the ground-truth label image labels/image (16SC1).
         results_path: JSON file for the episode results ('' = none).
-        command_source: 'action' (std_msgs/String) or 'cmd_vel' (geometry_msgs/Twist, mapped to
-            the nearest discrete action).
+        command_source: 'action' (std_msgs/String), 'cmd_vel' (geometry_msgs/Twist) or
+            'cmd_vel_stamped' (geometry_msgs/TwistStamped); velocities map to the nearest
+            discrete action.
         episode_gap_s: wall seconds between announcing an episode (goal_category) and its
             first frame, so every node has the new goal.
         exit_when_done: shut down after the last episode.
@@ -197,9 +232,9 @@ class SimNodeConfig:
     height: int = _CAMERA.height
     hfov_deg: float = _CAMERA.hfov_deg
     depth_encoding: str = '32FC1'
+    republish_period_s: float = 1.0
     action_timeout_s: float = 60.0
     step_period_s: float = 0.5
-    map_frame: str = 'map'
     odom_frame: str = 'odom'
     base_frame: str = 'base_link'
     camera_frame: str = 'camera_color_optical_frame'

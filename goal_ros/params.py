@@ -109,11 +109,16 @@ class ConfigParameters:
         ranges: {dotted name: (min, max)} enforced by rclpy.
         runtime: dotted names that may change after start-up (others are read-only).
         on_change: called with the new config after a successful runtime change.
+        check: called with a candidate config at start-up and before a runtime change
+            applies; a ``ValueError``/``KeyError`` refuses it (``SetParametersResult`` with
+            the reason; the node keeps its old values).
     """
 
     def __init__(self, node, cfg: Any, ranges: Mapping[str, Range] = None,
-                 runtime: Iterable[str] = (), on_change: Callable[[Any], None] = None):
+                 runtime: Iterable[str] = (), on_change: Callable[[Any], None] = None,
+                 check: Callable[[Any], None] = None):
         self._node = node
+        self._check = check
         self._cls = type(cfg)
         self._runtime = set(runtime)
         self._on_change = on_change
@@ -132,6 +137,11 @@ class ConfigParameters:
                 value = Parameter.Type.STRING_ARRAY
             node.declare_parameter(name, value, d)
         self.config = self.read()
+        if check is not None:
+            try:
+                check(self.config)
+            except (ValueError, KeyError) as exc:
+                raise ConfigError(f'{self._cls.__name__}: {exc}') from None
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
 
@@ -155,8 +165,11 @@ class ConfigParameters:
         from rcl_interfaces.msg import SetParametersResult
         changes = {p.name: p.value for p in params if p.name in self.defaults}
         try:
-            self.read(changes)
-        except ConfigError as exc:
+            cfg = self.read(changes)
+            if self._check is not None and changes:
+                self._check(cfg)
+        except (ConfigError, ValueError, KeyError) as exc:
+            self._node.get_logger().warning(f'parameter change refused: {exc}')
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 

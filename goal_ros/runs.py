@@ -28,9 +28,10 @@ class RunResult:
     notes: List[str] = field(default_factory=list)
 
 
-# The simulator pipeline never drops a frame: reliable inputs end to end.
-PIPELINE_OVERRIDES = {'mapping_node': ["input_qos:='reliable'", 'use_label_image:=true'],
-                      'segmentation_node': ["input_qos:='reliable'"]}
+# The simulator's ground-truth labels stand in when no segmentation model is shipped.
+# (Inputs need no QoS override: 'auto' subscribes reliable to the simulator's reliable
+# publishers, so a lock-stepped frame is never lost.)
+PIPELINE_OVERRIDES = {'mapping_node': ['use_label_image:=true']}
 
 
 def sim_overrides(episodes: int, house: str, max_steps: int, width: int, height: int,

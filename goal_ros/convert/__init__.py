@@ -12,6 +12,7 @@ from goal_ros.convert.grid import (GridArrays, array_to_grid, geometry_to_info, 
                                    probability_to_grid_values, semantic_map_to_image,
                                    semantic_to_occupancy)
 from goal_ros.convert.image import (array_to_image, camera_info_to_intrinsics,
+                                    check_color_image, check_depth_image,
                                     depth_m_to_image, encoding_layout, image_to_array,
                                     image_to_depth_m, image_to_rgb, intrinsics_to_camera_info)
 from goal_ros.convert.pointcloud import (NO_LABEL, CloudArrays, array_to_cloud, arrays_to_cloud,

@@ -9,6 +9,8 @@ from __future__ import annotations
 # Anything larger is refused before allocation (a corrupt header must not exhaust memory).
 MAX_MESSAGE_BYTES = 1 << 30
 MAX_GRID_CELLS = 50_000_000
+MAX_IMAGE_PIXELS = 8192 * 8192
+MAX_FIELD_COUNT = 1024      # PointField.count (a corrupt count must not build a huge dtype)
 
 
 class ConversionError(ValueError):

@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
 
-from goal_ros.convert.errors import MAX_MESSAGE_BYTES, PointCloudError
+from goal_ros.convert.errors import MAX_FIELD_COUNT, MAX_MESSAGE_BYTES, PointCloudError
 from goal_ros.convert.stamps import make_header
 
 DATATYPES = {
@@ -54,6 +54,8 @@ def cloud_dtype(fields, point_step: int, is_bigendian: bool) -> np.dtype:
             raise PointCloudError(f'field {f.name!r}: unknown datatype {f.datatype}')
         base = DATATYPES[f.datatype].newbyteorder(order)
         count = max(int(f.count), 1)
+        if count > MAX_FIELD_COUNT:
+            raise PointCloudError(f'field {f.name!r}: count {f.count} > {MAX_FIELD_COUNT}')
         name = f.name or f'unnamed_field_{i}'
         subnames = [name] if count == 1 else [f'{name}_{k}' for k in range(count)]
         for k, sub in enumerate(subnames):
@@ -74,26 +76,42 @@ def cloud_dtype(fields, point_step: int, is_bigendian: bool) -> np.dtype:
 
 
 def cloud_to_array(msg: PointCloud2) -> np.ndarray:
-    """Structured array of shape (height, width) (organised) or (width,) (height 1)."""
+    """Structured array of shape (height, width) (organised) or (width,) (height 1).
+
+    ``row_step`` 0 means unpadded rows (``point_step * width``, as sensor_msgs_py reads
+    them); a larger ``row_step`` is row padding (the last row may omit it).
+    """
     h, w, step = int(msg.height), int(msg.width), int(msg.point_step)
     if step <= 0 and h * w > 0:
         raise PointCloudError(f'point_step is {step}')
+    if len(msg.fields) > MAX_FIELD_COUNT:
+        raise PointCloudError(f'{len(msg.fields)} fields (more than {MAX_FIELD_COUNT})')
     if h * w * max(step, 1) > MAX_MESSAGE_BYTES:
         raise PointCloudError(f'absurd cloud size {h}x{w} points x {step} bytes')
-    if int(msg.row_step) != step * w:
-        raise PointCloudError(f'row_step {msg.row_step} != point_step {step} * width {w}: '
+    row = step * w
+    row_step = int(msg.row_step) or row
+    if row_step < row:
+        raise PointCloudError(f'row_step {msg.row_step} < point_step {step} * width {w}: '
                               'point_step mismatch')
-    need = h * int(msg.row_step)
-    if len(msg.data) < need:
-        raise PointCloudError(f'truncated data: {len(msg.data)} bytes, {h}x{w} points of '
-                              f'{step} bytes need {need}')
-    if len(msg.data) > need:
-        raise PointCloudError(f'data has {len(msg.data)} bytes, header says {need}: '
-                              'point_step mismatch')
+    if h * row_step > MAX_MESSAGE_BYTES:
+        raise PointCloudError(f'absurd cloud size: row_step {row_step} x height {h}')
+    full, tight = h * row_step, max(h - 1, 0) * row_step + row
+    n = len(msg.data)
+    if n not in (full, tight):
+        kind = 'truncated data' if n < tight else 'too much data'
+        raise PointCloudError(f'{kind}: {n} bytes, {h} rows of {row_step} bytes ({w} points '
+                              f'of {step}) need {full}: point_step mismatch')
     dt = cloud_dtype(msg.fields, max(step, 1), bool(msg.is_bigendian))
     buf = memoryview(msg.data).cast('B') if not isinstance(msg.data, bytes) else msg.data
-    arr = np.frombuffer(buf, dtype=dt, count=h * w)
-    return arr.reshape(h, w) if h > 1 else arr
+    if row_step == row:
+        arr = np.frombuffer(buf, dtype=dt, count=h * w)
+        return arr.reshape(h, w) if h > 1 else arr
+    raw = np.frombuffer(buf, dtype=np.uint8, count=n)
+    if n == tight:
+        raw = np.concatenate([raw, np.zeros(full - tight, np.uint8)])
+    rows = raw.reshape(h, row_step)[:, :row].copy()
+    arr = rows.view(dt).reshape(h, w)
+    return arr if h > 1 else arr.reshape(w)
 
 
 def _field(arr: np.ndarray, name: str) -> np.ndarray:
@@ -113,6 +131,18 @@ def pack_rgb(colors: np.ndarray) -> np.ndarray:
     return ((c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2]).astype(np.uint32).view(np.float32)
 
 
+def _channel8(values: np.ndarray) -> np.ndarray:
+    """One colour channel field -> uint8: integers as they are (16-bit scaled by 1/256),
+    floats in 0..1 scaled by 255 (PCL's PointXYZRGB-with-separate-fields convention)."""
+    if values.dtype.kind == 'f':
+        v = values.astype(np.float64)
+        v = v * 255.0 if np.nanmax(v, initial=0.0) <= 1.0 else v
+        return np.clip(np.nan_to_num(v), 0, 255).astype(np.uint8)
+    if values.dtype.itemsize > 1:
+        return np.clip(values.astype(np.int64) >> 8, 0, 255).astype(np.uint8)
+    return values.astype(np.uint8)
+
+
 def cloud_to_arrays(msg: PointCloud2, skip_nans: bool = True) -> CloudArrays:
     """Points, colours and labels of a cloud; points with a NaN/inf coordinate are dropped."""
     arr = cloud_to_array(msg).reshape(-1)
@@ -127,6 +157,8 @@ def cloud_to_arrays(msg: PointCloud2, skip_nans: bool = True) -> CloudArrays:
         if cname in names:
             colors = unpack_rgb(_field(arr, cname))[keep]
             break
+    if colors is None and all(c in names for c in ('r', 'g', 'b')):
+        colors = np.stack([_channel8(_field(arr, c)) for c in ('r', 'g', 'b')], -1)[keep]
     if 'label' in names:
         labels = _field(arr, 'label').astype(np.int64)[keep]
         labels[labels == NO_LABEL] = -1

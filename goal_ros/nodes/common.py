@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import sys
 import traceback
 from collections import OrderedDict
@@ -29,13 +30,83 @@ CAMERA_PUB_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST,
 
 
 
+INPUT_QOS_NAMES = ('auto', 'sensor', 'reliable')
+DDS_PROFILE = 'config/fastdds_goal.xml'
+
+
+def use_shipped_dds_profile(env=None) -> None:
+    """Point Fast DDS at the shipped transport profile (a large shared-memory segment, so a
+    640x480 frame travels in one piece; msgs_doc/transport.md) unless the user chose a
+    profile already or set ``GOAL_ROS_NO_DDS_PROFILE``. Call before ``rclpy.init``."""
+    env = os.environ if env is None else env
+    if env.get('GOAL_ROS_NO_DDS_PROFILE') or env.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
+        return
+    from goal_core.assets import find_asset
+    try:
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(find_asset(DDS_PROFILE))
+    except FileNotFoundError:
+        pass
+
+
 def input_qos(name: str) -> QoSProfile:
-    """QoS of a sensor-like subscription by name ('sensor' or 'reliable')."""
-    if name == 'sensor':
+    """QoS of a sensor-like subscription by name ('sensor', 'reliable'; 'auto' starts as
+    'sensor' and is adapted by ``AdaptiveSubscription``)."""
+    if name in ('sensor', 'auto'):
         return SENSOR_QOS
     if name == 'reliable':
         return CAMERA_PUB_QOS
-    raise SystemExit(f"input_qos must be 'sensor' or 'reliable', got {name!r}")
+    raise SystemExit(f"input_qos must be one of {', '.join(INPUT_QOS_NAMES)}, got {name!r}")
+
+
+class AdaptiveSubscription:
+    """A subscription whose reliability follows the publishers (like ``ros2 bag record``):
+    reliable when every publisher of the topic offers reliable (no frame is lost to a
+    dropped fragment), best effort as soon as one publisher is best effort (it would not
+    match a reliable reader). ``mode`` 'sensor'/'reliable' fixes the QoS instead.
+    Re-checked every ``period_s``; a switch re-creates the subscription once."""
+
+    def __init__(self, node, msg_type, topic: str, callback, mode: str = 'auto',
+                 callback_group=None, period_s: float = 1.0):
+        self._node, self._type, self._topic = node, msg_type, topic
+        self._callback, self._group = callback, callback_group
+        self.qos = input_qos(mode)
+        self.sub = node.create_subscription(msg_type, topic, callback, self.qos,
+                                            callback_group=callback_group)
+        self.switches = 0
+        if mode == 'auto':
+            self._check()
+            self._timer = node.create_timer(period_s, self._check,
+                                            callback_group=callback_group)
+
+    def _check(self) -> None:
+        try:
+            infos = self._node.get_publishers_info_by_topic(
+                self._node.resolve_topic_name(self._topic))
+        except Exception:  # noqa: BLE001 -- the graph is not ready while shutting down
+            return
+        infos = [i for i in infos if i.node_name != self._node.get_name()]
+        if not infos:
+            return
+        reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        want = CAMERA_PUB_QOS if reliable else SENSOR_QOS
+        if want.reliability == self.qos.reliability:
+            return
+        self._node.destroy_subscription(self.sub)
+        self.qos = want
+        self.sub = self._node.create_subscription(self._type, self._topic, self._callback, want,
+                                                  callback_group=self._group)
+        self.switches += 1
+        self._node.get_logger().info(
+            f"{self._topic}: {'reliable' if reliable else 'best-effort'} subscription "
+            f"(matching {len(infos)} publisher(s))")
+
+
+def steady_timer(node, period_s: float, callback, callback_group=None):
+    """A timer on the steady clock: it keeps ticking with ``use_sim_time`` while /clock
+    stands still (housekeeping, lock-step re-publication, timeouts)."""
+    from rclpy.clock import Clock, ClockType
+    return node.create_timer(period_s, callback, callback_group=callback_group,
+                             clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
 BAD_INPUT_ERRORS = (ConversionError, UnknownCategoryError, ValueError)
@@ -110,24 +181,54 @@ class StampSync:
         self._pending.clear()
 
 
+class StartupError(Exception):
+    """A node cannot start with the parameters it was given (exit code 2)."""
+
+
+EXIT_BAD_PARAMETER = 2
+
+
+def startup_failure(name: str, exc: BaseException) -> int:
+    """One clear line on stderr for a node that cannot start; returns the exit code."""
+    msg = exc.code if isinstance(exc, SystemExit) else f'{type(exc).__name__}: {exc}'
+    sys.stderr.write(f'[FATAL] [{name}]: cannot start: {msg}\n')
+    sys.stderr.flush()
+    return EXIT_BAD_PARAMETER
+
+
 def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
-    """The Jazzy ``main()``: init, spin, clean shutdown on SIGINT/SIGTERM, exit code 0."""
+    """The Jazzy ``main()``: init, spin, clean shutdown on SIGINT/SIGTERM. Exit code 0, or 2
+    when the node cannot start (a bad parameter, a missing file), with the reason."""
     import rclpy
     from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                                  SingleThreadedExecutor)
+    use_shipped_dds_profile()
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0
+        except SystemExit as exc:
+            if exc.code in (None, 0):
+                return 0
+            return startup_failure(getattr(make_node, '__name__', 'node'), exc)
+        except Exception as exc:  # noqa: BLE001 -- every start-up failure gets one line
+            return startup_failure(getattr(make_node, '__name__', 'node'), exc)
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else \
             SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:  # noqa: BLE001 -- work cut off by a shutdown signal is not an error
-        if rclpy.ok():
-            raise
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except SystemExit as exc:
+            return 0 if exc.code in (None, 0) else int(exc.code) if isinstance(
+                exc.code, int) else 1
+        except Exception:  # noqa: BLE001 -- work cut off by a shutdown signal is not an error
+            if rclpy.ok():
+                raise
     finally:
         if node is not None:
             node.get_logger().info('shutting down')

@@ -11,6 +11,7 @@ service runs in its own callback group, so topics keep flowing during a long cal
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import OrderedDict
 
@@ -29,11 +30,12 @@ from goal_core.geometry import Pose2D
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros.config import ImaginationNodeConfig
-from goal_ros.nodes.common import LATCHED_QOS, InputErrors, guarded, spin_node
+from goal_ros.nodes.common import LATCHED_QOS, RELIABLE_QOS, InputErrors, guarded, spin_node
 from goal_ros.params import ConfigParameters
 
-RANGES = {'n_steps': (0, 10_000), 'n_samples': (1, 64), 'max_map_age_s': (0.0, 1e6),
+RANGES = {'n_steps': (0, 1000), 'n_samples': (1, 16), 'max_map_age_s': (0.0, 1e6),
           'crop_expand': (0.0, 10.0)}
+MAX_IMAGINE_CELLS = 4_000_000     # a semantic map larger than 2000 x 2000 cells is refused
 RUNTIME = ('goal_category', 'n_steps', 'n_samples', 'max_map_age_s', 'crop_expand')
 
 
@@ -45,8 +47,9 @@ class ImaginationNode(Node):
     def __init__(self, **kwargs):
         super().__init__('imagination_node', **kwargs)
         self.input_errors = InputErrors(self.get_logger())
+        self.categories = None
         self.params = ConfigParameters(self, ImaginationNodeConfig(), RANGES, RUNTIME,
-                                       on_change=self._on_params)
+                                       on_change=self._on_params, check=self._check)
         cfg = self.params.config
         self.categories = get_category_set(cfg.category_set)
         self.goal = cfg.goal_category
@@ -65,9 +68,18 @@ class ImaginationNode(Node):
         self.pub_waypoint = self.create_publisher(PoseStamped, 'waypoint', LATCHED_QOS)
         self.create_subscription(Image, 'semantic_map', self.on_semantic, LATCHED_QOS)
         self.create_subscription(OccupancyGrid, 'map', self.on_map, LATCHED_QOS)
+        # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
         self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
+        self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
         self.create_service(GetMap, 'imagine', self.on_imagine,
                             callback_group=MutuallyExclusiveCallbackGroup())
+
+    @staticmethod
+    def _check(cfg) -> None:
+        """Refuses a goal_category the category set does not have (before it applies)."""
+        cats = get_category_set(cfg.category_set)
+        if cfg.goal_category:
+            cats.index(cfg.goal_category)
 
     def _on_params(self, cfg) -> None:
         if cfg.goal_category != self.goal:
@@ -83,24 +95,35 @@ class ImaginationNode(Node):
     def _set_goal(self, name: str) -> None:
         if name:
             self.categories.index(name)  # UnknownCategoryError names the known ones
+        if name != self.goal or not name:
+            self.get_logger().info(f'goal category: {name or "(none)"}')
         self.goal = name
-        self.get_logger().info(f'goal category: {name or "(none)"}')
 
     @guarded('goal_category')
     def on_goal(self, msg: String) -> None:
         self._set_goal(msg.data.strip())
 
+    def _frame(self, msg, what: str) -> None:
+        fixed = self.params.config.fixed_frame
+        if fixed:
+            cv.check_frame(msg.header.frame_id, (fixed,), what)
+        elif not msg.header.frame_id:
+            raise cv.FrameError(f'{what}: empty header.frame_id')
+
     @guarded('map')
     def on_map(self, msg: OccupancyGrid) -> None:
-        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'map')
+        self._frame(msg, 'map')
         self.geometries[cv.stamp_to_ns(msg.header.stamp)] = cv.info_to_geometry(msg.info)
         while len(self.geometries) > 8:
             self.geometries.popitem(last=False)
 
     @guarded('semantic_map')
     def on_semantic(self, msg: Image) -> None:
-        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'semantic_map')
+        self._frame(msg, 'semantic_map')
         cv.encoding_layout(msg.encoding)
+        if msg.width * msg.height > MAX_IMAGINE_CELLS:
+            raise cv.GridError(f'semantic_map of {msg.width}x{msg.height} cells is larger than '
+                               f'{MAX_IMAGINE_CELLS} cells')
         n = 2 + len(self.categories)
         if msg.encoding != f'32FC{n}':
             raise cv.GridError(f'semantic_map encoding {msg.encoding!r}, expected 32FC{n} '
@@ -113,14 +136,22 @@ class ImaginationNode(Node):
             response.map = self._imagine()
         except CannotServe as exc:
             self.get_logger().warning(f'imagine call {self.calls} not served: {exc}')
-            response.map = OccupancyGrid()
-            response.map.header.frame_id = self.params.config.map_frame
+            response.map = self._empty()
         except Exception as exc:  # noqa: BLE001 -- a failed call must not take the node down
             self.get_logger().error(f'imagine call {self.calls} failed: '
                                     f'{type(exc).__name__}: {exc}')
-            response.map = OccupancyGrid()
-            response.map.header.frame_id = self.params.config.map_frame
+            response.map = self._empty()
         return response
+
+    def _empty(self) -> OccupancyGrid:
+        """The answer to a call that cannot be served: width = height = 0, in the fixed
+        frame (or the latest map's)."""
+        grid = OccupancyGrid()
+        frame = self.params.config.fixed_frame
+        if not frame and self.semantic is not None:
+            frame = self.semantic[1].header.frame_id
+        grid.header.frame_id = frame
+        return grid
 
     def _partial(self):
         cfg = self.params.config
@@ -149,7 +180,7 @@ class ImaginationNode(Node):
         self.last_elapsed_s = time.monotonic() - t0
         self.served += 1
         self.total_elapsed_s += self.last_elapsed_s
-        frame = cfg.map_frame
+        frame = msg.header.frame_id
         geo = partial.geometry
         self.pub_imagined.publish(cv.semantic_map_to_image(result.imagined, frame, stamp))
         cell = result.waypoint_cell
@@ -180,4 +211,4 @@ def main(args=None):
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -10,12 +10,13 @@ call falls back to the nearest frontier. Publishes ``plan`` (nav_msgs/Path), ``c
 
 from __future__ import annotations
 
+import sys
 import math
 import time
 from collections import OrderedDict
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from nav_msgs.srv import GetMap, GetPlan
 from rclpy.node import Node
@@ -23,17 +24,19 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from goal_core.categories import get_category_set
+from goal_core.geometry import Pose2D
+from goal_core.timesync import PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros import planning as pl
 from goal_ros.config import PlannerNodeConfig
 from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, InputErrors,
-                                   StampSync, guarded, spin_node)
+                                   StampSync, guarded, spin_node, steady_timer)
 from goal_ros.nodes.planner_imagine import ImagineClientMixin
 from goal_ros.params import ConfigParameters
 
 RANGES = {'imagine_timeout_s': (0.1, 3600.0), 'control_period_s': (0.01, 60.0),
-          'retry_imagine_steps': (0, 100_000)}
+          'retry_imagine_steps': (0, 100_000), 'pose_max_age_s': (0.0, 60.0)}
 RUNTIME = ('goal_category', 'imagine_timeout_s', 'policy_name')
 
 
@@ -42,24 +45,29 @@ class PlannerNode(ImagineClientMixin, Node):
         super().__init__('planner_node', **kwargs)
         self.input_errors = InputErrors(self.get_logger())
         self.params = ConfigParameters(self, PlannerNodeConfig(), RANGES, RUNTIME,
-                                       on_change=self._on_params)
+                                       on_change=self._on_params, check=self._check)
         cfg = self.params.config
         self.categories = get_category_set(cfg.category_set)
         self.goal = ''
-        self._set_goal(cfg.goal_category)
         self.sync = StampSync(('map', 'semantic'), 10)
-        self.poses: 'OrderedDict[int, object]' = OrderedDict()
+        self.poses = PoseBuffer(int(cfg.pose_max_age_s * 1e9))
+        self.watch = StampWatch()
+        self.frame = cfg.fixed_frame or None
+        self._set_goal(cfg.goal_category)
         self.latest = None              # (stamp, grid msg, semantic msg)
         self.waypoints: 'OrderedDict[int, tuple]' = OrderedDict()
         self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0}
         self.reset_episode()
         self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
-        self.pub_cmd = self.create_publisher(Twist, 'cmd_vel', RELIABLE_QOS)
+        self.pub_cmd = self.create_publisher(TwistStamped if cfg.cmd_vel_stamped else Twist,
+                                             'cmd_vel', RELIABLE_QOS)
         self.pub_plan = self.create_publisher(Path, 'plan', LATCHED_QOS)
         self.create_subscription(OccupancyGrid, 'map', self.on_map, LATCHED_QOS)
         self.create_subscription(Image, 'semantic_map', self.on_semantic, LATCHED_QOS)
         self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS)
+        # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
         self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
+        self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
         self.create_subscription(PoseStamped, 'waypoint', self.on_waypoint, LATCHED_QOS)
         # One callback group for everything: the call is asynchronous, so its answer simply
         # waits for the group; no two decisions can ever interleave.
@@ -68,7 +76,7 @@ class PlannerNode(ImagineClientMixin, Node):
         if not cfg.lockstep:
             self.create_timer(cfg.control_period_s, self._on_timer)
         self.started = time.monotonic()
-        self.create_timer(0.5, self._check_pending)
+        steady_timer(self, 0.5, self._check_pending)
 
     # ------------------------------------------------------------ state
 
@@ -85,6 +93,12 @@ class PlannerNode(ImagineClientMixin, Node):
         self.acted_stamp = -1
         self.decided_stamp = -1
         self.sync.reset()
+
+    @staticmethod
+    def _check(cfg) -> None:
+        """Refuses a goal_category the category set does not have (before it applies)."""
+        if cfg.goal_category:
+            get_category_set(cfg.category_set).index(cfg.goal_category)
 
     def _on_params(self, cfg) -> None:
         if cfg.goal_category != self.goal:
@@ -104,16 +118,44 @@ class PlannerNode(ImagineClientMixin, Node):
     def on_goal(self, msg: String) -> None:
         self._set_goal(msg.data.strip())
 
+    def _check_frame(self, frame: str, what: str) -> None:
+        """Everything the planner combines must be in one frame: fixed_frame, else the
+        first map's (odometry before any map is checked once the map comes)."""
+        if not frame:
+            raise cv.FrameError(f'{what}: empty header.frame_id')
+        if self.frame is None:
+            if what != 'map':
+                return
+            self.frame = frame
+            self.get_logger().info(f'planning in frame {frame}')
+        if frame != self.frame:
+            raise cv.FrameError(f'{what}: frame_id {frame!r} is not {self.frame!r} (the '
+                                f'{"fixed_frame" if self.params.config.fixed_frame else "maps"}'
+                                '\' frame); without tf2 the planner cannot transform it')
+
     @guarded('odom')
     def on_odom(self, msg: Odometry) -> None:
-        cv.check_frame(msg.header.frame_id, self.params.config.pose_frames, 'odom')
-        self.poses[cv.stamp_to_ns(msg.header.stamp)] = cv.odometry_to_pose2d(msg)
-        while len(self.poses) > 64:
-            self.poses.popitem(last=False)
+        stamp = cv.stamp_to_ns(msg.header.stamp)
+        if self.watch.jumped_back('odom', stamp):
+            self.poses.reset()
+        self._check_frame(msg.header.frame_id, 'odom')
+        self.odom_frame = msg.header.frame_id
+        self.poses.add(stamp, cv.odometry_to_pose2d(msg).matrix())
+
+    def _pose_at(self, stamp: int):
+        """The robot pose at ``stamp`` (interpolated), else the newest; None before odom."""
+        if not len(self.poses):
+            return None
+        if self.frame is not None and getattr(self, 'odom_frame', self.frame) != self.frame:
+            raise cv.FrameError(f'odom: frame_id {self.odom_frame!r} is not the maps\' frame '
+                                f'{self.frame!r}')
+        look = self.poses.lookup(stamp)
+        m = look.matrix if look.ok else self.poses.lookup(self.poses.newest_ns).matrix
+        return Pose2D(float(m[0, 3]), float(m[1, 3]), math.atan2(m[1, 0], m[0, 0]))
 
     @guarded('waypoint')
     def on_waypoint(self, msg: PoseStamped) -> None:
-        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'waypoint')
+        self._check_frame(msg.header.frame_id, 'waypoint')
         p = cv.pose_to_pose2d(msg.pose)
         self.waypoints[cv.stamp_to_ns(msg.header.stamp)] = (p.x, p.y)
         while len(self.waypoints) > 16:
@@ -121,13 +163,13 @@ class PlannerNode(ImagineClientMixin, Node):
 
     @guarded('map')
     def on_map(self, msg: OccupancyGrid) -> None:
-        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'map')
+        self._check_frame(msg.header.frame_id, 'map')
         cv.info_to_geometry(msg.info)
         self._pair(self.sync.add('map', msg))
 
     @guarded('semantic_map')
     def on_semantic(self, msg: Image) -> None:
-        cv.check_frame(msg.header.frame_id, (self.params.config.map_frame,), 'semantic_map')
+        self._check_frame(msg.header.frame_id, 'semantic_map')
         n = 2 + len(self.categories)
         if msg.encoding != f'32FC{n}':
             raise cv.GridError(f'semantic_map encoding {msg.encoding!r}, expected 32FC{n} '
@@ -169,8 +211,7 @@ class PlannerNode(ImagineClientMixin, Node):
         if not self.goal:
             self.get_logger().warning('no goal_category yet; not moving', throttle_duration_sec=10)
             return
-        pose = self.poses.get(stamp) or (next(reversed(self.poses.values())) if self.poses
-                                         else None)
+        pose = self._pose_at(stamp)
         if pose is None:
             self.get_logger().warning('no odom yet; not moving', throttle_duration_sec=10)
             return
@@ -263,7 +304,7 @@ class PlannerNode(ImagineClientMixin, Node):
         if self.latest is None or self.latest[0] != stamp:
             return self._step()
         _, grid, sem = self.latest
-        pose = self.poses.get(stamp) or next(reversed(self.poses.values()))
+        pose = self._pose_at(stamp)
         self._decide(stamp, grid, sem, pose, allow_imagine=False)
 
     def _turn(self, stamp, why: str) -> None:
@@ -271,10 +312,19 @@ class PlannerNode(ImagineClientMixin, Node):
         self.last_move = None
         self.stats['actions'] += 1
         self.get_logger().info(f'{why}: turning to look around', throttle_duration_sec=10.0)
-        cmd = Twist()
-        cmd.angular.z = float(self.params.config.planner.max_angular_rps)
-        self.pub_cmd.publish(cmd)
+        self._publish_cmd(stamp, 0.0, float(self.params.config.planner.max_angular_rps))
         self.pub_action.publish(String(data='turn_left'))
+
+    def _publish_cmd(self, stamp: int, linear: float, angular: float) -> None:
+        cfg = self.params.config
+        cmd = Twist()
+        cmd.linear.x, cmd.angular.z = float(linear), float(angular)
+        if cfg.cmd_vel_stamped:
+            out = TwistStamped(twist=cmd)
+            out.header.frame_id = cfg.base_frame
+            out.header.stamp = self.get_clock().now().to_msg()
+            cmd = out
+        self.pub_cmd.publish(cmd)
 
     def _plan(self, g, pose, goal_mask, is_target: bool):
         return core.plan_step(g.traversible, goal_mask, pose, g.geometry,
@@ -291,11 +341,8 @@ class PlannerNode(ImagineClientMixin, Node):
         if result.stop:
             self.stats['stops'] += 1
         xy = pl.full_path(g, goal_mask, cfg.planner) if goal_mask.any() else np.zeros((0, 2))
-        self.pub_plan.publish(cv.xy_to_path(xy, cfg.map_frame, stamp))
-        cmd = Twist()
-        cmd.linear.x, cmd.angular.z = (float(result.velocity.linear_mps),
-                                       float(result.velocity.angular_rps))
-        self.pub_cmd.publish(cmd)
+        self.pub_plan.publish(cv.xy_to_path(xy, self.frame, stamp))
+        self._publish_cmd(stamp, result.velocity.linear_mps, result.velocity.angular_rps)
         self.pub_action.publish(String(data=result.action))
         self.get_logger().info(
             f'step {self.stats["actions"]}: {result.action} toward {mode} '
@@ -309,26 +356,26 @@ class PlannerNode(ImagineClientMixin, Node):
         except Exception as exc:  # noqa: BLE001 -- a bad request gets an empty plan
             self.get_logger().warning(f'plan_to: {type(exc).__name__}: {exc}')
             response.plan = Path()
-            response.plan.header.frame_id = self.params.config.map_frame
+            response.plan.header.frame_id = self.frame or ''
         return response
 
     def _plan_to(self, request) -> Path:
         cfg = self.params.config
         if self.latest is None:
             raise cv.GridError('no map yet')
-        cv.check_frame(request.goal.header.frame_id, (cfg.map_frame,), 'plan_to goal')
+        cv.check_frame(request.goal.header.frame_id, (self.frame,), 'plan_to goal')
         if request.start.header.frame_id:
-            cv.check_frame(request.start.header.frame_id, (cfg.map_frame,), 'plan_to start')
+            cv.check_frame(request.start.header.frame_id, (self.frame,), 'plan_to start')
             start = cv.pose_to_pose2d(request.start.pose)
-        elif self.poses:
-            start = next(reversed(self.poses.values()))
+        elif len(self.poses):
+            start = self._pose_at(self.poses.newest_ns)
         else:
             raise cv.PoseError('no start pose given and no odom yet')
         goal = cv.pose_to_pose2d(request.goal.pose)
         arrays = cv.grid_to_arrays(self.latest[1])
         g = self._grids(arrays.values, arrays.geometry, start)
         mask = pl.disk_mask(g.geometry, (goal.x, goal.y), max(float(request.tolerance), 0.0))
-        return cv.xy_to_path(pl.full_path(g, mask, cfg.planner), cfg.map_frame)
+        return cv.xy_to_path(pl.full_path(g, mask, cfg.planner), self.frame)
 
     def close(self) -> None:
         s = self.stats
@@ -343,4 +390,4 @@ def main(args=None):
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -9,6 +9,7 @@ publishes, all with the cloud's stamp: ``labeled_cloud`` (PointCloud2 + ``label`
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -23,13 +24,13 @@ from goal_core.maps import channel_names
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros.config import SegmentationNodeConfig
-from goal_ros.nodes.common import (LATCHED_QOS, SENSOR_QOS, InputErrors, guarded, input_qos,
-                                   spin_node)
+from goal_ros.nodes.common import (CAMERA_PUB_QOS, LATCHED_QOS, AdaptiveSubscription,
+                                   InputErrors, guarded, spin_node)
 from goal_ros.params import ConfigParameters
 from goal_ros.viz import semantic_map_picture
 
 RANGES = {'segment_every': (1, 1000), 'map_margin_m': (0.0, 100.0),
-          'min_map_size_m': (0.5, 500.0)}
+          'min_map_size_m': (0.5, 500.0), 'max_map_size_m': (1.0, 2000.0)}
 RUNTIME = ('segment_every', 'map_margin_m')
 
 
@@ -100,29 +101,41 @@ class SegmentationNode(Node):
         self.worker = None
         self.generation = 0
         self.last_stamp = -1
+        self.last_outputs = []
+        self.outliers = 0
         group = MutuallyExclusiveCallbackGroup()
-        self.pub_cloud = self.create_publisher(PointCloud2, 'labeled_cloud', SENSOR_QOS)
+        # reliable: rviz2's and Foxglove's default subscriptions match it
+        self.pub_cloud = self.create_publisher(PointCloud2, 'labeled_cloud', CAMERA_PUB_QOS)
         self.pub_sem = self.create_publisher(Image, 'semantic_map', LATCHED_QOS)
         self.pub_map = self.create_publisher(OccupancyGrid, 'map', LATCHED_QOS)
         self.pub_pic = self.create_publisher(Image, 'semantic_map/image', LATCHED_QOS)
-        self.create_subscription(PointCloud2, 'cloud', self.on_cloud, input_qos(cfg.input_qos),
-                                 callback_group=group)
+        self.cloud_sub = AdaptiveSubscription(self, PointCloud2, 'cloud', self.on_cloud,
+                                              cfg.input_qos, callback_group=group)
 
     def reset(self) -> None:
         self.memory = LabelMemory(0.05)
         self.geometry = None
+        self.last_outputs = []
         self.generation += 1          # a running worker's result is dropped
 
     @guarded('cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
         cfg = self.params.config
-        cv.check_frame(msg.header.frame_id, (cfg.map_frame,), 'cloud')
+        if not msg.header.frame_id:
+            raise cv.FrameError('cloud: empty header.frame_id')
+        if cfg.fixed_frame:
+            cv.check_frame(msg.header.frame_id, (cfg.fixed_frame,), 'cloud')
         stamp = cv.stamp_to_ns(msg.header.stamp)
         if stamp < self.last_stamp:
-            self.get_logger().info('time went backwards: new episode or bag loop; map reset')
+            self.get_logger().info('cloud stamps jumped back: new episode or bag loop; map '
+                                   'reset')
             self.reset()
+        if stamp == self.last_stamp and self.last_outputs:
+            for pub, out in self.last_outputs:    # a re-sent cloud: re-send what it gave
+                pub.publish(out)
+            return
         self.last_stamp = stamp
-        cloud = cv.cloud_to_arrays(msg)
+        cloud = self._inside_cap(cv.cloud_to_arrays(msg))
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)
@@ -148,6 +161,24 @@ class SegmentationNode(Node):
                             self.categories).semantic
         self._publish(msg.header, cloud, colors, labels, smap)
 
+    def _inside_cap(self, cloud):
+        """Drops points outside a ``max_map_size_m`` window around the cloud's median."""
+        cap = self.params.config.max_map_size_m
+        pts = cloud.points
+        if not len(pts):
+            return cloud
+        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+        if (hi - lo).max() <= cap:
+            return cloud
+        centre = np.median(pts[:, :2], axis=0)
+        keep = (np.abs(pts[:, :2] - centre) <= cap / 2).all(axis=1)
+        self.outliers += int((~keep).sum())
+        self.get_logger().warning(
+            f'cloud spans {(hi - lo).max():.0f} m > max_map_size_m {cap:.0f}: '
+            f'{int((~keep).sum())} far points left out of the map', throttle_duration_sec=10.0)
+        return cv.CloudArrays(pts[keep], None if cloud.colors is None else cloud.colors[keep],
+                              None if cloud.labels is None else cloud.labels[keep])
+
     def _segment(self, points, colors):
         t0 = time.monotonic()
         seg = self.segmenter.segment(points, colors)
@@ -172,14 +203,17 @@ class SegmentationNode(Node):
         self.worker.start()
 
     def _publish(self, header, cloud, colors, labels, smap) -> None:
-        frame = self.params.config.map_frame
-        self.pub_cloud.publish(cv.arrays_to_cloud(cloud.points, frame, header.stamp,
-                                                  colors=colors, labels=labels))
-        self.pub_map.publish(cv.array_to_grid(cv.semantic_to_occupancy(smap), smap.geometry,
-                                              frame, header.stamp))
-        self.pub_sem.publish(cv.semantic_map_to_image(smap, frame, header.stamp))
-        self.pub_pic.publish(cv.array_to_image(semantic_map_picture(smap), 'rgb8', frame,
-                                               header.stamp))
+        frame = header.frame_id
+        outs = [(self.pub_cloud, cv.arrays_to_cloud(cloud.points, frame, header.stamp,
+                                                    colors=colors, labels=labels)),
+                (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(smap), smap.geometry,
+                                                frame, header.stamp)),
+                (self.pub_sem, cv.semantic_map_to_image(smap, frame, header.stamp)),
+                (self.pub_pic, cv.array_to_image(semantic_map_picture(smap), 'rgb8', frame,
+                                                 header.stamp))]
+        for pub, out in outs:
+            pub.publish(out)
+        self.last_outputs = outs
         n_cat = int((smap.objects.max(axis=0) > 0.5).sum()) if smap.objects.size else 0
         self.get_logger().info(
             f'cloud {self.clouds}: {len(cloud.points)} points -> {smap.geometry.width}x'
@@ -194,7 +228,7 @@ class SegmentationNode(Node):
         self.get_logger().info(
             f'summary: {self.clouds} clouds -> maps ({size} cells last), {self.segmentations} '
             f'segmentation runs ({self.seg_seconds:.0f} s), labels from {src}, '
-            f'{self.input_errors.total()} bad messages')
+            f'{self.outliers} far points left out, {self.input_errors.total()} bad messages')
 
 
 def _read_only(description: str):
@@ -207,4 +241,4 @@ def main(args=None):
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -11,11 +11,12 @@ backwards and reset, as they do when a bag loops.
 
 from __future__ import annotations
 
+import sys
 import json
 import math
 import time
 
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
@@ -28,12 +29,13 @@ from goal_ros import convert as cv
 from goal_ros import sim_world
 from goal_ros.config import SimNodeConfig
 from goal_ros.nodes.common import (CAMERA_PUB_QOS, LATCHED_QOS, RELIABLE_QOS, InputErrors,
-                                   guarded, spin_node)
+                                   guarded, spin_node, steady_timer)
 from goal_ros.params import ConfigParameters
 
 RANGES = {'n_episodes': (0, 1_000_000), 'max_steps': (1, 100_000), 'width': (8, 4096),
           'height': (8, 4096), 'hfov_deg': (1.0, 179.0), 'action_timeout_s': (0.1, 3600.0),
           'step_period_s': (0.001, 60.0), 'episode_gap_s': (0.0, 60.0),
+          'republish_period_s': (0.05, 3600.0),
           'success_distance_m': (0.0, 100.0)}
 RESULTS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -50,8 +52,12 @@ class SimNode(Node):
         cfg = self.params.config
         if cfg.depth_encoding not in ('32FC1', '16UC1'):
             raise SystemExit(f'depth_encoding must be 32FC1 or 16UC1, got {cfg.depth_encoding!r}')
-        if cfg.command_source not in ('action', 'cmd_vel'):
-            raise SystemExit(f"command_source must be 'action' or 'cmd_vel'")
+        if cfg.command_source not in ('action', 'cmd_vel', 'cmd_vel_stamped'):
+            raise SystemExit("command_source must be 'action', 'cmd_vel' or 'cmd_vel_stamped', "
+                             f'got {cfg.command_source!r}')
+        if self.get_parameter('use_sim_time').value:
+            self.get_logger().warning('use_sim_time is true, but sim_node is the /clock source: '
+                                      'it runs on wall time and publishes /clock itself')
         self.scene = sim_world.load_scene(cfg.house, cfg.house_side_m)
         self.gt = sim_world.ground_truth(self.scene)
         n = cfg.n_episodes or 1000
@@ -67,7 +73,9 @@ class SimNode(Node):
         self.state = 'next'
         self.command = None
         self.retries = 0
-        self.t_state = time.monotonic()
+        self.republished = 0
+        self.frame_msgs = []
+        self.t_state = self.t_sent = time.monotonic()
         self.pub_rgb = self.create_publisher(Image, 'rgb/image', CAMERA_PUB_QOS)
         self.pub_depth = self.create_publisher(Image, 'depth/image', CAMERA_PUB_QOS)
         self.pub_info = self.create_publisher(CameraInfo, 'camera_info', CAMERA_PUB_QOS)
@@ -79,9 +87,12 @@ class SimNode(Node):
         self.pub_result = self.create_publisher(String, 'episode/result', RESULTS_QOS)
         if cfg.command_source == 'action':
             self.create_subscription(String, 'action', self.on_action, RELIABLE_QOS)
-        else:
+        elif cfg.command_source == 'cmd_vel':
             self.create_subscription(Twist, 'cmd_vel', self.on_cmd_vel, RELIABLE_QOS)
-        self.create_timer(0.02, self.tick)
+        else:
+            self.create_subscription(TwistStamped, 'cmd_vel', self.on_cmd_vel_stamped,
+                                     RELIABLE_QOS)
+        steady_timer(self, 0.02, self.tick)
         self.get_logger().info(f'house {cfg.house}: {self.scene.width_m:.1f} x '
                                f'{self.scene.depth_m:.1f} m, {len(self.scene.objects)} objects; '
                                f'{len(self.episodes)} episode(s) ready')
@@ -97,7 +108,14 @@ class SimNode(Node):
         self.command = name
 
     @guarded('cmd_vel')
+    def on_cmd_vel_stamped(self, msg: TwistStamped) -> None:
+        self._velocity(msg.twist)
+
+    @guarded('cmd_vel')
     def on_cmd_vel(self, msg: Twist) -> None:
+        self._velocity(msg)
+
+    def _velocity(self, msg: Twist) -> None:
         v, w = msg.linear.x, msg.angular.z
         if not (math.isfinite(v) and math.isfinite(w)):
             raise ValueError(f'cmd_vel is not finite: linear.x={v}, angular.z={w}')
@@ -109,6 +127,8 @@ class SimNode(Node):
             self.command = 'stop'
 
     # ------------------------------------------------------------ the loop
+    # (a steady-clock timer: with use_sim_time the node clock would wait for /clock, which
+    # this node itself publishes)
 
     @guarded('sim step')
     def tick(self) -> None:
@@ -127,8 +147,13 @@ class SimNode(Node):
             elif now - self.t_state > cfg.action_timeout_s:
                 self.retries += 1
                 self.get_logger().warning(f'no action for {cfg.action_timeout_s} s; '
-                                          're-publishing the frame')
+                                          're-publishing the frame with a new stamp')
                 self._publish_frame()
+            elif now - self.t_sent > cfg.republish_period_s and self.frame_msgs:
+                # Same stamp: a node that has this frame ignores the copy; one that lost a
+                # part of it (a best-effort reader) completes it.
+                self.republished += 1
+                self._send(self.frame_msgs)
 
     def _start_next(self) -> None:
         cfg = self.params.config
@@ -158,21 +183,30 @@ class SimNode(Node):
         cfg = self.params.config
         stamp = cv.ns_to_stamp(self._stamp_ns())
         frame = self.sim.observe()
-        self.pub_clock.publish(Clock(clock=stamp))
-        self.pub_info.publish(cv.intrinsics_to_camera_info(self.intrinsics, cfg.camera_frame,
-                                                           stamp))
-        self.pub_odom.publish(cv.pose2d_to_odometry(self.sim.pose, cfg.odom_frame,
-                                                    cfg.base_frame, stamp))
-        self.pub_depth.publish(cv.depth_m_to_image(frame.depth_m, cfg.depth_encoding,
-                                                   cfg.camera_frame, stamp))
+        msgs = [(self.pub_clock, Clock(clock=stamp)),
+                (self.pub_info, cv.intrinsics_to_camera_info(self.intrinsics, cfg.camera_frame,
+                                                             stamp)),
+                (self.pub_odom, cv.pose2d_to_odometry(self.sim.pose, cfg.odom_frame,
+                                                      cfg.base_frame, stamp)),
+                (self.pub_depth, cv.depth_m_to_image(frame.depth_m, cfg.depth_encoding,
+                                                     cfg.camera_frame, stamp))]
         if self.pub_labels is not None:
-            self.pub_labels.publish(cv.array_to_image(frame.labels.astype('int16'), '16SC1',
-                                                      cfg.camera_frame, stamp))
-        self.pub_rgb.publish(cv.array_to_image(frame.rgb, 'rgb8', cfg.camera_frame, stamp))
+            msgs.append((self.pub_labels, cv.array_to_image(frame.labels.astype('int16'),
+                                                            '16SC1', cfg.camera_frame, stamp)))
+        msgs.append((self.pub_rgb, cv.array_to_image(frame.rgb, 'rgb8', cfg.camera_frame,
+                                                     stamp)))
+        self.frame_msgs = msgs
+        self._send(msgs)
         self.t_state = time.monotonic()
+
+    def _send(self, msgs) -> None:
+        for pub, msg in msgs:
+            pub.publish(msg)
+        self.t_sent = time.monotonic()
 
     def _execute(self, action: str) -> None:
         self.command = None
+        self.frame_msgs = []
         self.sim.step(action)
         st = self.sim.state
         if action == 'stop' or st.steps >= self.params.config.max_steps:
@@ -215,7 +249,8 @@ class SimNode(Node):
         n = len(self.results)
         ok = sum(r['success'] for r in self.results)
         self.get_logger().info(f'summary: {n} episode(s) finished, {ok} successful, '
-                               f'{self.retries} frame re-publications')
+                               f'{self.republished} frame copies re-sent, {self.retries} '
+                               'frames re-stamped after the action timeout')
 
 
 def main(args=None):
@@ -223,4 +258,4 @@ def main(args=None):
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

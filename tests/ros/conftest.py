@@ -67,13 +67,3 @@ def launcher(domain_id, tmp_path):
     lx = Launcher(tmp_path / 'logs', domain_id)
     yield lx
     lx.stop(timeout_s=10)
-
-
-def pytest_collection_modifyitems(config, items):
-    """Multi-process DDS tests race against discovery and scheduling on a loaded 2-core
-    machine (seen: one extra action before ``stop``, a replayed waypoint one frame later);
-    rerun them up to twice rather than turn CI red on scheduling noise. A real defect fails
-    all three tries."""
-    for item in items:
-        if item.get_closest_marker('ros'):
-            item.add_marker(pytest.mark.flaky(reruns=2, reruns_delay=2))

@@ -13,10 +13,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 
 TINY_SIM = ['house_side_m:=5.0', "house:='2000000'", 'width:=96', 'height:=72',
             'max_steps:=60', 'n_episodes:=1', 'episode_gap_s:=1.0', "target:='table'"]
-FAST_NODES = {'mapping_node': ['use_label_image:=true', "input_qos:='reliable'"],
-              'segmentation_node': ["label_source:='cloud'", "input_qos:='reliable'"],
+FAST_NODES = {'mapping_node': ['use_label_image:=true', "fixed_frame:='odom'"],
+              'segmentation_node': ["label_source:='cloud'"],
               'imagination_node': ['prior_only:=true'],
-              'planner_node': ['planner.stop_distance_m:=2.5']}
+              'planner_node': ['planner.stop_distance_m:=2.5', "fixed_frame:='odom'"]}
 
 
 def _start_pipeline(launcher, sim=True):
@@ -42,7 +42,7 @@ def test_episode_reaches_stop(ros, launcher):
     assert set(codes.values()) == {0}, {p.name: p.log()[-1500:] for p in launcher.procs}
 
 
-def _semantic_inputs(stamp_ns=5):
+def _semantic_inputs(stamp_ns=5, frame='map'):
     from goal_core.categories import get_category_set
     from goal_core.maps import MapGeometry, SemanticMap
     from goal_ros import convert as cv
@@ -51,8 +51,8 @@ def _semantic_inputs(stamp_ns=5):
     sm.data[0, 10:30, 10:30] = 1.0
     sm.data[1, 10:30, 30] = 1.0
     sm.data[sm.categories.channel('bed'), 12:16, 12:16] = 1.0
-    return (cv.semantic_map_to_image(sm, 'map', stamp_ns),
-            cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, 'map', stamp_ns), geo)
+    return (cv.semantic_map_to_image(sm, frame, stamp_ns),
+            cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, frame, stamp_ns), geo)
 
 
 def _call(ros, client, timeout_s=30.0):
@@ -68,7 +68,7 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     from sensor_msgs.msg import Image
     from std_msgs.msg import String
     from goal_ros.nodes.common import LATCHED_QOS
-    proc = launcher.start('imagination_node', ['prior_only:=true'])
+    proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'"])
     client = ros.node.create_client(GetMap, 'imagine')
     assert client.wait_for_service(timeout_sec=60)
     empty = _call(ros, client)                      # no map, no goal: empty, node stays up
@@ -104,24 +104,24 @@ def _bad_messages():
     from goal_core.geometry import Pose2D
     from goal_ros import convert as cv
     rgb = cv.array_to_image(np.zeros((4, 4, 3), np.uint8), 'rgb8', 'cam')
-    rgb.encoding = 'yuv422'                                          # wrong encoding
+    rgb.encoding = 'xyz8'                                            # unknown encoding
     depth = cv.depth_m_to_image(np.ones((4, 4)), '32FC1', 'cam')
     depth.data = array.array('B', bytes(depth.data)[:-3])            # truncated
     info = CameraInfo(width=4, height=4)                             # uncalibrated
     odom = cv.pose2d_to_odometry(Pose2D(0, 0, 0), 'world')           # unknown frame
     odom_nan = cv.pose2d_to_odometry(Pose2D(0, 0, 0))
     odom_nan.pose.pose.position.x = float('nan')                     # NaN
-    cloud = cv.arrays_to_cloud(np.zeros((5, 3)), 'map')
+    cloud = cv.arrays_to_cloud(np.zeros((5, 3)), 'odom')
     cloud.point_step = 8                                             # point_step mismatch
-    huge = cv.arrays_to_cloud(np.zeros((1, 3)), 'map')
+    huge = cv.arrays_to_cloud(np.zeros((1, 3)), 'odom')
     huge.width, huge.row_step = 10 ** 9, 12 * 10 ** 9                # absurd size
-    sem, grid, _ = _semantic_inputs()
+    sem, grid, _ = _semantic_inputs(frame='odom')
     sem.encoding = '32FC5'                                           # wrong channel count
     grid.info.width = 10 ** 8                                        # absurd size
     wp = PoseStamped()
     wp.header.frame_id = 'base_link'                                 # unknown frame
     return [
-        ('mapping_node', 'rgb/image', rgb, 'ImageError: wrong encoding'),
+        ('mapping_node', 'rgb/image', rgb, "wrong encoding 'xyz8'"),
         ('mapping_node', 'depth/image', depth, 'ImageError: truncated'),
         ('mapping_node', 'camera_info', info, 'CameraInfoError'),
         ('mapping_node', 'odom', odom, 'FrameError'),
@@ -172,7 +172,7 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
     assert all(launcher.alive().values())
     client = ros.node.create_client(GetMap, 'imagine')     # still serving
     assert client.wait_for_service(timeout_sec=20)
-    assert _call(ros, client).header.frame_id == 'map'
+    assert _call(ros, client).header.frame_id == 'odom'
     # clean shutdown: SIGINT for two, SIGTERM for two
     for i, p in enumerate(launcher.procs):
         p.popen.send_signal(signal.SIGINT if i % 2 else signal.SIGTERM)
