@@ -26,18 +26,32 @@ def main(args=None):
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.utilities import remove_ros_args
+    from goal_ros.nodes.common import startup_failure, use_shipped_dds_profile
     argv = list(sys.argv if args is None else args)
     with_sim = '--no-sim' not in remove_ros_args(argv)
+    use_shipped_dds_profile()
     rclpy.init(args=[a for a in argv if a != '--no-sim'])
     nodes = []
     executor = MultiThreadedExecutor(num_threads=4)
     try:
-        nodes = build_nodes(with_sim)
+        try:
+            nodes = build_nodes(with_sim)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0
+        except SystemExit as exc:       # a node refused its parameters
+            if exc.code in (None, 0):
+                return 0
+            return startup_failure('bringup', exc)
+        except Exception as exc:  # noqa: BLE001 -- one clear line, exit code 2
+            return startup_failure('bringup', exc)
         for node in nodes:
             executor.add_node(node)
         executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException, SystemExit):
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except SystemExit as exc:           # sim_node's exit_when_done
+        if exc.code not in (None, 0):
+            raise
     finally:
         executor.shutdown()
         for node in nodes:

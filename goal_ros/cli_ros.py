@@ -67,6 +67,9 @@ def register(subparsers) -> None:
     p.add_argument('--linger', type=float, default=10.0,
                    help='seconds to keep the nodes after the last message')
     p.add_argument('--domain-id', type=int, default=None)
+    p.add_argument('--params', action='append', default=[], metavar='FILE',
+                   help='extra ROS params file for the nodes, after the shipped one (e.g. '
+                        'config/robots/realsense_d435_diffdrive.yaml); repeatable')
     _set_option(p)
     p.set_defaults(func=run_replay)
 
@@ -149,8 +152,12 @@ def run_replay(args) -> int:
     record = Path(args.record) if args.record else None
     if record is not None and record.exists():
         raise SystemExit(f'{record} exists; choose a new bag folder')
+    for f in args.params:
+        if not Path(f).is_file():
+            raise SystemExit(f'{f}: no such params file')
     pipe = Pipeline((record or bag).parent / f'.{(record or bag).name}-replay-logs',
-                    _domain(args), record, OUTPUT_TOPICS if record else None)
+                    _domain(args), record, OUTPUT_TOPICS if record else None,
+                    extra_params=args.params)
     try:
         player = BagPlayer(pipe.observer, bag, PlayOptions(
             rate=args.rate, loop=args.loop, clock=args.clock, start_offset_s=args.start_offset,
@@ -159,7 +166,7 @@ def run_replay(args) -> int:
         pipe.finish()
         raise SystemExit(str(exc))
     if not args.no_nodes:
-        pipe.start_pipeline(_pipeline_overrides(args))
+        pipe.start_pipeline(_replay_overrides(args, player))
         if not pipe.wait_ready():
             print('warning: the nodes did not all come up; playing anyway')
         if not player.wait_for_subscribers((), 30.0):
@@ -179,6 +186,18 @@ def run_replay(args) -> int:
         for topic, k in sorted(run.topic_counts.items()):
             print(f'  {topic}: {k}')
     return 0
+
+
+def _replay_overrides(args, player):
+    """The pipeline overrides, without the simulator's label image when the bag (a robot's,
+    a foreign tool's) has none: mapping would wait for it forever."""
+    out = _pipeline_overrides(args)
+    names = {c.topic.lstrip('/') for c in player.connections}
+    remapped = {v.lstrip('/') for v in player.options.remap.values()}
+    if 'labels/image' not in names | remapped:
+        out['mapping_node'] = [o for o in out.get('mapping_node', [])
+                               if not o.startswith('use_label_image')]
+    return out
 
 
 def _wait_for_publishers(node, topics, timeout_s: float) -> None:

@@ -27,6 +27,8 @@ def ros_env(domain_id: Optional[int] = None) -> Dict[str, str]:
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     env['PYTHONUNBUFFERED'] = '1'
+    from goal_ros.nodes.common import use_shipped_dds_profile
+    use_shipped_dds_profile(env)
     env['RCUTILS_COLORIZED_OUTPUT'] = '0'
     env.setdefault('OMP_NUM_THREADS', '1')
     return env
@@ -74,18 +76,20 @@ class NodeProcess:
 class Launcher:
     """Runs node executables with ``--ros-args`` and collects their logs in ``log_dir``."""
 
-    def __init__(self, log_dir, domain_id: Optional[int] = None, params: Optional[str] = None):
+    def __init__(self, log_dir, domain_id: Optional[int] = None, params: Optional[str] = None,
+                 extra_params: Sequence[str] = ()):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = ros_env(domain_id)
         self.params = params if params is not None else params_file()
+        self.extra_params = [str(p) for p in extra_params]   # after the shipped file: they win
         self.procs: List[NodeProcess] = []
 
     def start(self, name: str, overrides: Sequence[str] = (),
               extra: Sequence[str] = ()) -> NodeProcess:
         args = executable(name) + ['--ros-args']
-        if self.params:
-            args += ['--params-file', self.params]
+        for f in ([self.params] if self.params else []) + self.extra_params:
+            args += ['--params-file', f]
         for o in overrides:
             args += ['-p', f'{name}:{o}']
         args += list(extra)

@@ -48,13 +48,15 @@ class Pipeline:
     """Launches nodes, spins an ``Observer`` in this process, stops everything on exit."""
 
     def __init__(self, out_dir, domain_id: int, bag_path=None, bag_topics=None, rrd_path=None,
-                 params: Optional[str] = None):
+                 params: Optional[str] = None, extra_params: Sequence[str] = ()):
+        from goal_ros.nodes.common import use_shipped_dds_profile
+        use_shipped_dds_profile()          # the player and recorder in this process too
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import MultiThreadedExecutor
         from goal_ros.observer import Observer
         self.out_dir = Path(out_dir)
-        self.launcher = Launcher(self.out_dir / 'logs', domain_id, params)
+        self.launcher = Launcher(self.out_dir / 'logs', domain_id, params, extra_params)
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
         self.observer = Observer(bag_path, bag_topics, rrd_path, context=self.context)
