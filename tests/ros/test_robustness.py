@@ -1,0 +1,112 @@
+"""A typo does not kill a node: bad start-up parameters exit 2 with the reason; runtime changes
+are validated before they apply; absurd inputs are capped; QoS and interfaces interoperate."""
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import wait_for
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
+
+BAD = [('mapping_node', "input_qos:='fast'"), ('mapping_node', 'camera_xyz_m:=[0.1, 0.2]'),
+       ('segmentation_node', "label_source:='magic'"),
+       ('imagination_node', "goal_category:='unicorn'"),
+       ('planner_node', 'imagine_timeout_s:=-3.0'), ('sim_node', "command_source:='joystick'"),
+       ('bringup', "planner_node:goal_category:='unicorn'")]
+
+
+def test_every_executable_exits_2_on_a_bad_parameter(launcher):
+    procs = []
+    for name, override in BAD:
+        param = override if name == 'bringup' else f'{name}:{override}'
+        procs.append((launcher.start(name, extra=['-p', param]), override))
+    for proc, override in procs:
+        try:
+            code = proc.popen.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            code = None
+        assert code == 2, (proc.name, override, code, proc.log()[-1500:])
+        assert 'cannot start' in proc.log(), (proc.name, proc.log()[-1500:])
+
+
+def _set(ros, node, name, value):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    client = ros.node.create_client(SetParameters, f'/{node}/set_parameters')
+    assert client.wait_for_service(timeout_sec=60)
+    req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    fut = client.call_async(req)
+    assert wait_for(fut.done, 30)
+    return fut.result().results[0]
+
+
+def test_runtime_typo_refused_node_lives_and_volatile_goal_accepted(ros, launcher):
+    from nav_msgs.srv import GetMap
+    from std_msgs.msg import String
+    planner = launcher.start('planner_node')
+    imag = launcher.start('imagination_node', ['prior_only:=true'])
+    for node, proc in (('planner_node', planner), ('imagination_node', imag)):
+        res = _set(ros, node, 'goal_category', 'unicorn')
+        assert not res.successful and 'unicorn' in res.reason, res
+        assert _set(ros, node, 'goal_category', 'chair').successful
+        assert wait_for(lambda: 'goal category: chair' in proc.log(), 20), proc.log()[-1500:]
+    # a volatile publisher (as `ros2 topic pub`) is heard too
+    pub = ros.node.create_publisher(String, 'goal_category', 10)
+    assert wait_for(lambda: pub.get_subscription_count() >= 2, 30)   # the volatile ones
+
+    def heard():
+        pub.publish(String(data='bed'))
+        return all('goal category: bed' in p.log() for p in (planner, imag))
+    assert wait_for(heard, 30, period_s=0.5), (planner.log()[-1000:], imag.log()[-1000:])
+    client = ros.node.create_client(GetMap, 'imagine')
+    assert client.wait_for_service(timeout_sec=30)
+    fut = client.call_async(GetMap.Request())
+    assert wait_for(fut.done, 30)                    # still answering
+    assert planner.popen.poll() is None and imag.popen.poll() is None
+
+
+def test_far_outlier_does_not_make_a_giant_map(ros, launcher):
+    from nav_msgs.msg import OccupancyGrid
+    from sensor_msgs.msg import PointCloud2
+    from goal_ros import convert as cv
+    from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
+    proc = launcher.start('segmentation_node', ["label_source:='cloud'"])
+    maps = []
+    ros.node.create_subscription(OccupancyGrid, 'map', maps.append, LATCHED_QOS)
+    pub = ros.node.create_publisher(PointCloud2, 'cloud', CAMERA_PUB_QOS)
+    rng = np.random.default_rng(0)
+    pts = np.concatenate([rng.uniform(-2, 2, (2000, 3)) * [1, 1, 0.2] + [0, 0, 0.5],
+                          [[1e6, -1e6, 0.5]]]).astype(np.float32)
+    assert wait_for(lambda: pub.get_subscription_count() > 0, 30)
+
+    def got():
+        pub.publish(cv.arrays_to_cloud(pts, 'odom', 1_000_000_000 + len(maps)))
+        return bool(maps)
+    assert wait_for(got, 60, period_s=1.0), proc.log()[-1500:]
+    m = maps[-1]
+    assert m.info.width * m.info.resolution <= 200.5 and m.info.height * m.info.resolution \
+        <= 200.5
+    assert m.header.frame_id == 'odom'
+    assert 'far points left out' in proc.log()
+
+
+def test_rviz_default_qos_sees_every_output(ros, launcher):
+    """rviz2 and Foxglove subscribe reliable + volatile by default: every output matches."""
+    from rclpy.qos import QoSProfile
+    from goal_ros.bags import OUTPUT_TOPICS, message_class
+    for name in ('mapping_node', 'segmentation_node', 'imagination_node', 'planner_node'):
+        launcher.start(name)
+    topics = [t for t in OUTPUT_TOPICS if t not in ('episode/result',)]
+    assert wait_for(lambda: all(ros.node.count_publishers(t) > 0 for t in topics), 90)
+    incompatible = []
+    for t in topics:
+        sub = ros.node.create_subscription(message_class(OUTPUT_TOPICS[t]), t, lambda m: None,
+                                           QoSProfile(depth=5))      # rviz2's default
+        for info in ros.node.get_publishers_info_by_topic(ros.node.resolve_topic_name(t)):
+            from rclpy.qos import ReliabilityPolicy
+            if info.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+                incompatible.append(t)
+        ros.node.destroy_subscription(sub)
+    assert not incompatible, incompatible
