@@ -131,8 +131,8 @@ def main(argv=None) -> int:
         if t in feeder.sent and t not in seen:
             seen.add(t)
             latencies.append(time.monotonic() - feeder.sent[t])
-    node.create_subscription(PathMsg, 'plan', on_plan, LATCHED_QOS)
-    client = node.create_client(GetMap, 'imagine')
+    node.create_subscription(PathMsg, 'goal/plan', on_plan, LATCHED_QOS)
+    client = node.create_client(GetMap, 'goal/imagine')
     print(f'waiting for the nodes (domain {domain}) ...', file=sys.stderr)
     client.wait_for_service(timeout_sec=180)
     while node.count_subscribers('rgb/image') == 0:

@@ -29,20 +29,20 @@ SENSOR_TOPICS = {
 }
 # What the GOAL nodes publish.
 OUTPUT_TOPICS = {
-    'cloud': 'sensor_msgs/msg/PointCloud2',
-    'labeled_cloud': 'sensor_msgs/msg/PointCloud2',
-    'semantic_map': 'sensor_msgs/msg/Image',
-    'semantic_map/image': 'sensor_msgs/msg/Image',
-    'map': 'nav_msgs/msg/OccupancyGrid',
-    'imagined_map': 'sensor_msgs/msg/Image',
-    'waypoint': 'geometry_msgs/msg/PoseStamped',
-    'plan': 'nav_msgs/msg/Path',
+    'goal/cloud': 'sensor_msgs/msg/PointCloud2',
+    'goal/labeled_cloud': 'sensor_msgs/msg/PointCloud2',
+    'goal/semantic_map': 'sensor_msgs/msg/Image',
+    'goal/semantic_map/image': 'sensor_msgs/msg/Image',
+    'goal/map': 'nav_msgs/msg/OccupancyGrid',
+    'goal/imagined_map': 'sensor_msgs/msg/Image',
+    'goal/waypoint': 'geometry_msgs/msg/PoseStamped',
+    'goal/plan': 'nav_msgs/msg/Path',
     'cmd_vel': 'geometry_msgs/msg/Twist',
     'action': 'std_msgs/msg/String',
     'episode/result': 'std_msgs/msg/String',
 }
-LATCHED = {'goal_category', 'semantic_map', 'semantic_map/image', 'map', 'imagined_map',
-           'waypoint', 'plan', 'episode/result'}
+LATCHED = {'goal_category', 'goal/semantic_map', 'goal/semantic_map/image', 'goal/map',
+           'goal/imagined_map', 'goal/waypoint', 'goal/plan', 'episode/result'}
 
 
 class BagError(RuntimeError):

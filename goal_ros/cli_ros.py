@@ -113,8 +113,8 @@ def run_record(args) -> int:
     out = Path(args.out)
     if out.exists():
         raise SystemExit(f'{out} exists; choose a new bag folder')
-    topics = dict(SENSOR_TOPICS, waypoint='geometry_msgs/msg/PoseStamped',
-                  action='std_msgs/msg/String')
+    topics = dict(SENSOR_TOPICS, **{'goal/waypoint': 'geometry_msgs/msg/PoseStamped',
+                                    'action': 'std_msgs/msg/String'})
     try:
         pipe = Pipeline(out.parent / f'.{out.name}-logs', _domain(args), out, topics)
     except BagError as exc:
@@ -172,7 +172,7 @@ def run_replay(args) -> int:
         if not player.wait_for_subscribers((), 30.0):
             print('warning: some bag topics have no subscriber; playing anyway')
         if record is not None:
-            _wait_for_publishers(pipe.observer, ('semantic_map', 'map'), 30.0)
+            _wait_for_publishers(pipe.observer, ('goal/semantic_map', 'goal/map'), 30.0)
     try:
         n = player.play()
         time.sleep(args.linger if not args.no_nodes else 0.0)
@@ -215,7 +215,8 @@ def run_demo(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     topics = dict(SENSOR_TOPICS)
     topics.update({k: v for k, v in OUTPUT_TOPICS.items()
-                   if k not in ('cloud', 'labeled_cloud', 'semantic_map', 'imagined_map')})
+                   if k not in ('goal/cloud', 'goal/labeled_cloud', 'goal/semantic_map',
+                             'goal/imagined_map')})
     bag, rrd = out / 'bag', (None if args.no_rerun else out / 'demo.rrd')
     if bag.exists():
         raise SystemExit(f'{bag} exists; use a new --out folder')
@@ -255,8 +256,8 @@ def _print_demo(run, out, bag, rrd) -> None:
         lines = [ln.split('summary: ', 1)[1] for ln in run.logs.get(name, '').splitlines()
                  if 'summary: ' in ln]
         print(f"  {name + ':':<19}{lines[-1] if lines else '(no summary: see its log)'}")
-    print(f"  {'on the wire:':<19}{c.get('/rgb/image', 0)} camera frames, {c.get('/map', 0)} "
-          f"maps, {c.get('/waypoint', 0)} waypoints, actions "
+    print(f"  {'on the wire:':<19}{c.get('/rgb/image', 0)} camera frames, "
+          f"{c.get('/goal/map', 0)} maps, {c.get('/goal/waypoint', 0)} waypoints, actions "
           f"({', '.join(f'{k} {v}' for k, v in sorted(run.actions.items()))})")
     if run.notes:
         print('\nModels:')

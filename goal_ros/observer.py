@@ -69,9 +69,9 @@ class _RerunLog:
         self.rec.save(str(path))
         self.rec.log('map', rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         node.create_subscription(Image, 'rgb/image', self._on_rgb, SENSOR_QOS)
-        node.create_subscription(Image, 'semantic_map/image', self._on_picture, LATCHED_QOS)
-        node.create_subscription(Path, 'plan', self._on_plan, LATCHED_QOS)
-        node.create_subscription(PoseStamped, 'waypoint', self._on_waypoint, LATCHED_QOS)
+        node.create_subscription(Image, 'goal/semantic_map/image', self._on_picture, LATCHED_QOS)
+        node.create_subscription(Path, 'goal/plan', self._on_plan, LATCHED_QOS)
+        node.create_subscription(PoseStamped, 'goal/waypoint', self._on_waypoint, LATCHED_QOS)
         self.n_rgb = 0
 
     def _time(self, stamp) -> None:

@@ -76,13 +76,13 @@ class Pipeline:
     def wait_ready(self, timeout_s: float = 180.0) -> bool:
         """Wait until the pipeline is up: the imagine service, the planner and the mapper."""
         from nav_msgs.srv import GetMap
-        client = self.observer.create_client(GetMap, 'imagine')
+        client = self.observer.create_client(GetMap, 'goal/imagine')
         deadline = time.monotonic() + timeout_s
         try:
             while time.monotonic() < deadline:
                 if (client.service_is_ready() and self.observer.count_publishers('action') > 0
                         and self.observer.count_subscribers('rgb/image') > 0
-                        and self.observer.count_subscribers('semantic_map') > 1):
+                        and self.observer.count_subscribers('goal/semantic_map') > 1):
                     return True
                 if not all(self.launcher.alive().values()):
                     return False

@@ -64,14 +64,14 @@ class ImaginationNode(Node):
         self.served = 0
         self.total_elapsed_s = 0.0
         self.last_elapsed_s = 0.0
-        self.pub_imagined = self.create_publisher(Image, 'imagined_map', LATCHED_QOS)
-        self.pub_waypoint = self.create_publisher(PoseStamped, 'waypoint', LATCHED_QOS)
-        self.create_subscription(Image, 'semantic_map', self.on_semantic, LATCHED_QOS)
-        self.create_subscription(OccupancyGrid, 'map', self.on_map, LATCHED_QOS)
+        self.pub_imagined = self.create_publisher(Image, 'goal/imagined_map', LATCHED_QOS)
+        self.pub_waypoint = self.create_publisher(PoseStamped, 'goal/waypoint', LATCHED_QOS)
+        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS)
+        self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
         self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
         self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
-        self.create_service(GetMap, 'imagine', self.on_imagine,
+        self.create_service(GetMap, 'goal/imagine', self.on_imagine,
                             callback_group=MutuallyExclusiveCallbackGroup())
 
     @staticmethod
@@ -110,14 +110,14 @@ class ImaginationNode(Node):
         elif not msg.header.frame_id:
             raise cv.FrameError(f'{what}: empty header.frame_id')
 
-    @guarded('map')
+    @guarded('goal/map')
     def on_map(self, msg: OccupancyGrid) -> None:
         self._frame(msg, 'map')
         self.geometries[cv.stamp_to_ns(msg.header.stamp)] = cv.info_to_geometry(msg.info)
         while len(self.geometries) > 8:
             self.geometries.popitem(last=False)
 
-    @guarded('semantic_map')
+    @guarded('goal/semantic_map')
     def on_semantic(self, msg: Image) -> None:
         self._frame(msg, 'semantic_map')
         cv.encoding_layout(msg.encoding)

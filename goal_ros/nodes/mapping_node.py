@@ -74,7 +74,7 @@ class MappingNode(Node):
         self.poses = PoseBuffer(int(cfg.pose_max_age_s * NS))
         self.watch = StampWatch()
         self.waiting = deque()          # matched frames waiting for a pose
-        self.pub = self.create_publisher(PointCloud2, 'cloud', CAMERA_PUB_QOS)
+        self.pub = self.create_publisher(PointCloud2, 'goal/cloud', CAMERA_PUB_QOS)
         mode = cfg.input_qos
         self.inputs = [AdaptiveSubscription(self, Image, 'rgb/image', self.on_rgb, mode),
                        AdaptiveSubscription(self, Image, 'depth/image', self.on_depth, mode),

@@ -61,18 +61,18 @@ class PlannerNode(ImagineClientMixin, Node):
         self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
         self.pub_cmd = self.create_publisher(TwistStamped if cfg.cmd_vel_stamped else Twist,
                                              'cmd_vel', RELIABLE_QOS)
-        self.pub_plan = self.create_publisher(Path, 'plan', LATCHED_QOS)
-        self.create_subscription(OccupancyGrid, 'map', self.on_map, LATCHED_QOS)
-        self.create_subscription(Image, 'semantic_map', self.on_semantic, LATCHED_QOS)
+        self.pub_plan = self.create_publisher(Path, 'goal/plan', LATCHED_QOS)
+        self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS)
+        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS)
         self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
         self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
         self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
-        self.create_subscription(PoseStamped, 'waypoint', self.on_waypoint, LATCHED_QOS)
+        self.create_subscription(PoseStamped, 'goal/waypoint', self.on_waypoint, LATCHED_QOS)
         # One callback group for everything: the call is asynchronous, so its answer simply
         # waits for the group; no two decisions can ever interleave.
-        self.imagine = self.create_client(GetMap, 'imagine')
-        self.create_service(GetPlan, 'plan_to', self.on_plan_to)
+        self.imagine = self.create_client(GetMap, 'goal/imagine')
+        self.create_service(GetPlan, 'goal/plan_to', self.on_plan_to)
         if not cfg.lockstep:
             self.create_timer(cfg.control_period_s, self._on_timer)
         self.started = time.monotonic()
@@ -153,7 +153,7 @@ class PlannerNode(ImagineClientMixin, Node):
         m = look.matrix if look.ok else self.poses.lookup(self.poses.newest_ns).matrix
         return Pose2D(float(m[0, 3]), float(m[1, 3]), math.atan2(m[1, 0], m[0, 0]))
 
-    @guarded('waypoint')
+    @guarded('goal/waypoint')
     def on_waypoint(self, msg: PoseStamped) -> None:
         self._check_frame(msg.header.frame_id, 'waypoint')
         p = cv.pose_to_pose2d(msg.pose)
@@ -161,13 +161,13 @@ class PlannerNode(ImagineClientMixin, Node):
         while len(self.waypoints) > 16:
             self.waypoints.popitem(last=False)
 
-    @guarded('map')
+    @guarded('goal/map')
     def on_map(self, msg: OccupancyGrid) -> None:
         self._check_frame(msg.header.frame_id, 'map')
         cv.info_to_geometry(msg.info)
         self._pair(self.sync.add('map', msg))
 
-    @guarded('semantic_map')
+    @guarded('goal/semantic_map')
     def on_semantic(self, msg: Image) -> None:
         self._check_frame(msg.header.frame_id, 'semantic_map')
         n = 2 + len(self.categories)
@@ -194,7 +194,7 @@ class PlannerNode(ImagineClientMixin, Node):
 
     # ------------------------------------------------------------ deciding
 
-    @guarded('map')
+    @guarded('goal/map')
     def _step(self) -> None:
         """Lock-step: one decision per new map, none while imagining. Timer mode: act every
         tick on the latest map; the adaptive rule runs once per new map, and while an

@@ -105,11 +105,11 @@ class SegmentationNode(Node):
         self.outliers = 0
         group = MutuallyExclusiveCallbackGroup()
         # reliable: rviz2's and Foxglove's default subscriptions match it
-        self.pub_cloud = self.create_publisher(PointCloud2, 'labeled_cloud', CAMERA_PUB_QOS)
-        self.pub_sem = self.create_publisher(Image, 'semantic_map', LATCHED_QOS)
-        self.pub_map = self.create_publisher(OccupancyGrid, 'map', LATCHED_QOS)
-        self.pub_pic = self.create_publisher(Image, 'semantic_map/image', LATCHED_QOS)
-        self.cloud_sub = AdaptiveSubscription(self, PointCloud2, 'cloud', self.on_cloud,
+        self.pub_cloud = self.create_publisher(PointCloud2, 'goal/labeled_cloud', CAMERA_PUB_QOS)
+        self.pub_sem = self.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
+        self.pub_map = self.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
+        self.pub_pic = self.create_publisher(Image, 'goal/semantic_map/image', LATCHED_QOS)
+        self.cloud_sub = AdaptiveSubscription(self, PointCloud2, 'goal/cloud', self.on_cloud,
                                               cfg.input_qos, callback_group=group)
 
     def reset(self) -> None:
@@ -118,7 +118,7 @@ class SegmentationNode(Node):
         self.last_outputs = []
         self.generation += 1          # a running worker's result is dropped
 
-    @guarded('cloud')
+    @guarded('goal/cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
         cfg = self.params.config
         if not msg.header.frame_id:
@@ -126,16 +126,16 @@ class SegmentationNode(Node):
         if cfg.fixed_frame:
             cv.check_frame(msg.header.frame_id, (cfg.fixed_frame,), 'cloud')
         stamp = cv.stamp_to_ns(msg.header.stamp)
-        if stamp < self.last_stamp:
-            self.get_logger().info('cloud stamps jumped back: new episode or bag loop; map '
-                                   'reset')
-            self.reset()
         if stamp == self.last_stamp and self.last_outputs:
             for pub, out in self.last_outputs:    # a re-sent cloud: re-send what it gave
                 pub.publish(out)
             return
+        cloud = self._inside_cap(cv.cloud_to_arrays(msg))   # a bad cloud never resets
+        if stamp < self.last_stamp:
+            self.get_logger().info('cloud stamps jumped back: new episode or bag loop; map '
+                                   'reset')
+            self.reset()
         self.last_stamp = stamp
-        cloud = self._inside_cap(cv.cloud_to_arrays(msg))
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)

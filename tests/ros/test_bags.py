@@ -79,7 +79,7 @@ def test_recorded_bag_replays_to_the_same_waypoint(tmp_path, domain_id):
     topics = bag_topics(live)
     assert topics['/rgb/image'] > 3 and topics['/odom'] == topics['/rgb/image']
     live_wp = {stamp_to_ns(m.header.stamp): (m.pose.position.x, m.pose.position.y)
-               for m in read_messages(live, 'waypoint')}
+               for m in read_messages(live, 'goal/waypoint')}
     out = tmp_path / 'replayed'
     sensors = ['/rgb/image', '/depth/image', '/labels/image', '/camera_info', '/odom',
                '/goal_category']
@@ -89,10 +89,10 @@ def test_recorded_bag_replays_to_the_same_waypoint(tmp_path, domain_id):
                        capture_output=True, text=True, timeout=200)
     assert r.returncode == 0, r.stdout + r.stderr
     replay_wp = {stamp_to_ns(m.header.stamp): (m.pose.position.x, m.pose.position.y)
-                 for m in read_messages(out, 'waypoint')}
+                 for m in read_messages(out, 'goal/waypoint')}
     assert live_wp, 'the live run produced no waypoint'
     common = sorted(set(live_wp) & set(replay_wp))
     assert common, (live_wp, replay_wp)
     first = common[0]
     np.testing.assert_allclose(replay_wp[first], live_wp[first], atol=1e-9)
-    assert bag_topics(out).get('/map', 0) > 0
+    assert bag_topics(out).get('/goal/map', 0) > 0

@@ -16,7 +16,7 @@ def test_bare_executables_map_and_act(ros, launcher):
     from std_msgs.msg import String
     from goal_ros.nodes.common import LATCHED_QOS, RELIABLE_QOS
     maps, actions = [], []
-    ros.node.create_subscription(OccupancyGrid, 'map', maps.append, LATCHED_QOS)
+    ros.node.create_subscription(OccupancyGrid, 'goal/map', maps.append, LATCHED_QOS)
     ros.node.create_subscription(String, 'action', lambda m: actions.append(m.data),
                                  RELIABLE_QOS)
     launcher.params = ''                       # defaults only: the dataclasses

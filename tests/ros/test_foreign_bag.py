@@ -42,8 +42,8 @@ def test_foreign_mcap_maps_the_walls_where_they_are(tmp_path, domain_id, depth_e
     assert summary and 'resets' in summary[-1], logs['mapping_node'][-3000:]
     assert ' 0 resets' in summary[-1], summary            # odom newer than images: no reset
     assert 'time went backwards' not in logs['mapping_node']
-    assert bag_topics(out).get('/map', 0) > 0, (summary, logs['segmentation_node'][-2000:])
-    grid = read_messages(out, 'map')[-1]
+    assert bag_topics(out).get('/goal/map', 0) > 0, (summary, logs['segmentation_node'][-2000:])
+    grid = read_messages(out, 'goal/map')[-1]
     assert grid.header.frame_id == 'odom'                 # REP 105: the poses' frame
     arrays = cv.grid_to_arrays(grid)
     geo = arrays.geometry

@@ -69,12 +69,12 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     from std_msgs.msg import String
     from goal_ros.nodes.common import LATCHED_QOS
     proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'"])
-    client = ros.node.create_client(GetMap, 'imagine')
+    client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=60)
     empty = _call(ros, client)                      # no map, no goal: empty, node stays up
     assert empty.info.width == 0 and empty.header.frame_id == 'map'
-    pub_sem = ros.node.create_publisher(Image, 'semantic_map', LATCHED_QOS)
-    pub_map = ros.node.create_publisher(OccupancyGrid, 'map', LATCHED_QOS)
+    pub_sem = ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
+    pub_map = ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
     pub_goal = ros.node.create_publisher(String, 'goal_category', LATCHED_QOS)
     sem, grid, geo = _semantic_inputs()
     pub_sem.publish(sem)
@@ -126,16 +126,16 @@ def _bad_messages():
         ('mapping_node', 'camera_info', info, 'CameraInfoError'),
         ('mapping_node', 'odom', odom, 'FrameError'),
         ('mapping_node', 'odom', odom_nan, 'PoseError'),
-        ('segmentation_node', 'cloud', cloud, 'point_step'),
-        ('segmentation_node', 'cloud', huge, 'absurd'),
-        ('imagination_node', 'semantic_map', sem, '32FC23'),
-        ('imagination_node', 'map', grid, 'absurd'),
+        ('segmentation_node', 'goal/cloud', cloud, 'point_step'),
+        ('segmentation_node', 'goal/cloud', huge, 'absurd'),
+        ('imagination_node', 'goal/semantic_map', sem, '32FC23'),
+        ('imagination_node', 'goal/map', grid, 'absurd'),
         ('imagination_node', 'goal_category', String(data='unicorn'), 'unknown category'),
         ('planner_node', 'goal_category', String(data='unicorn'), 'unknown category'),
-        ('planner_node', 'semantic_map', sem, '32FC23'),
-        ('planner_node', 'map', grid, 'absurd'),
+        ('planner_node', 'goal/semantic_map', sem, '32FC23'),
+        ('planner_node', 'goal/map', grid, 'absurd'),
         ('sim_node', 'action', String(data='fly'), "unknown action 'fly'"),
-        ('planner_node', 'waypoint', wp, 'FrameError'),
+        ('planner_node', 'goal/waypoint', wp, 'FrameError'),
         ('planner_node', 'odom', odom, 'FrameError'),
     ]
 
@@ -150,7 +150,8 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
     pubs = {}
     for _, topic, msg, _ in cases:
         if topic not in pubs:
-            latched = topic in ('semantic_map', 'map', 'goal_category', 'waypoint')
+            latched = topic in ('goal/semantic_map', 'goal/map', 'goal_category',
+                                'goal/waypoint')
             pubs[topic] = ros.node.create_publisher(type(msg), topic,
                                                     LATCHED_QOS if latched else 10)
     readers = {t: len({n for n, tt, _, _ in cases if tt == t}) for t in pubs}
@@ -170,7 +171,7 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
                  if f'bad input on {topic}:' in ln and cause in ln]
         assert len(lines) == 1, (node, topic, lines)
     assert all(launcher.alive().values())
-    client = ros.node.create_client(GetMap, 'imagine')     # still serving
+    client = ros.node.create_client(GetMap, 'goal/imagine')     # still serving
     assert client.wait_for_service(timeout_sec=20)
     assert _call(ros, client).header.frame_id == 'odom'
     # clean shutdown: SIGINT for two, SIGTERM for two
@@ -193,7 +194,7 @@ def test_plan_to_service_plans_and_refuses_cleanly(ros, launcher):
     from goal_ros import convert as cv
     from goal_ros.nodes.common import LATCHED_QOS
     proc = launcher.start('planner_node')
-    client = ros.node.create_client(GetPlan, 'plan_to')
+    client = ros.node.create_client(GetPlan, 'goal/plan_to')
     assert client.wait_for_service(timeout_sec=60)
 
     def call(goal_xy, frame='map'):
@@ -208,8 +209,8 @@ def test_plan_to_service_plans_and_refuses_cleanly(ros, launcher):
         return fut.result().plan
     assert len(call((0.3, -0.4)).poses) == 0            # no map yet: empty plan, node up
     sem, grid, geo = _semantic_inputs()
-    ros.node.create_publisher(Image, 'semantic_map', LATCHED_QOS).publish(sem)
-    ros.node.create_publisher(OccupancyGrid, 'map', LATCHED_QOS).publish(grid)
+    ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS).publish(sem)
+    ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS).publish(grid)
     ros.node.create_publisher(Odometry, 'odom', 10)
     plan = None
 

@@ -60,7 +60,7 @@ def test_runtime_typo_refused_node_lives_and_volatile_goal_accepted(ros, launche
         pub.publish(String(data='bed'))
         return all('goal category: bed' in p.log() for p in (planner, imag))
     assert wait_for(heard, 30, period_s=0.5), (planner.log()[-1000:], imag.log()[-1000:])
-    client = ros.node.create_client(GetMap, 'imagine')
+    client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=30)
     fut = client.call_async(GetMap.Request())
     assert wait_for(fut.done, 30)                    # still answering
@@ -74,8 +74,8 @@ def test_far_outlier_does_not_make_a_giant_map(ros, launcher):
     from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
     proc = launcher.start('segmentation_node', ["label_source:='cloud'"])
     maps = []
-    ros.node.create_subscription(OccupancyGrid, 'map', maps.append, LATCHED_QOS)
-    pub = ros.node.create_publisher(PointCloud2, 'cloud', CAMERA_PUB_QOS)
+    ros.node.create_subscription(OccupancyGrid, 'goal/map', maps.append, LATCHED_QOS)
+    pub = ros.node.create_publisher(PointCloud2, 'goal/cloud', CAMERA_PUB_QOS)
     rng = np.random.default_rng(0)
     pts = np.concatenate([rng.uniform(-2, 2, (2000, 3)) * [1, 1, 0.2] + [0, 0, 0.5],
                           [[1e6, -1e6, 0.5]]]).astype(np.float32)
