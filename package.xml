@@ -19,11 +19,10 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-pytorch-pip</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-open3d-pip</exec_depend>
-  <exec_depend>python3-spconv-pip</exec_depend>
-  <exec_depend>python3-scikit-fmm-pip</exec_depend>
-  <exec_depend>python3-rerun-sdk-pip</exec_depend>
+  <!-- spconv, scikit-fmm and rerun-sdk have no rosdep key (ros/rosdistro rosdep/python.yaml):
+       install them with pip from requirements.txt (pins in constraints.txt). -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

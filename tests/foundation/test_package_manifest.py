@@ -16,11 +16,12 @@ REPO = Path(__file__).resolve().parents[2]
 PYTHON_DEPS = {
     'numpy': ('python3-numpy', 'numpy'),
     'scipy': ('python3-scipy', 'scipy'),
-    'torch': ('python3-pytorch-pip', 'torch'),
+    'torch': ('python3-torch', 'torch'),
     'open3d': ('python3-open3d-pip', 'open3d'),
-    'spconv': ('python3-spconv-pip', 'spconv'),
-    'skfmm': ('python3-scikit-fmm-pip', 'scikit-fmm'),
-    'rerun': ('python3-rerun-sdk-pip', 'rerun-sdk'),
+    # no rosdep key exists (ros/rosdistro rosdep/python.yaml): pip only, requirements.txt
+    'spconv': (None, 'spconv'),
+    'skfmm': (None, 'scikit-fmm'),
+    'rerun': (None, 'rerun-sdk'),
     'rosbags': ('python3-rosbags-pip', 'rosbags'),
     'yaml': ('python3-yaml', 'pyyaml'),
     'tqdm': ('python3-tqdm', 'tqdm'),
@@ -88,8 +89,19 @@ def test_python_depends_cover_third_party_imports(package):
     assert not unknown, f'add these imports to PYTHON_DEPS, package.xml and requirements: {unknown}'
     for name in third_party:
         rosdep_key, pip_name = PYTHON_DEPS[name]
-        assert rosdep_key in exec_deps, f'{name} is imported; package.xml lacks {rosdep_key}'
+        assert rosdep_key is None or rosdep_key in exec_deps, \
+            f'{name} is imported; package.xml lacks {rosdep_key}'
         assert pip_name in requirements, f'{name} is imported; requirements.txt lacks {pip_name}'
+
+
+# Keys that ros/rosdistro's rosdep/*.yaml do not define: rosdep install would fail on them.
+NOT_ROSDEP_KEYS = {'python3-spconv-pip', 'python3-scikit-fmm-pip', 'python3-rerun-sdk-pip',
+                   'python3-pytorch-pip'}
+
+
+def test_no_rosdep_key_that_does_not_exist(package):
+    deps = {d.name for d in package.exec_depends + package.test_depends}
+    assert not deps & NOT_ROSDEP_KEYS, deps & NOT_ROSDEP_KEYS
 
 
 def test_every_node_entry_point_has_a_main():
