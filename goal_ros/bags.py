@@ -13,7 +13,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Mapping, Sequence
+from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -138,6 +138,8 @@ class PlayOptions:
     topics: Sequence[str] = ()
     remap: Mapping[str, str] = field(default_factory=dict)
     wait_for_subscribers_s: float = 0.0
+    # called with (bag topic, raw CDR) before each message is published (lock-step replay)
+    before_publish: Optional[Callable[[str, bytes], None]] = None
 
 
 class BagPlayer:
@@ -208,6 +210,8 @@ class BagPlayer:
                     from rosgraph_msgs.msg import Clock
                     from goal_ros.convert import ns_to_stamp
                     self.clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
+                if self.options.before_publish is not None:
+                    self.options.before_publish(conn.topic, bytes(raw))
                 self.publishers[conn.topic].publish(bytes(raw))
                 self.published += 1
             if not self.options.loop:

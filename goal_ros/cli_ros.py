@@ -67,6 +67,10 @@ def register(subparsers) -> None:
     p.add_argument('--linger', type=float, default=10.0,
                    help='seconds to keep the nodes after the last message')
     p.add_argument('--domain-id', type=int, default=None)
+    p.add_argument('--lockstep', action='store_true',
+                   help='after each camera frame wait for the planner\'s action before the next '
+                        '(as the simulator does; a recorded episode then replays decision for '
+                        'decision)')
     p.add_argument('--params', action='append', default=[], metavar='FILE',
                    help='extra ROS params file for the nodes, after the shipped one (e.g. '
                         'config/robots/realsense_d435_diffdrive.yaml); repeatable')
@@ -158,10 +162,11 @@ def run_replay(args) -> int:
     pipe = Pipeline((record or bag).parent / f'.{(record or bag).name}-replay-logs',
                     _domain(args), record, OUTPUT_TOPICS if record else None,
                     extra_params=args.params)
+    gate = _LockStep(pipe.observer) if args.lockstep else None
     try:
         player = BagPlayer(pipe.observer, bag, PlayOptions(
             rate=args.rate, loop=args.loop, clock=args.clock, start_offset_s=args.start_offset,
-            topics=args.topics, remap=_parse_remaps(args.remap)))
+            topics=args.topics, remap=_parse_remaps(args.remap), before_publish=gate))
     except BagError as exc:
         pipe.finish()
         raise SystemExit(str(exc))
@@ -186,6 +191,40 @@ def run_replay(args) -> int:
         for topic, k in sorted(run.topic_counts.items()):
             print(f'  {topic}: {k}')
     return 0
+
+
+class _LockStep:
+    """``before_publish`` gate of a lock-step replay: once a camera frame (``rgb/image``)
+    is out, the next message waits for an ``action`` (up to ``timeout_s``); a copy of a
+    frame already played (same stamp, the simulator re-sent it) does not wait again."""
+
+    def __init__(self, node, frame_topic: str = 'rgb/image', timeout_s: float = 60.0):
+        import threading
+        from std_msgs.msg import String
+        from goal_ros.nodes.common import RELIABLE_QOS
+        self.frame_topic = frame_topic.lstrip('/')
+        self.timeout_s = timeout_s
+        self.acted = threading.Event()
+        self.armed = False
+        self.last_stamp = None
+        self.timeouts = 0
+        node.create_subscription(String, 'action', lambda _m: self.acted.set(), RELIABLE_QOS)
+
+    def __call__(self, topic: str, raw: bytes) -> None:
+        if self.armed:
+            if not self.acted.wait(self.timeout_s):
+                self.timeouts += 1
+            self.armed = False
+        if topic.lstrip('/') != self.frame_topic:
+            return
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import Image
+        from goal_ros.convert import stamp_to_ns
+        stamp = stamp_to_ns(deserialize_message(raw, Image).header.stamp)
+        if stamp != self.last_stamp:
+            self.last_stamp = stamp
+            self.acted.clear()
+            self.armed = True
 
 
 def _replay_overrides(args, player):

@@ -83,7 +83,7 @@ def test_recorded_bag_replays_to_the_same_waypoint(tmp_path, domain_id):
     out = tmp_path / 'replayed'
     sensors = ['/rgb/image', '/depth/image', '/labels/image', '/camera_info', '/odom',
                '/goal_category']
-    r = subprocess.run(goal + ['replay', str(live), '--rate', '0.25', '--record', str(out),
+    r = subprocess.run(goal + ['replay', str(live), '--lockstep', '--record', str(out),
                                '--topics', *sensors, '--linger', '5',
                                '--domain-id', str(domain_id)] + NODES,
                        capture_output=True, text=True, timeout=200)
@@ -93,6 +93,6 @@ def test_recorded_bag_replays_to_the_same_waypoint(tmp_path, domain_id):
     assert live_wp, 'the live run produced no waypoint'
     common = sorted(set(live_wp) & set(replay_wp))
     assert common, (live_wp, replay_wp)
-    first = common[0]
-    np.testing.assert_allclose(replay_wp[first], live_wp[first], atol=1e-9)
+    for stamp in common:       # lock-step replay: decision for decision
+        np.testing.assert_allclose(replay_wp[stamp], live_wp[stamp], atol=1e-9)
     assert bag_topics(out).get('/goal/map', 0) > 0
