@@ -22,8 +22,8 @@ mapping_node:
     pose_max_age_s: 0.1
     publish_period_s: 0.0
     max_published_points: 0
-    incremental_cloud: false
-    full_cloud_every: 1
+    incremental_cloud: true
+    full_cloud_every: 20
     sync_queue: 10
     input_qos: auto
     max_image_pixels: 16777216

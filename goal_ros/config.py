@@ -63,8 +63,8 @@ class MappingNodeConfig:
     pose_max_age_s: float = 0.1
     publish_period_s: float = 0.0
     max_published_points: int = 0
-    incremental_cloud: bool = False
-    full_cloud_every: int = 1
+    incremental_cloud: bool = True
+    full_cloud_every: int = 20
     sync_queue: int = 10
     input_qos: str = 'auto'
     max_image_pixels: int = 4096 * 4096

@@ -135,6 +135,13 @@ def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls
                           False, False)
 
 
+def changed_voxels(mapper) -> np.ndarray:
+    """(M,) indices into ``mapper.cloud()`` of the voxels the last integrated frame added or
+    updated (the content of an incremental cloud message)."""
+    v = mapper.voxels
+    return np.flatnonzero(v.last_seen[:v.n] == mapper.frame_index - 1)
+
+
 def cloud_labels(mapper) -> Optional[np.ndarray]:
     """(N,) majority label per voxel of ``mapper.cloud()`` (-1 none), or None without labels."""
     hist = getattr(mapper.voxels, 'label_hist', None)

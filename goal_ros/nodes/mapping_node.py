@@ -75,6 +75,9 @@ class MappingNode(Node):
         self.watch = StampWatch()
         self.waiting = deque()          # matched frames waiting for a pose
         self.pub = self.create_publisher(PointCloud2, 'goal/cloud', CAMERA_PUB_QOS)
+        self.pub_updates = self.create_publisher(PointCloud2, 'goal/cloud/updates',
+                                                 CAMERA_PUB_QOS)
+        self.since_full = 0
         mode = cfg.input_qos
         self.inputs = [AdaptiveSubscription(self, Image, 'rgb/image', self.on_rgb, mode),
                        AdaptiveSubscription(self, Image, 'depth/image', self.on_depth, mode),
@@ -136,7 +139,7 @@ class MappingNode(Node):
             # A copy of the newest frame (the sender re-published it): whatever was lost
             # downstream is replaced by re-sending its cloud; nothing is integrated twice.
             self.sync.counts.duplicates += 1
-            self.pub.publish(self.last_cloud)
+            self.last_cloud[0].publish(self.last_cloud[1])
             return
         match = self.sync.add(slot, stamp, msg)
         if match is not None:
@@ -254,23 +257,38 @@ class MappingNode(Node):
             self.skipped += 1
             self.get_logger().warning(f'frame skipped: {result.skipped_reason}',
                                       throttle_duration_sec=5.0)
-        self._publish(rgb_msg.header.stamp)
+        self._publish(rgb_msg.header.stamp, bool(result.skipped))
 
-    def _publish(self, stamp) -> None:
+    def _publish(self, stamp, skipped: bool = False) -> None:
+        """The whole cloud on ``goal/cloud`` (every frame, or every ``full_cloud_every``-th
+        with ``incremental_cloud``), else this frame's new/changed voxels on
+        ``goal/cloud/updates``."""
         cfg = self.params.config
+        points, colors = self.mapper.cloud()
+        labels = core.cloud_labels(self.mapper) if cfg.use_label_image else None
+        full = (not cfg.incremental_cloud or self.last_cloud is None
+                or self.since_full + 1 >= cfg.full_cloud_every)
+        if not full:
+            # a skipped frame changed nothing, but its (empty) update still carries its stamp
+            rows = np.zeros(0, np.int64) if skipped else core.changed_voxels(self.mapper)
+            self.since_full += 1
+            self.last_cloud = (self.pub_updates, cv.arrays_to_cloud(
+                points[rows], self.pose_frame, stamp, colors=colors[rows],
+                labels=None if labels is None else labels[rows]))
+            self.pub_updates.publish(self.last_cloud[1])
+            return
         now = time.monotonic()
         if now - self.last_publish < cfg.publish_period_s:
             return
         self.last_publish = now
-        points, colors = self.mapper.cloud()
-        labels = core.cloud_labels(self.mapper) if cfg.use_label_image else None
+        self.since_full = 0
         if cfg.max_published_points and len(points) > cfg.max_published_points:
             keep = np.linspace(0, len(points) - 1, cfg.max_published_points).astype(np.int64)
             points, colors = points[keep], colors[keep]
             labels = None if labels is None else labels[keep]
-        self.last_cloud = cv.arrays_to_cloud(points, self.pose_frame, stamp, colors=colors,
-                                             labels=labels)
-        self.pub.publish(self.last_cloud)
+        self.last_cloud = (self.pub, cv.arrays_to_cloud(points, self.pose_frame, stamp,
+                                                        colors=colors, labels=labels))
+        self.pub.publish(self.last_cloud[1])
         self.get_logger().info(f'frame {self.frames}: cloud of {len(points)} points',
                                throttle_duration_sec=10.0)
 

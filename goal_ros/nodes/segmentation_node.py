@@ -23,6 +23,7 @@ from goal_core.categories import get_category_set
 from goal_core.maps import channel_names
 from goal_ros import convert as cv
 from goal_ros import core
+from goal_ros.cloud_store import CloudStore
 from goal_ros.config import SegmentationNodeConfig
 from goal_ros.nodes.common import (CAMERA_PUB_QOS, LATCHED_QOS, AdaptiveSubscription,
                                    InputErrors, guarded, spin_node)
@@ -109,17 +110,31 @@ class SegmentationNode(Node):
         self.pub_sem = self.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
         self.pub_map = self.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
         self.pub_pic = self.create_publisher(Image, 'goal/semantic_map/image', LATCHED_QOS)
-        self.cloud_sub = AdaptiveSubscription(self, PointCloud2, 'goal/cloud', self.on_cloud,
-                                              cfg.input_qos, callback_group=group)
+        self.store = CloudStore(0.05)
+        self.cloud_subs = [
+            AdaptiveSubscription(self, PointCloud2, 'goal/cloud', self.on_cloud,
+                                 cfg.input_qos, callback_group=group),
+            AdaptiveSubscription(self, PointCloud2, 'goal/cloud/updates', self.on_update,
+                                 cfg.input_qos, callback_group=group)]
 
     def reset(self) -> None:
         self.memory = LabelMemory(0.05)
         self.geometry = None
         self.last_outputs = []
+        self.store.clear()
         self.generation += 1          # a running worker's result is dropped
 
     @guarded('goal/cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
+        """A whole cloud: it replaces what the store holds."""
+        self._cloud(msg, full=True)
+
+    @guarded('goal/cloud/updates')
+    def on_update(self, msg: PointCloud2) -> None:
+        """The new/changed voxels of one frame: merged into the store."""
+        self._cloud(msg, full=False)
+
+    def _cloud(self, msg: PointCloud2, full: bool) -> None:
         cfg = self.params.config
         if not msg.header.frame_id:
             raise cv.FrameError('cloud: empty header.frame_id')
@@ -130,12 +145,16 @@ class SegmentationNode(Node):
             for pub, out in self.last_outputs:    # a re-sent cloud: re-send what it gave
                 pub.publish(out)
             return
-        cloud = self._inside_cap(cv.cloud_to_arrays(msg))   # a bad cloud never resets
+        part = cv.cloud_to_arrays(msg)                      # a bad cloud never resets
         if stamp < self.last_stamp:
             self.get_logger().info('cloud stamps jumped back: new episode or bag loop; map '
                                    'reset')
             self.reset()
         self.last_stamp = stamp
+        (self.store.replace if full else self.store.update)(part.points, part.colors,
+                                                            part.labels)
+        snap = self.store.snapshot()
+        cloud = self._inside_cap(cv.CloudArrays(snap.points, snap.colors, snap.labels))
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)
