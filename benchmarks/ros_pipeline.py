@@ -171,8 +171,10 @@ def _pct(a, q):
 
 
 def report(args, feeder, lat, ilat, samples, elapsed, codes) -> None:
+    load = os.getloadavg()
     print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
-          f'camera, house {args.house} (CPU, {os.cpu_count()} cores, shared)\n')
+          f'camera, house {args.house} (CPU, {os.cpu_count()} cores, shared; load average at '
+          f'the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f})\n')
     print('| measure | value |')
     print('|---|---|')
     print(f'| frames published (achieved rate) | {feeder.k} ({feeder.k / elapsed:.1f} Hz) |')
