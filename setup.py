@@ -30,6 +30,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         share('launch', 'launch/*.launch.py'),
         share('config', 'config/*.yaml'),
+        share('config', 'config/*.xml'),
+        share('config/robots', 'config/robots/*.yaml'),
         share('config/priors', 'config/priors/*'),
         share('config/models', 'config/models/*'),
         share('models', 'models/*'),
