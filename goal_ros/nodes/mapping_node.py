@@ -135,12 +135,6 @@ class MappingNode(Node):
         if msg.width * msg.height > self.params.config.max_image_pixels:
             raise cv.ImageError(f'{msg.width}x{msg.height} image is larger than '
                                 f'max_image_pixels {self.params.config.max_image_pixels}')
-        if slot == 'rgb' and stamp == self.last_integrated and self.last_cloud is not None:
-            # A copy of the newest frame (the sender re-published it): whatever was lost
-            # downstream is replaced by re-sending its cloud; nothing is integrated twice.
-            self.sync.counts.duplicates += 1
-            self.last_cloud[0].publish(self.last_cloud[1])
-            return
         match = self.sync.add(slot, stamp, msg)
         if match is not None:
             self.waiting.append(match)

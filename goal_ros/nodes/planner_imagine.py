@@ -21,7 +21,7 @@ class ImagineClientMixin:
         held back until the service appeared is retried here."""
         if self.pending is None:
             if self.params.config.lockstep:
-                self._step()
+                self._on_tick()
             return
         if time.monotonic() > self.pending[1]:
             self.get_logger().warning('imagine call timed out; exploring frontiers')

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import math
+import threading
 import time
 from collections import OrderedDict
 
@@ -19,6 +20,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from nav_msgs.srv import GetMap, GetPlan
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
@@ -62,19 +64,28 @@ class PlannerNode(ImagineClientMixin, Node):
         self.pub_cmd = self.create_publisher(TwistStamped if cfg.cmd_vel_stamped else Twist,
                                              'cmd_vel', RELIABLE_QOS)
         self.pub_plan = self.create_publisher(Path, 'goal/plan', LATCHED_QOS)
-        self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS)
-        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS)
-        self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS)
+        # Inputs run in their own group, so a busy decision loop never starves them (a timer
+        # always ready would otherwise win every turn); they only store what came. Decisions,
+        # goal changes, parameters and the imagine answer share the default group: no two
+        # decisions ever interleave.
+        inputs = MutuallyExclusiveCallbackGroup()
+        self.pose_lock = threading.Lock()
+        self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS,
+                                 callback_group=inputs)
+        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS,
+                                 callback_group=inputs)
+        self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS,
+                                 callback_group=inputs)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
         self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
         self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
-        self.create_subscription(PoseStamped, 'goal/waypoint', self.on_waypoint, LATCHED_QOS)
+        self.create_subscription(PoseStamped, 'goal/waypoint', self.on_waypoint, LATCHED_QOS,
+                                 callback_group=inputs)
         # One callback group for everything: the call is asynchronous, so its answer simply
         # waits for the group; no two decisions can ever interleave.
         self.imagine = self.create_client(GetMap, 'goal/imagine')
         self.create_service(GetPlan, 'goal/plan_to', self.on_plan_to)
-        if not cfg.lockstep:
-            self.create_timer(cfg.control_period_s, self._on_timer)
+        steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_tick)
         self.started = time.monotonic()
         steady_timer(self, 0.5, self._check_pending)
 
@@ -92,7 +103,6 @@ class PlannerNode(ImagineClientMixin, Node):
         self.last_stamp = -1
         self.acted_stamp = -1
         self.decided_stamp = -1
-        self.sync.reset()
 
     @staticmethod
     def _check(cfg) -> None:
@@ -136,21 +146,24 @@ class PlannerNode(ImagineClientMixin, Node):
     @guarded('odom')
     def on_odom(self, msg: Odometry) -> None:
         stamp = cv.stamp_to_ns(msg.header.stamp)
-        if self.watch.jumped_back('odom', stamp):
-            self.poses.reset()
         self._check_frame(msg.header.frame_id, 'odom')
-        self.odom_frame = msg.header.frame_id
-        self.poses.add(stamp, cv.odometry_to_pose2d(msg).matrix())
+        pose = cv.odometry_to_pose2d(msg).matrix()
+        with self.pose_lock:
+            if self.watch.jumped_back('odom', stamp):
+                self.poses.reset()
+            self.odom_frame = msg.header.frame_id
+            self.poses.add(stamp, pose)
 
     def _pose_at(self, stamp: int):
         """The robot pose at ``stamp`` (interpolated), else the newest; None before odom."""
-        if not len(self.poses):
-            return None
-        if self.frame is not None and getattr(self, 'odom_frame', self.frame) != self.frame:
-            raise cv.FrameError(f'odom: frame_id {self.odom_frame!r} is not the maps\' frame '
-                                f'{self.frame!r}')
-        look = self.poses.lookup(stamp)
-        m = look.matrix if look.ok else self.poses.lookup(self.poses.newest_ns).matrix
+        with self.pose_lock:
+            if not len(self.poses):
+                return None
+            if self.frame is not None and getattr(self, 'odom_frame', self.frame) != self.frame:
+                raise cv.FrameError(f'odom: frame_id {self.odom_frame!r} is not the maps\' '
+                                    f'frame {self.frame!r}')
+            look = self.poses.lookup(stamp)
+            m = look.matrix if look.ok else self.poses.lookup(self.poses.newest_ns).matrix
         return Pose2D(float(m[0, 3]), float(m[1, 3]), math.atan2(m[1, 0], m[0, 0]))
 
     @guarded('goal/waypoint')
@@ -177,19 +190,24 @@ class PlannerNode(ImagineClientMixin, Node):
         self._pair(self.sync.add('semantic', msg))
 
     def _pair(self, pair) -> None:
+        """(inputs group) Keeps the newest complete map pair for the decision loop."""
         if pair is None:
             return
         grid, sem = pair
         stamp = cv.stamp_to_ns(grid.header.stamp)
-        if stamp < self.last_stamp:
-            self.get_logger().info('time went backwards: new episode or bag loop; state reset')
-            self.reset_episode()
-        self.last_stamp = stamp
+        if self.latest is not None and stamp < self.latest[0]:
+            self.sync.reset()           # nothing of the old episode may pair with the new
         self.latest = (stamp, grid, sem)
-        if self.params.config.lockstep:
-            self._step()
 
-    def _on_timer(self) -> None:
+    def _on_tick(self) -> None:
+        """(decision group) A new map pair: reset on a jump back, then decide."""
+        latest = self.latest
+        if latest is not None and latest[0] != self.last_stamp:
+            if latest[0] < self.last_stamp:
+                self.get_logger().info('map stamps jumped back: new episode or bag loop; '
+                                       'state reset')
+                self.reset_episode()
+            self.last_stamp = latest[0]
         self._step()
 
     # ------------------------------------------------------------ deciding
@@ -302,7 +320,7 @@ class PlannerNode(ImagineClientMixin, Node):
 
     def _step_after_imagine(self, stamp) -> None:
         if self.latest is None or self.latest[0] != stamp:
-            return self._step()
+            return self._on_tick()
         _, grid, sem = self.latest
         pose = self._pose_at(stamp)
         self._decide(stamp, grid, sem, pose, allow_imagine=False)

@@ -104,6 +104,7 @@ class SegmentationNode(Node):
         self.last_stamp = -1
         self.last_outputs = []
         self.outliers = 0
+        self.duplicates = 0
         group = MutuallyExclusiveCallbackGroup()
         # reliable: rviz2's and Foxglove's default subscriptions match it
         self.pub_cloud = self.create_publisher(PointCloud2, 'goal/labeled_cloud', CAMERA_PUB_QOS)
@@ -141,9 +142,10 @@ class SegmentationNode(Node):
         if cfg.fixed_frame:
             cv.check_frame(msg.header.frame_id, (cfg.fixed_frame,), 'cloud')
         stamp = cv.stamp_to_ns(msg.header.stamp)
-        if stamp == self.last_stamp and self.last_outputs:
-            for pub, out in self.last_outputs:    # a re-sent cloud: re-send what it gave
-                pub.publish(out)
+        if stamp == self.last_stamp:
+            # A copy of the cloud just processed: nothing new. (Re-sending our outputs here
+            # would let a stale copy reach the planner after a newer map: a false reset.)
+            self.duplicates += 1
             return
         part = cv.cloud_to_arrays(msg)                      # a bad cloud never resets
         if stamp < self.last_stamp:
@@ -247,7 +249,8 @@ class SegmentationNode(Node):
         self.get_logger().info(
             f'summary: {self.clouds} clouds -> maps ({size} cells last), {self.segmentations} '
             f'segmentation runs ({self.seg_seconds:.0f} s), labels from {src}, '
-            f'{self.outliers} far points left out, {self.input_errors.total()} bad messages')
+            f'{self.outliers} far points left out, {self.duplicates} duplicate clouds, '
+            f'{self.input_errors.total()} bad messages')
 
 
 def _read_only(description: str):
