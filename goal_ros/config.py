@@ -152,8 +152,8 @@ class PlannerNodeConfig:
         goal_category: target category (also set by the goal_category topic).
         policy_name: 'goal' (imagination waypoints) or 'frontier' (nearest frontier only).
         imagine_timeout_s: give up on an imagine call after this long and explore.
-        wait_for_imagine_s: in lock-step, hold the first action up to this long until the
-            imagine service is discovered (0 = never wait).
+        wait_for_imagine_s: in lock-step, hold the first action up to this long after the first
+            map until the imagine service is discovered (0 = never wait).
         retry_imagine_steps: after an imagine call that gave no waypoint, explore frontiers
             for this many steps before asking again.
         lockstep: act once per new map stamp (simulation, bags); false acts on a timer.

@@ -87,6 +87,7 @@ class PlannerNode(ImagineClientMixin, Node):
         self.create_service(GetPlan, 'goal/plan_to', self.on_plan_to)
         steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_tick)
         self.started = time.monotonic()
+        self.first_map_s = None
         steady_timer(self, 0.5, self._check_pending)
 
     # ------------------------------------------------------------ state
@@ -243,7 +244,12 @@ class PlannerNode(ImagineClientMixin, Node):
         cfg = self.params.config
         if cfg.policy_name != 'goal' or self.imagine.service_is_ready():
             return False
-        waited = time.monotonic() - self.started
+        # Counted from the first map, not from start-up: a node started long before the
+        # robot (or the bag) still waits, so the first decision never depends on how fast
+        # this process discovered the service.
+        if self.first_map_s is None:
+            self.first_map_s = time.monotonic()
+        waited = time.monotonic() - self.first_map_s
         if waited < cfg.wait_for_imagine_s:
             self.get_logger().info('waiting for the imagine service', throttle_duration_sec=5.0)
             return True
