@@ -1,8 +1,10 @@
-"""imagination_node: the ``imagine`` service (nav_msgs/srv/GetMap) over the flow model.
+"""imagination_node: the ``goal/imagine`` service (nav_msgs/srv/GetMap) over the flow model.
+
+(Topic names below are under ``goal/``.)
 
 Keeps the latest ``semantic_map`` (Image ``32FC<C>``) with its geometry from ``map``
 (OccupancyGrid of the same stamp) and the target from ``goal_category`` (std_msgs/String,
-latched) or the ``goal_category`` parameter. ``imagine`` returns the target's imagined
+latched or volatile) or the ``goal_category`` parameter (an unknown category is refused). ``imagine`` returns the target's imagined
 probability as an OccupancyGrid (0-100) in the map's geometry and stamp, and publishes the
 full imagined map ``imagined_map`` (Image ``32FC<C>``) and the ``waypoint`` (PoseStamped).
 A call it cannot serve returns an empty map (width = height = 0) and logs why. The

@@ -1,11 +1,13 @@
-"""planner_node: ``map`` + ``semantic_map`` + ``odom`` + ``goal_category`` -> actions.
+"""planner_node: ``goal/map`` + ``goal/semantic_map`` + ``odom`` + ``goal_category`` -> actions.
 
 Once per new map (lock-step) or on a timer, it plans with FMM (``goal_core.planning``)
 toward the observed target if the map has it, else toward a long-term waypoint. The
-waypoint comes from the ``imagine`` service, called when the adaptive rule
+waypoint comes from the ``goal/imagine`` service, called when the adaptive rule
 (``GoalUpdateRule``: no goal / too close / too far / stuck / unreachable) says so; a failed
-call falls back to the nearest frontier. Publishes ``plan`` (nav_msgs/Path), ``cmd_vel``
-(Twist), ``action`` (String) and offers ``plan_to`` (nav_msgs/srv/GetPlan).
+call falls back to the nearest frontier. The robot pose is interpolated from ``odom`` at the
+map's stamp. Publishes ``goal/plan`` (nav_msgs/Path), ``cmd_vel`` (Twist, or TwistStamped
+with ``cmd_vel_stamped``), ``action`` (String) and offers ``goal/plan_to``
+(nav_msgs/srv/GetPlan), all in the maps' frame.
 """
 
 from __future__ import annotations
@@ -81,8 +83,7 @@ class PlannerNode(ImagineClientMixin, Node):
         self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
         self.create_subscription(PoseStamped, 'goal/waypoint', self.on_waypoint, LATCHED_QOS,
                                  callback_group=inputs)
-        # One callback group for everything: the call is asynchronous, so its answer simply
-        # waits for the group; no two decisions can ever interleave.
+        # The imagine call is asynchronous; its answer waits for the decision group.
         self.imagine = self.create_client(GetMap, 'goal/imagine')
         self.create_service(GetPlan, 'goal/plan_to', self.on_plan_to)
         steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_tick)

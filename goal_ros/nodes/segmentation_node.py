@@ -1,10 +1,12 @@
-"""segmentation_node: ``cloud`` -> ``labeled_cloud``, ``semantic_map``, ``map``, picture.
+"""segmentation_node: ``goal/cloud`` (+ ``goal/cloud/updates``) -> ``goal/labeled_cloud``,
+``goal/semantic_map``, ``goal/map``, ``goal/semantic_map/image``.
 
-Segments the accumulated cloud (``Segmenter``), projects it top-down (``project_to_map``) and
+Keeps the voxel cloud (whole clouds replace it, per-frame updates merge into it), segments it (``Segmenter``), projects it top-down (``project_to_map``) and
 publishes, all with the cloud's stamp: ``labeled_cloud`` (PointCloud2 + ``label`` UINT32),
 ``semantic_map`` (Image ``32FC<C>``, OccupancyGrid row order, latched), ``map``
 (OccupancyGrid free/obstacle/unknown, latched; it is the geometry of ``semantic_map``) and
-``semantic_map/image`` (rgb8, north up). Segmentation runs in its own callback group.
+``semantic_map/image`` (rgb8, north up), in the cloud's frame. Segmentation runs in its own
+callback group.
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
 Per step it publishes ``rgb/image`` (rgb8), ``depth/image`` (32FC1 or 16UC1),
 ``camera_info``, ``odom`` (nav_msgs/Odometry, odom -> base_link) and ``/clock``, all with
 the same stamp, then waits for one ``action`` (std_msgs/String) or ``cmd_vel``
-(geometry_msgs/Twist) and executes it. Each episode is announced on ``goal_category``
+(geometry_msgs/Twist or TwistStamped) and executes it; without one for
+``republish_period_s`` it re-sends the same frame (a lost frame is replaced). Each episode is announced on ``goal_category``
 (latched) and its result (JSON: success, SPL, distance to success) goes to
 ``episode/result``. Every episode's clock restarts, so the other nodes see time go
 backwards and reset, as they do when a bag loops.
