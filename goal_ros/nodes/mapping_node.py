@@ -12,8 +12,8 @@ the image stamp is interpolated from a buffer of poses (``pose_max_age_s``). Pub
 
 from __future__ import annotations
 
-import sys
 import math
+import sys
 import time
 from collections import deque
 

@@ -12,8 +12,8 @@ with ``cmd_vel_stamped``), ``action`` (String) and offers ``goal/plan_to``
 
 from __future__ import annotations
 
-import sys
 import math
+import sys
 import threading
 import time
 from collections import OrderedDict

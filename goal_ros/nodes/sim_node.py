@@ -12,9 +12,9 @@ backwards and reset, as they do when a bag loops.
 
 from __future__ import annotations
 
-import sys
 import json
 import math
+import sys
 import time
 
 from geometry_msgs.msg import Twist, TwistStamped
