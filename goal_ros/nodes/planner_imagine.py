@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -12,10 +13,22 @@ from goal_ros import planning as pl
 from goal_ros.nodes.common import guarded
 
 
+def serialized(fn):
+    """Runs a planner callback under the node's decision lock. The executor runs a service
+    answer's done-callback as a task outside any callback group, so without the lock it
+    could decide at the same time as the tick (two actions for one frame)."""
+    @functools.wraps(fn)
+    def inner(self, *args, **kwargs):
+        with self.decision_lock:
+            return fn(self, *args, **kwargs)
+    return inner
+
+
 class ImagineClientMixin:
     """Mixed into ``PlannerNode``: asynchronous ``imagine`` calls that never block a
     callback; the answer (or a timeout) resumes the step that asked."""
 
+    @serialized
     def _check_pending(self) -> None:
         """An imagine call that never answers must not stall a lock-stepped robot; a step
         held back until the service appeared is retried here."""
@@ -43,6 +56,7 @@ class ImagineClientMixin:
         return True
 
     @guarded('imagine')
+    @serialized
     def _on_imagined(self, future, stamp) -> None:
         if self.pending is None or self.pending[0] != stamp:
             return

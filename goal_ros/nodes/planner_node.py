@@ -36,7 +36,7 @@ from goal_ros import planning as pl
 from goal_ros.config import PlannerNodeConfig
 from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, InputErrors,
                                    StampSync, guarded, spin_node, steady_timer)
-from goal_ros.nodes.planner_imagine import ImagineClientMixin
+from goal_ros.nodes.planner_imagine import ImagineClientMixin, serialized
 from goal_ros.params import ConfigParameters
 
 RANGES = {'imagine_timeout_s': (0.1, 3600.0), 'control_period_s': (0.01, 60.0),
@@ -47,6 +47,7 @@ RUNTIME = ('goal_category', 'imagine_timeout_s', 'policy_name')
 class PlannerNode(ImagineClientMixin, Node):
     def __init__(self, **kwargs):
         super().__init__('planner_node', **kwargs)
+        self.decision_lock = threading.RLock()
         self.input_errors = InputErrors(self.get_logger())
         self.params = ConfigParameters(self, PlannerNodeConfig(), RANGES, RUNTIME,
                                        on_change=self._on_params, check=self._check)
@@ -112,6 +113,7 @@ class PlannerNode(ImagineClientMixin, Node):
         if cfg.goal_category:
             get_category_set(cfg.category_set).index(cfg.goal_category)
 
+    @serialized
     def _on_params(self, cfg) -> None:
         if cfg.goal_category != self.goal:
             self._set_goal(cfg.goal_category)
@@ -127,6 +129,7 @@ class PlannerNode(ImagineClientMixin, Node):
     # ------------------------------------------------------------ inputs
 
     @guarded('goal_category')
+    @serialized
     def on_goal(self, msg: String) -> None:
         self._set_goal(msg.data.strip())
 
@@ -201,6 +204,7 @@ class PlannerNode(ImagineClientMixin, Node):
             self.sync.reset()           # nothing of the old episode may pair with the new
         self.latest = (stamp, grid, sem)
 
+    @serialized
     def _on_tick(self) -> None:
         """(decision group) A new map pair: reset on a jump back, then decide."""
         latest = self.latest
@@ -375,6 +379,7 @@ class PlannerNode(ImagineClientMixin, Node):
 
     # ------------------------------------------------------------ plan_to
 
+    @serialized
     def on_plan_to(self, request, response):
         try:
             response.plan = self._plan_to(request)

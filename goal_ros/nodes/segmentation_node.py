@@ -14,6 +14,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from collections import deque
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
@@ -23,6 +24,7 @@ from sensor_msgs.msg import Image, PointCloud2
 
 from goal_core.categories import get_category_set
 from goal_core.maps import channel_names
+from goal_core.timesync import StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros.cloud_store import CloudStore
@@ -103,7 +105,10 @@ class SegmentationNode(Node):
         self.seg_seconds = 0.0
         self.worker = None
         self.generation = 0
-        self.last_stamp = -1
+        self.last_stamp = -1          # stamp of the newest map published
+        self.last_seen = {}           # topic -> stamp of the last cloud applied
+        self.watch = StampWatch()
+        self.recent_updates = deque(maxlen=64)
         self.last_outputs = []
         self.outliers = 0
         self.duplicates = 0
@@ -124,6 +129,9 @@ class SegmentationNode(Node):
         self.memory = LabelMemory(0.05)
         self.geometry = None
         self.last_outputs = []
+        self.last_stamp = -1
+        self.last_seen = {}
+        self.recent_updates.clear()
         self.store.clear()
         self.generation += 1          # a running worker's result is dropped
 
@@ -144,19 +152,31 @@ class SegmentationNode(Node):
         if cfg.fixed_frame:
             cv.check_frame(msg.header.frame_id, (cfg.fixed_frame,), 'cloud')
         stamp = cv.stamp_to_ns(msg.header.stamp)
-        if stamp == self.last_stamp:
-            # A copy of the cloud just processed: nothing new. (Re-sending our outputs here
-            # would let a stale copy reach the planner after a newer map: a false reset.)
-            self.duplicates += 1
+        topic = 'goal/cloud' if full else 'goal/cloud/updates'
+        if stamp == self.last_seen.get(topic):
+            self.duplicates += 1            # a copy of a cloud already applied
             return
         part = cv.cloud_to_arrays(msg)                      # a bad cloud never resets
-        if stamp < self.last_stamp:
-            self.get_logger().info('cloud stamps jumped back: new episode or bag loop; map '
+        # Each topic's own stamps decide a reset: the whole cloud and the updates travel on
+        # two topics, so a whole cloud may arrive after the update of the next frame.
+        if self.watch.jumped_back(topic, stamp):
+            self.get_logger().info(f'{topic} stamps jumped back: new episode or bag loop; map '
                                    'reset')
             self.reset()
+        self.last_seen[topic] = stamp
+        if full:
+            self.store.replace(part.points, part.colors, part.labels)
+            later = [(t, u) for t, u in self.recent_updates if t > stamp]
+            for _, u in later:              # updates that overtook this cloud still count
+                self.store.update(u.points, u.colors, u.labels)
+            self.recent_updates.clear()
+            self.recent_updates.extend(later)
+        else:
+            self.store.update(part.points, part.colors, part.labels)
+            self.recent_updates.append((stamp, part))
+        if stamp <= self.last_stamp:
+            return                          # nothing newer than the map already published
         self.last_stamp = stamp
-        (self.store.replace if full else self.store.update)(part.points, part.colors,
-                                                            part.labels)
         snap = self.store.snapshot()
         cloud = self._inside_cap(cv.CloudArrays(snap.points, snap.colors, snap.labels))
         if len(cloud.points) == 0:
