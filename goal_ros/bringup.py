@@ -52,6 +52,9 @@ def main(args=None):
     except SystemExit as exc:           # sim_node's exit_when_done
         if exc.code not in (None, 0):
             raise
+    except Exception:  # noqa: BLE001 -- SIGINT shut the context down under the executor
+        if rclpy.ok():
+            raise
     finally:
         executor.shutdown()
         for node in nodes:

@@ -12,7 +12,11 @@ _COUNTER = itertools.count()
 
 
 def unique_domain_id() -> int:
-    """Distinct per test and per pytest process (1..100)."""
+    """Distinct per test and per pytest process: 1..100, or a 50-wide band from
+    ``GOAL_TEST_DOMAIN_BAND`` (0 or 1) so two suites can run side by side."""
+    band = os.environ.get('GOAL_TEST_DOMAIN_BAND')
+    if band is not None:
+        return 1 + 50 * int(band) + (os.getpid() * 7 + next(_COUNTER)) % 50
     return 1 + (os.getpid() * 7 + next(_COUNTER)) % 100
 
 
