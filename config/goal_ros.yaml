@@ -79,6 +79,7 @@ imagination_node:
     n_samples: 1
     crop_expand: 0.0
     max_map_age_s: 0.0
+    wait_for_map_s: 5.0
 planner_node:
   ros__parameters:
     fixed_frame: ''

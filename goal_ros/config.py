@@ -128,6 +128,9 @@ class ImaginationNodeConfig:
         crop_expand: epsilon, the growth of the observed bounding box that sets the imagined
             window (GOAL: 1.4); 0 keeps the model's setting.
         max_map_age_s: refuse a semantic map older than this (0 = any age).
+        wait_for_map_s: a call that comes before the first semantic map (and its
+            OccupancyGrid) waits up to this long for them (the caller may have discovered
+            segmentation_node sooner than this node did).
     """
 
     fixed_frame: str = ''
@@ -139,6 +142,7 @@ class ImaginationNodeConfig:
     n_samples: int = 1
     crop_expand: float = 0.0
     max_map_age_s: float = 0.0
+    wait_for_map_s: float = 5.0
 
 
 @dataclass(frozen=True)

@@ -63,20 +63,34 @@ class AdaptiveSubscription:
     reliable when every publisher of the topic offers reliable (no frame is lost to a
     dropped fragment), best effort as soon as one publisher is best effort (it would not
     match a reliable reader). ``mode`` 'sensor'/'reliable' fixes the QoS instead.
-    Re-checked every ``period_s``; a switch re-creates the subscription once."""
+
+    Publishers are re-checked every ``period_s``. A switch adds the other subscription and
+    forwards only the active one's messages; nothing is ever destroyed while the node spins
+    (destroying a subscription under a multi-threaded executor races with its wait set).
+    """
 
     def __init__(self, node, msg_type, topic: str, callback, mode: str = 'auto',
                  callback_group=None, period_s: float = 1.0):
         self._node, self._type, self._topic = node, msg_type, topic
         self._callback, self._group = callback, callback_group
         self.qos = input_qos(mode)
-        self.sub = node.create_subscription(msg_type, topic, callback, self.qos,
-                                            callback_group=callback_group)
+        self.active = self.qos.reliability
+        self._subs = {}
+        self._subscribe(self.qos)
         self.switches = 0
         if mode == 'auto':
             self._check()
             self._timer = node.create_timer(period_s, self._check,
                                             callback_group=callback_group)
+
+    def _subscribe(self, qos) -> None:
+        kind = qos.reliability
+
+        def forward(msg):
+            if self.active == kind:
+                self._callback(msg)
+        self._subs[kind] = self._node.create_subscription(
+            self._type, self._topic, forward, qos, callback_group=self._group)
 
     def _check(self) -> None:
         try:
@@ -89,12 +103,12 @@ class AdaptiveSubscription:
             return
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
         want = CAMERA_PUB_QOS if reliable else SENSOR_QOS
-        if want.reliability == self.qos.reliability:
+        if want.reliability == self.active:
             return
-        self._node.destroy_subscription(self.sub)
+        if want.reliability not in self._subs:
+            self._subscribe(want)
+        self.active = want.reliability
         self.qos = want
-        self.sub = self._node.create_subscription(self._type, self._topic, self._callback, want,
-                                                  callback_group=self._group)
         self.switches += 1
         self._node.get_logger().info(
             f"{self._topic}: {'reliable' if reliable else 'best-effort'} subscription "

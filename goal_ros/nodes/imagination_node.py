@@ -36,7 +36,7 @@ from goal_ros.nodes.common import LATCHED_QOS, RELIABLE_QOS, InputErrors, guarde
 from goal_ros.params import ConfigParameters
 
 RANGES = {'n_steps': (0, 1000), 'n_samples': (1, 16), 'max_map_age_s': (0.0, 1e6),
-          'crop_expand': (0.0, 10.0)}
+          'crop_expand': (0.0, 10.0), 'wait_for_map_s': (0.0, 600.0)}
 MAX_IMAGINE_CELLS = 4_000_000     # a semantic map larger than 2000 x 2000 cells is refused
 RUNTIME = ('goal_category', 'n_steps', 'n_samples', 'max_map_age_s', 'crop_expand')
 
@@ -132,8 +132,20 @@ class ImaginationNode(Node):
                                f'for {self.categories.name}')
         self.semantic = (cv.stamp_to_ns(msg.header.stamp), msg, time.monotonic())
 
+    def _wait_for_first_map(self) -> None:
+        """Holds a call that came before the first semantic map and its grid (this runs in
+        its own callback group: the other executor thread keeps taking the topics)."""
+        deadline = time.monotonic() + self.params.config.wait_for_map_s
+        while time.monotonic() < deadline and self.context.ok():
+            sem = self.semantic
+            if sem is not None and sem[0] in self.geometries:
+                return
+            time.sleep(0.05)
+
     def on_imagine(self, request, response):
         self.calls += 1
+        if self.semantic is None or self.semantic[0] not in self.geometries:
+            self._wait_for_first_map()
         try:
             response.map = self._imagine()
         except CannotServe as exc:
