@@ -131,8 +131,8 @@ def main(argv=None) -> int:
         if t in feeder.sent and t not in seen:
             seen.add(t)
             latencies.append(time.monotonic() - feeder.sent[t])
-    node.create_subscription(PathMsg, 'plan', on_plan, LATCHED_QOS)
-    client = node.create_client(GetMap, 'imagine')
+    node.create_subscription(PathMsg, 'goal/plan', on_plan, LATCHED_QOS)
+    client = node.create_client(GetMap, 'goal/imagine')
     print(f'waiting for the nodes (domain {domain}) ...', file=sys.stderr)
     client.wait_for_service(timeout_sec=180)
     while node.count_subscribers('rgb/image') == 0:
@@ -171,8 +171,10 @@ def _pct(a, q):
 
 
 def report(args, feeder, lat, ilat, samples, elapsed, codes) -> None:
+    load = os.getloadavg()
     print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
-          f'camera, house {args.house} (CPU, {os.cpu_count()} cores, shared)\n')
+          f'camera, house {args.house} (CPU, {os.cpu_count()} cores, shared; load average at '
+          f'the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f})\n')
     print('| measure | value |')
     print('|---|---|')
     print(f'| frames published (achieved rate) | {feeder.k} ({feeder.k / elapsed:.1f} Hz) |')

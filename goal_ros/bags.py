@@ -23,7 +23,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, FrozenSet, List, Mapping, Sequence
+from typing import Callable, Dict, FrozenSet, List, Mapping, Optional, Sequence
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -39,20 +39,20 @@ SENSOR_TOPICS = {
 }
 # What the GOAL nodes publish.
 OUTPUT_TOPICS = {
-    'cloud': 'sensor_msgs/msg/PointCloud2',
-    'labeled_cloud': 'sensor_msgs/msg/PointCloud2',
-    'semantic_map': 'sensor_msgs/msg/Image',
-    'semantic_map/image': 'sensor_msgs/msg/Image',
-    'map': 'nav_msgs/msg/OccupancyGrid',
-    'imagined_map': 'sensor_msgs/msg/Image',
-    'waypoint': 'geometry_msgs/msg/PoseStamped',
-    'plan': 'nav_msgs/msg/Path',
+    'goal/cloud': 'sensor_msgs/msg/PointCloud2',
+    'goal/labeled_cloud': 'sensor_msgs/msg/PointCloud2',
+    'goal/semantic_map': 'sensor_msgs/msg/Image',
+    'goal/semantic_map/image': 'sensor_msgs/msg/Image',
+    'goal/map': 'nav_msgs/msg/OccupancyGrid',
+    'goal/imagined_map': 'sensor_msgs/msg/Image',
+    'goal/waypoint': 'geometry_msgs/msg/PoseStamped',
+    'goal/plan': 'nav_msgs/msg/Path',
     'cmd_vel': 'geometry_msgs/msg/Twist',
     'action': 'std_msgs/msg/String',
     'episode/result': 'std_msgs/msg/String',
 }
-LATCHED = {'goal_category', 'semantic_map', 'semantic_map/image', 'map', 'imagined_map',
-           'waypoint', 'plan', 'episode/result'}
+LATCHED = {'goal_category', 'goal/semantic_map', 'goal/semantic_map/image', 'goal/map',
+           'goal/imagined_map', 'goal/waypoint', 'goal/plan', 'episode/result'}
 
 
 logger = logging.getLogger(__name__)
@@ -197,6 +197,8 @@ class PlayOptions:
     topics: Sequence[str] = ()
     remap: Mapping[str, str] = field(default_factory=dict)
     wait_for_subscribers_s: float = 0.0
+    # called with (bag topic, raw CDR) before each message is published (lock-step replay)
+    before_publish: Optional[Callable[[str, bytes], None]] = None
 
 
 class BagPlayer:
@@ -295,6 +297,8 @@ class BagPlayer:
                     from rosgraph_msgs.msg import Clock
                     from goal_ros.convert import ns_to_stamp
                     self.clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
+                if self.options.before_publish is not None:
+                    self.options.before_publish(conn.topic, bytes(raw))
                 self.publishers[conn.topic].publish(bytes(raw))
                 self.published += 1
             if not self.options.loop:

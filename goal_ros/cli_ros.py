@@ -74,6 +74,13 @@ def register(subparsers) -> None:
     p.add_argument('--linger', type=float, default=10.0,
                    help='seconds to keep the nodes after the last message')
     p.add_argument('--domain-id', type=int, default=None)
+    p.add_argument('--lockstep', action='store_true',
+                   help='after each camera frame wait for the planner\'s action before the next '
+                        '(as the simulator does; a recorded episode then replays decision for '
+                        'decision)')
+    p.add_argument('--params', action='append', default=[], metavar='FILE',
+                   help='extra ROS params file for the nodes, after the shipped one (e.g. '
+                        'config/robots/realsense_d435_diffdrive.yaml); repeatable')
     _set_option(p)
     p.set_defaults(func=run_replay)
 
@@ -121,8 +128,8 @@ def run_record(args) -> int:
     out = Path(args.out)
     if out.exists():
         raise SystemExit(f'{out} exists; choose a new bag folder')
-    topics = dict(SENSOR_TOPICS, waypoint='geometry_msgs/msg/PoseStamped',
-                  action='std_msgs/msg/String')
+    topics = dict(SENSOR_TOPICS, **{'goal/waypoint': 'geometry_msgs/msg/PoseStamped',
+                                    'action': 'std_msgs/msg/String'})
     with interrupts_raise():
         try:
             pipe = Pipeline(out.parent / f'.{out.name}-logs', _domain(args), out, topics)
@@ -171,29 +178,35 @@ def run_replay(args) -> int:
     record = Path(args.record) if args.record else None
     if record is not None and record.exists():
         raise SystemExit(f'{record} exists; choose a new bag folder')
+    for f in args.params:
+        if not Path(f).is_file():
+            raise SystemExit(f'{f}: no such params file')
     remaps = _parse_remaps(args.remap)
     with interrupts_raise():
         try:
             pipe = Pipeline((record or bag).parent / f'.{(record or bag).name}-replay-logs',
-                            _domain(args), record, OUTPUT_TOPICS if record else None)
+                            _domain(args), record, OUTPUT_TOPICS if record else None,
+                            extra_params=args.params)
         except BagError as exc:
             raise SystemExit(str(exc))
         except KeyboardInterrupt:
             _interrupted('before playing')
             return INTERRUPTED
+        gate = _LockStep(pipe.observer) if args.lockstep else None
         player, error, interrupted = None, None, False
         try:
             player = BagPlayer(pipe.observer, bag, PlayOptions(
                 rate=args.rate, loop=args.loop, clock=args.clock,
-                start_offset_s=args.start_offset, topics=args.topics, remap=remaps))
+                start_offset_s=args.start_offset, topics=args.topics, remap=remaps,
+                before_publish=gate))
             if not args.no_nodes:
-                pipe.start_pipeline(_pipeline_overrides(args))
+                pipe.start_pipeline(_replay_overrides(args, player))
                 if not pipe.wait_ready():
                     print('warning: the nodes did not all come up; playing anyway')
                 if not player.wait_for_subscribers((), 30.0):
                     print('warning: some bag topics have no subscriber; playing anyway')
                 if record is not None:
-                    _wait_for_publishers(pipe.observer, ('semantic_map', 'map'), 30.0)
+                    _wait_for_publishers(pipe.observer, ('goal/semantic_map', 'goal/map'), 30.0)
             player.play()
             time.sleep(args.linger if not args.no_nodes else 0.0)
         except BagError as exc:      # unreadable or corrupt bag: a clean stop, then the error
@@ -219,6 +232,52 @@ def run_replay(args) -> int:
     return 0
 
 
+class _LockStep:
+    """``before_publish`` gate of a lock-step replay: once a camera frame (``rgb/image``)
+    is out, the next message waits for an ``action`` (up to ``timeout_s``); a copy of a
+    frame already played (same stamp, the simulator re-sent it) does not wait again."""
+
+    def __init__(self, node, frame_topic: str = 'rgb/image', timeout_s: float = 60.0):
+        import threading
+        from std_msgs.msg import String
+        from goal_ros.nodes.common import RELIABLE_QOS
+        self.frame_topic = frame_topic.lstrip('/')
+        self.timeout_s = timeout_s
+        self.acted = threading.Event()
+        self.armed = False
+        self.last_stamp = None
+        self.timeouts = 0
+        node.create_subscription(String, 'action', lambda _m: self.acted.set(), RELIABLE_QOS)
+
+    def __call__(self, topic: str, raw: bytes) -> None:
+        if self.armed:
+            if not self.acted.wait(self.timeout_s):
+                self.timeouts += 1
+            self.armed = False
+        if topic.lstrip('/') != self.frame_topic:
+            return
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import Image
+        from goal_ros.convert import stamp_to_ns
+        stamp = stamp_to_ns(deserialize_message(raw, Image).header.stamp)
+        if stamp != self.last_stamp:
+            self.last_stamp = stamp
+            self.acted.clear()
+            self.armed = True
+
+
+def _replay_overrides(args, player):
+    """The pipeline overrides, without the simulator's label image when the bag (a robot's,
+    a foreign tool's) has none: mapping would wait for it forever."""
+    out = _pipeline_overrides(args)
+    names = {c.topic.lstrip('/') for c in player.connections}
+    remapped = {v.lstrip('/') for v in player.options.remap.values()}
+    if 'labels/image' not in names | remapped:
+        out['mapping_node'] = [o for o in out.get('mapping_node', [])
+                               if not o.startswith('use_label_image')]
+    return out
+
+
 def _wait_for_publishers(node, topics, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -234,7 +293,8 @@ def run_demo(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     topics = dict(SENSOR_TOPICS)
     topics.update({k: v for k, v in OUTPUT_TOPICS.items()
-                   if k not in ('cloud', 'labeled_cloud', 'semantic_map', 'imagined_map')})
+                   if k not in ('goal/cloud', 'goal/labeled_cloud', 'goal/semantic_map',
+                             'goal/imagined_map')})
     bag, rrd = out / 'bag', (None if args.no_rerun else out / 'demo.rrd')
     if bag.exists():
         raise SystemExit(f'{bag} exists; use a new --out folder')
@@ -289,8 +349,8 @@ def _print_demo(run, out, bag, rrd) -> None:
         lines = [ln.split('summary: ', 1)[1] for ln in run.logs.get(name, '').splitlines()
                  if 'summary: ' in ln]
         print(f"  {name + ':':<19}{lines[-1] if lines else '(no summary: see its log)'}")
-    print(f"  {'on the wire:':<19}{c.get('/rgb/image', 0)} camera frames, {c.get('/map', 0)} "
-          f"maps, {c.get('/waypoint', 0)} waypoints, actions "
+    print(f"  {'on the wire:':<19}{c.get('/rgb/image', 0)} camera frames, "
+          f"{c.get('/goal/map', 0)} maps, {c.get('/goal/waypoint', 0)} waypoints, actions "
           f"({', '.join(f'{k} {v}' for k, v in sorted(run.actions.items()))})")
     if run.notes:
         print('\nModels:')

@@ -110,9 +110,9 @@ class _RerunLog:
         self.rec.log('map', rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for msg_type, topic, cb, qos in (
                 (Image, 'rgb/image', self._on_rgb, SENSOR_QOS),
-                (Image, 'semantic_map/image', self._on_picture, LATCHED_QOS),
-                (Path, 'plan', self._on_plan, LATCHED_QOS),
-                (PoseStamped, 'waypoint', self._on_waypoint, LATCHED_QOS)):
+                (Image, 'goal/semantic_map/image', self._on_picture, LATCHED_QOS),
+                (Path, 'goal/plan', self._on_plan, LATCHED_QOS),
+                (PoseStamped, 'goal/waypoint', self._on_waypoint, LATCHED_QOS)):
             node.create_subscription(msg_type, topic, guarded(cb, errors), qos)
         self.n_rgb = 0
 

@@ -34,9 +34,10 @@ class RunResult:
     notes: List[str] = field(default_factory=list)
 
 
-# The simulator pipeline never drops a frame: reliable inputs end to end.
-PIPELINE_OVERRIDES = {'mapping_node': ["input_qos:='reliable'", 'use_label_image:=true'],
-                      'segmentation_node': ["input_qos:='reliable'"]}
+# The simulator's ground-truth labels stand in when no segmentation model is shipped.
+# (Inputs need no QoS override: 'auto' subscribes reliable to the simulator's reliable
+# publishers, so a lock-stepped frame is never lost.)
+PIPELINE_OVERRIDES = {'mapping_node': ['use_label_image:=true']}
 
 
 def sim_overrides(episodes: int, house: str, max_steps: int, width: int, height: int,
@@ -76,14 +77,16 @@ class Pipeline:
     """Launches nodes, spins an ``Observer`` in this process, stops everything on exit."""
 
     def __init__(self, out_dir, domain_id: int, bag_path=None, bag_topics=None, rrd_path=None,
-                 params: Optional[str] = None):
+                 params: Optional[str] = None, extra_params: Sequence[str] = ()):
+        from goal_ros.nodes.common import use_shipped_dds_profile
+        use_shipped_dds_profile()          # the player and recorder in this process too
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import MultiThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         from goal_ros.observer import Observer
         self.out_dir = Path(out_dir)
-        self.launcher = Launcher(self.out_dir / 'logs', domain_id, params)
+        self.launcher = Launcher(self.out_dir / 'logs', domain_id, params, extra_params)
         self.context = Context()
         self.observer = None
         self._finished = None
@@ -113,13 +116,13 @@ class Pipeline:
     def wait_ready(self, timeout_s: float = 180.0) -> bool:
         """Wait until the pipeline is up: the imagine service, the planner and the mapper."""
         from nav_msgs.srv import GetMap
-        client = self.observer.create_client(GetMap, 'imagine')
+        client = self.observer.create_client(GetMap, 'goal/imagine')
         deadline = time.monotonic() + timeout_s
         try:
             while time.monotonic() < deadline:
                 if (client.service_is_ready() and self.observer.count_publishers('action') > 0
                         and self.observer.count_subscribers('rgb/image') > 0
-                        and self.observer.count_subscribers('semantic_map') > 1):
+                        and self.observer.count_subscribers('goal/semantic_map') > 1):
                     return True
                 if not all(self.launcher.alive().values()):
                     return False

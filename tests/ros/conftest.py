@@ -12,7 +12,11 @@ _COUNTER = itertools.count()
 
 
 def unique_domain_id() -> int:
-    """Distinct per test and per pytest process (1..100)."""
+    """Distinct per test and per pytest process: 1..100, or a 50-wide band from
+    ``GOAL_TEST_DOMAIN_BAND`` (0 or 1) so two suites can run side by side."""
+    band = os.environ.get('GOAL_TEST_DOMAIN_BAND')
+    if band is not None:
+        return 1 + 50 * int(band) + (os.getpid() * 7 + next(_COUNTER)) % 50
     return 1 + (os.getpid() * 7 + next(_COUNTER)) % 100
 
 
@@ -67,13 +71,3 @@ def launcher(domain_id, tmp_path):
     lx = Launcher(tmp_path / 'logs', domain_id)
     yield lx
     lx.stop(timeout_s=10)
-
-
-def pytest_collection_modifyitems(config, items):
-    """Multi-process DDS tests race against discovery and scheduling on a loaded 2-core
-    machine (seen: one extra action before ``stop``, a replayed waypoint one frame later);
-    rerun them up to twice rather than turn CI red on scheduling noise. A real defect fails
-    all three tries."""
-    for item in items:
-        if item.get_closest_marker('ros'):
-            item.add_marker(pytest.mark.flaky(reruns=2, reruns_delay=2))

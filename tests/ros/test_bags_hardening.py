@@ -17,7 +17,6 @@ import pytest
 from conftest import wait_for
 
 pytestmark = pytest.mark.ros
-once = pytest.mark.flaky(reruns=0)
 GOAL = [sys.executable, '-m', 'goal_ros.cli']
 
 
@@ -57,7 +56,6 @@ def _corrupt_second_chunk(bag):
     f.write_bytes(bytes(d))
 
 
-@once
 def test_message_class_resolves_only_installed_message_packages(tmp_path, monkeypatch):
     from std_msgs.msg import String
     from goal_ros.bags import BagError, message_class
@@ -75,7 +73,6 @@ def test_message_class_resolves_only_installed_message_packages(tmp_path, monkey
     assert not marker.exists()
 
 
-@once
 def test_player_skips_unknown_types_with_a_warning(ros, tmp_path, caplog):
     from std_msgs.msg import String
     from goal_ros.bags import BagPlayer, PlayOptions, read_messages
@@ -94,7 +91,6 @@ def test_player_skips_unknown_types_with_a_warning(ros, tmp_path, caplog):
     assert read_messages(bag, 'custom') == []
 
 
-@once
 def test_a_corrupt_chunk_is_a_clean_bag_error(ros, tmp_path):
     from goal_ros.bags import BagError, BagPlayer, PlayOptions
     bag = _write_bag(tmp_path / 'bag', n=3000, size=1000, step_ns=1000)
@@ -136,7 +132,6 @@ def _gone(pid):
         return True
 
 
-@once
 def test_replay_error_stops_cleanly_and_leaves_a_readable_record_bag(tmp_path, domain_id):
     from goal_ros.bags import bag_topics
     bag = _write_bag(tmp_path / 'bag', n=3000, size=1000, step_ns=1000)
@@ -150,7 +145,6 @@ def test_replay_error_stops_cleanly_and_leaves_a_readable_record_bag(tmp_path, d
     assert isinstance(bag_topics(out), dict)           # metadata.yaml written: readable
 
 
-@once
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_replay_record_survives_a_signal(tmp_path, domain_id, sig):
     from goal_ros.bags import bag_topics, read_messages
@@ -179,7 +173,6 @@ def test_replay_record_survives_a_signal(tmp_path, domain_id, sig):
         assert again.returncode == 0 and f'played {topics["/action"]} messages' in text, text
 
 
-@once
 def test_record_error_after_start_leaves_a_closed_bag(tmp_path, domain_id):
     from goal_ros.bags import bag_topics
     out = tmp_path / 'bag'
@@ -189,7 +182,6 @@ def test_record_error_after_start_leaves_a_closed_bag(tmp_path, domain_id):
     assert '/rgb/image' in bag_topics(out)
 
 
-@once
 @pytest.mark.timeout(150)
 @pytest.mark.parametrize('command, sig', [('record', signal.SIGTERM), ('demo', signal.SIGINT),
                                           ('demo', signal.SIGTERM)])

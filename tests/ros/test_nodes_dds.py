@@ -13,10 +13,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 
 TINY_SIM = ['house_side_m:=5.0', "house:='2000000'", 'width:=96', 'height:=72',
             'max_steps:=60', 'n_episodes:=1', 'episode_gap_s:=1.0', "target:='table'"]
-FAST_NODES = {'mapping_node': ['use_label_image:=true', "input_qos:='reliable'"],
-              'segmentation_node': ["label_source:='cloud'", "input_qos:='reliable'"],
+FAST_NODES = {'mapping_node': ['use_label_image:=true', "fixed_frame:='odom'"],
+              'segmentation_node': ["label_source:='cloud'"],
               'imagination_node': ['prior_only:=true'],
-              'planner_node': ['planner.stop_distance_m:=2.5']}
+              'planner_node': ['planner.stop_distance_m:=2.5', "fixed_frame:='odom'"]}
 
 
 def _start_pipeline(launcher, sim=True):
@@ -42,7 +42,7 @@ def test_episode_reaches_stop(ros, launcher):
     assert set(codes.values()) == {0}, {p.name: p.log()[-1500:] for p in launcher.procs}
 
 
-def _semantic_inputs(stamp_ns=5):
+def _semantic_inputs(stamp_ns=5, frame='map'):
     from goal_core.categories import get_category_set
     from goal_core.maps import MapGeometry, SemanticMap
     from goal_ros import convert as cv
@@ -51,8 +51,8 @@ def _semantic_inputs(stamp_ns=5):
     sm.data[0, 10:30, 10:30] = 1.0
     sm.data[1, 10:30, 30] = 1.0
     sm.data[sm.categories.channel('bed'), 12:16, 12:16] = 1.0
-    return (cv.semantic_map_to_image(sm, 'map', stamp_ns),
-            cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, 'map', stamp_ns), geo)
+    return (cv.semantic_map_to_image(sm, frame, stamp_ns),
+            cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, frame, stamp_ns), geo)
 
 
 def _call(ros, client, timeout_s=30.0):
@@ -68,13 +68,13 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     from sensor_msgs.msg import Image
     from std_msgs.msg import String
     from goal_ros.nodes.common import LATCHED_QOS
-    proc = launcher.start('imagination_node', ['prior_only:=true'])
-    client = ros.node.create_client(GetMap, 'imagine')
+    proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'"])
+    client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=60)
     empty = _call(ros, client)                      # no map, no goal: empty, node stays up
     assert empty.info.width == 0 and empty.header.frame_id == 'map'
-    pub_sem = ros.node.create_publisher(Image, 'semantic_map', LATCHED_QOS)
-    pub_map = ros.node.create_publisher(OccupancyGrid, 'map', LATCHED_QOS)
+    pub_sem = ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
+    pub_map = ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
     pub_goal = ros.node.create_publisher(String, 'goal_category', LATCHED_QOS)
     sem, grid, geo = _semantic_inputs()
     pub_sem.publish(sem)
@@ -104,38 +104,38 @@ def _bad_messages():
     from goal_core.geometry import Pose2D
     from goal_ros import convert as cv
     rgb = cv.array_to_image(np.zeros((4, 4, 3), np.uint8), 'rgb8', 'cam')
-    rgb.encoding = 'yuv422'                                          # wrong encoding
+    rgb.encoding = 'xyz8'                                            # unknown encoding
     depth = cv.depth_m_to_image(np.ones((4, 4)), '32FC1', 'cam')
     depth.data = array.array('B', bytes(depth.data)[:-3])            # truncated
     info = CameraInfo(width=4, height=4)                             # uncalibrated
     odom = cv.pose2d_to_odometry(Pose2D(0, 0, 0), 'world')           # unknown frame
     odom_nan = cv.pose2d_to_odometry(Pose2D(0, 0, 0))
     odom_nan.pose.pose.position.x = float('nan')                     # NaN
-    cloud = cv.arrays_to_cloud(np.zeros((5, 3)), 'map')
+    cloud = cv.arrays_to_cloud(np.zeros((5, 3)), 'odom')
     cloud.point_step = 8                                             # point_step mismatch
-    huge = cv.arrays_to_cloud(np.zeros((1, 3)), 'map')
+    huge = cv.arrays_to_cloud(np.zeros((1, 3)), 'odom')
     huge.width, huge.row_step = 10 ** 9, 12 * 10 ** 9                # absurd size
-    sem, grid, _ = _semantic_inputs()
+    sem, grid, _ = _semantic_inputs(frame='odom')
     sem.encoding = '32FC5'                                           # wrong channel count
     grid.info.width = 10 ** 8                                        # absurd size
     wp = PoseStamped()
     wp.header.frame_id = 'base_link'                                 # unknown frame
     return [
-        ('mapping_node', 'rgb/image', rgb, 'ImageError: wrong encoding'),
+        ('mapping_node', 'rgb/image', rgb, "wrong encoding 'xyz8'"),
         ('mapping_node', 'depth/image', depth, 'ImageError: truncated'),
         ('mapping_node', 'camera_info', info, 'CameraInfoError'),
         ('mapping_node', 'odom', odom, 'FrameError'),
         ('mapping_node', 'odom', odom_nan, 'PoseError'),
-        ('segmentation_node', 'cloud', cloud, 'point_step'),
-        ('segmentation_node', 'cloud', huge, 'absurd'),
-        ('imagination_node', 'semantic_map', sem, '32FC23'),
-        ('imagination_node', 'map', grid, 'absurd'),
+        ('segmentation_node', 'goal/cloud', cloud, 'point_step'),
+        ('segmentation_node', 'goal/cloud', huge, 'absurd'),
+        ('imagination_node', 'goal/semantic_map', sem, '32FC23'),
+        ('imagination_node', 'goal/map', grid, 'absurd'),
         ('imagination_node', 'goal_category', String(data='unicorn'), 'unknown category'),
         ('planner_node', 'goal_category', String(data='unicorn'), 'unknown category'),
-        ('planner_node', 'semantic_map', sem, '32FC23'),
-        ('planner_node', 'map', grid, 'absurd'),
+        ('planner_node', 'goal/semantic_map', sem, '32FC23'),
+        ('planner_node', 'goal/map', grid, 'absurd'),
         ('sim_node', 'action', String(data='fly'), "unknown action 'fly'"),
-        ('planner_node', 'waypoint', wp, 'FrameError'),
+        ('planner_node', 'goal/waypoint', wp, 'FrameError'),
         ('planner_node', 'odom', odom, 'FrameError'),
     ]
 
@@ -150,7 +150,8 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
     pubs = {}
     for _, topic, msg, _ in cases:
         if topic not in pubs:
-            latched = topic in ('semantic_map', 'map', 'goal_category', 'waypoint')
+            latched = topic in ('goal/semantic_map', 'goal/map', 'goal_category',
+                                'goal/waypoint')
             pubs[topic] = ros.node.create_publisher(type(msg), topic,
                                                     LATCHED_QOS if latched else 10)
     readers = {t: len({n for n, tt, _, _ in cases if tt == t}) for t in pubs}
@@ -170,9 +171,9 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
                  if f'bad input on {topic}:' in ln and cause in ln]
         assert len(lines) == 1, (node, topic, lines)
     assert all(launcher.alive().values())
-    client = ros.node.create_client(GetMap, 'imagine')     # still serving
+    client = ros.node.create_client(GetMap, 'goal/imagine')     # still serving
     assert client.wait_for_service(timeout_sec=20)
-    assert _call(ros, client).header.frame_id == 'map'
+    assert _call(ros, client).header.frame_id == 'odom'
     # clean shutdown: SIGINT for two, SIGTERM for two
     for i, p in enumerate(launcher.procs):
         p.popen.send_signal(signal.SIGINT if i % 2 else signal.SIGTERM)
@@ -193,7 +194,7 @@ def test_plan_to_service_plans_and_refuses_cleanly(ros, launcher):
     from goal_ros import convert as cv
     from goal_ros.nodes.common import LATCHED_QOS
     proc = launcher.start('planner_node')
-    client = ros.node.create_client(GetPlan, 'plan_to')
+    client = ros.node.create_client(GetPlan, 'goal/plan_to')
     assert client.wait_for_service(timeout_sec=60)
 
     def call(goal_xy, frame='map'):
@@ -208,8 +209,8 @@ def test_plan_to_service_plans_and_refuses_cleanly(ros, launcher):
         return fut.result().plan
     assert len(call((0.3, -0.4)).poses) == 0            # no map yet: empty plan, node up
     sem, grid, geo = _semantic_inputs()
-    ros.node.create_publisher(Image, 'semantic_map', LATCHED_QOS).publish(sem)
-    ros.node.create_publisher(OccupancyGrid, 'map', LATCHED_QOS).publish(grid)
+    ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS).publish(sem)
+    ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS).publish(grid)
     ros.node.create_publisher(Odometry, 'odom', 10)
     plan = None
 

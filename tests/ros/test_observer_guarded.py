@@ -9,7 +9,6 @@ from conftest import wait_for
 pytestmark = pytest.mark.ros
 
 
-@pytest.mark.flaky(reruns=0)
 def test_bad_messages_do_not_stop_the_observer(ros, tmp_path):
     pytest.importorskip('rerun')
     from sensor_msgs.msg import Image
