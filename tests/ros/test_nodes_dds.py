@@ -32,8 +32,13 @@ def test_episode_reaches_stop(ros, launcher):
     results, actions = [], []
     ros.node.create_subscription(String, 'episode/result', lambda m: results.append(
         json.loads(m.data)), RESULTS_QOS)
-    ros.node.create_subscription(String, 'action', lambda m: actions.append(m.data), 10)
-    _start_pipeline(launcher)
+    sub = ros.node.create_subscription(String, 'action', lambda m: actions.append(m.data), 10)
+    _start_pipeline(launcher, sim=False)
+    # The sim starts only once this probe is matched to the planner's action publisher:
+    # a volatile subscription misses whatever is published before the match.
+    assert wait_for(lambda: sub.get_publisher_count() > 0, 120), \
+        {p.name: p.log()[-2000:] for p in launcher.procs}
+    launcher.start('sim_node', TINY_SIM)
     assert wait_for(lambda: results, 200), {p.name: p.log()[-2000:] for p in launcher.procs}
     assert results[0]['stopped'], results
     assert actions[-1] == 'stop' and len(actions) == results[0]['steps']
