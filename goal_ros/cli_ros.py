@@ -122,6 +122,23 @@ def _interrupted(what: str) -> None:
     print(f'interrupted: {what}', flush=True)
 
 
+def _run_episodes(pipe, args):
+    """Start the nodes, then the simulator, and wait for the episodes; the nodes stop and the
+    bag is closed whatever happens (errors too). Returns (ok, interrupted, run)."""
+    ok, interrupted = False, False
+    try:
+        pipe.start_pipeline(_pipeline_overrides(args))
+        if not pipe.wait_ready():
+            print('warning: the nodes did not all come up; starting the simulator anyway')
+        pipe.start('sim_node', _sim_overrides(args))
+        ok = pipe.wait_results(args.episodes, args.timeout)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        run = pipe.finish(not ok)
+    return ok, interrupted, run
+
+
 def run_record(args) -> int:
     from goal_ros.bags import SENSOR_TOPICS, BagError
     from goal_ros.runs import Pipeline, interrupts_raise
@@ -138,17 +155,7 @@ def run_record(args) -> int:
         except KeyboardInterrupt:
             _interrupted(f'before recording started; {out} is closed')
             return INTERRUPTED
-        ok, interrupted = False, False
-        try:
-            pipe.start_pipeline(_pipeline_overrides(args))
-            if not pipe.wait_ready():
-                print('warning: the nodes did not all come up; starting the simulator anyway')
-            pipe.start('sim_node', _sim_overrides(args))
-            ok = pipe.wait_results(args.episodes, args.timeout)
-        except KeyboardInterrupt:
-            interrupted = True
-        finally:               # errors too: the nodes stop and the bag is closed first
-            run = pipe.finish(not ok)
+        ok, interrupted, run = _run_episodes(pipe, args)
     if interrupted:
         _interrupted(f'stopped the nodes and closed the bag {out}')
     print(f'recorded {sum(run.topic_counts.values())} messages to {out} '
@@ -307,17 +314,7 @@ def run_demo(args) -> int:
         except KeyboardInterrupt:
             _interrupted('before the demo started')
             return INTERRUPTED
-        ok, interrupted = False, False
-        try:
-            pipe.start_pipeline(_pipeline_overrides(args))
-            if not pipe.wait_ready():
-                print('warning: the nodes did not all come up; starting the simulator anyway')
-            pipe.start('sim_node', _sim_overrides(args))
-            ok = pipe.wait_results(args.episodes, args.timeout)
-        except KeyboardInterrupt:
-            interrupted = True
-        finally:
-            run = pipe.finish(not ok)
+        ok, interrupted, run = _run_episodes(pipe, args)
     if interrupted:
         _interrupted('stopped the nodes; the bag and the recording are closed')
     _print_demo(run, out, bag, rrd)

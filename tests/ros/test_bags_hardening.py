@@ -190,7 +190,8 @@ def test_interrupted_while_waiting_for_the_nodes(tmp_path, domain_id, command, s
     out = tmp_path / 'run'
     bag = out if command == 'record' else out / 'bag'
     extra = ['--no-rerun'] if command == 'demo' and sig == signal.SIGTERM else []
-    p = _run([command, '--out', str(out), '--max-steps', '5', '--width', '64', '--height', '48']
+    # an episode far longer than the test: the run cannot end on its own before the signal
+    p = _run([command, '--out', str(out), '--max-steps', '500', '--width', '64', '--height', '48']
              + extra, domain_id)
     try:
         assert wait_for(lambda: any(bag.glob('*.mcap')) or p.poll() is not None, 60)
