@@ -118,10 +118,15 @@ class Trainer:
         with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=tr.bf16):
             pred = self.net(xt, t, pair.cond)
         loss = torch.mean((pred.float() - (pair.x1 - pair.x0)) ** 2)
+        return self._optimise(loss)
+
+    def _optimise(self, loss: torch.Tensor) -> StepResult:
+        """Backward, clip, optimiser + schedule + EMA step; one training step done."""
+        clip = self.cfg.train.grad_clip
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         gn = torch.nn.utils.clip_grad_norm_(self.model.parameters(),
-                                            tr.grad_clip if tr.grad_clip > 0 else float('inf'))
+                                            clip if clip > 0 else float('inf'))
         self.opt.step()
         self.sched.step()
         self.ema.update(self.model)
@@ -148,15 +153,7 @@ class Trainer:
             pred = self.net(xt, t, pair.cond)
         loss = weighted_loss(pred.float(), pair.x1 - pair.x0, 1.0 - b.frozen.to(dev),
                              tr.loss_region, tr.loss_category_weight, tr.loss_free_obstacle_weight)
-        self.opt.zero_grad(set_to_none=True)
-        loss.backward()
-        gn = torch.nn.utils.clip_grad_norm_(self.model.parameters(),
-                                            tr.grad_clip if tr.grad_clip > 0 else float('inf'))
-        self.opt.step()
-        self.sched.step()
-        self.ema.update(self.model)
-        self.step += 1
-        return StepResult(self.step, float(loss.detach()), float(gn), self.sched.get_last_lr()[0])
+        return self._optimise(loss)
 
     # ---- checkpoints ----------------------------------------------------------------------
     def state_dict(self) -> dict:

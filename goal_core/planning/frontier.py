@@ -63,21 +63,8 @@ def frontier_targets(front: np.ndarray, min_cluster_cells: int = 1) -> np.ndarra
     """(H, W) bool: one cell per 8-connected frontier cluster, the member closest to the
     cluster's centroid (PONI keeps contour mid-points); clusters under the size are dropped."""
     out = np.zeros_like(front, dtype=bool)
-    if not front.any():
-        return out
-    labels, n = ndimage.label(front, structure=np.ones((3, 3), bool))
-    rows, cols = np.nonzero(labels)
-    ids = labels[rows, cols]
-    counts = np.bincount(ids, minlength=n + 1)
-    mean_r = np.bincount(ids, weights=rows, minlength=n + 1) / np.maximum(counts, 1)
-    mean_c = np.bincount(ids, weights=cols, minlength=n + 1) / np.maximum(counts, 1)
-    d2 = (rows - mean_r[ids]) ** 2 + (cols - mean_c[ids]) ** 2
-    order = np.lexsort((d2, ids))
-    first = np.ones(order.size, bool)
-    first[1:] = ids[order][1:] != ids[order][:-1]
-    pick = order[first]
-    keep = counts[ids[pick]] >= min_cluster_cells
-    out[rows[pick[keep]], cols[pick[keep]]] = True
+    _, _, targets = frontier_segments(front, min_cluster_cells)
+    out[targets[:, 0], targets[:, 1]] = True
     return out
 
 
