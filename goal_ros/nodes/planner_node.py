@@ -68,10 +68,14 @@ class PlannerNode(ImagineClientMixin, Node):
                                              'cmd_vel', RELIABLE_QOS)
         self.pub_plan = self.create_publisher(Path, 'goal/plan', LATCHED_QOS)
         # Inputs run in their own group, so a busy decision loop never starves them (a timer
-        # always ready would otherwise win every turn); they only store what came. Decisions,
-        # goal changes, parameters and the imagine answer share the default group: no two
-        # decisions ever interleave.
+        # always ready would otherwise win every turn); they only store what came. The two
+        # timers have a group of their own too: rclpy's executor offers a ready timer before a
+        # ready service, so a tick that keeps the default group busy (a 20 ms lock-step tick
+        # or a slow decision) starved the parameter services there, and a set_parameters call
+        # was never answered. Decisions, goal changes, parameters and the imagine answer are
+        # serialised by the decision lock (``serialized``): no two decisions ever interleave.
         inputs = MutuallyExclusiveCallbackGroup()
+        decisions = MutuallyExclusiveCallbackGroup()
         self.pose_lock = threading.Lock()
         self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS,
                                  callback_group=inputs)
@@ -87,10 +91,11 @@ class PlannerNode(ImagineClientMixin, Node):
         # The imagine call is asynchronous; its answer waits for the decision group.
         self.imagine = self.create_client(GetMap, 'goal/imagine')
         self.create_service(GetPlan, 'goal/plan_to', self.on_plan_to)
-        steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_tick)
+        steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_tick,
+                     callback_group=decisions)
         self.started = time.monotonic()
         self.first_map_s = None
-        steady_timer(self, 0.5, self._check_pending)
+        steady_timer(self, 0.5, self._check_pending, callback_group=decisions)
 
     # ------------------------------------------------------------ state
 

@@ -31,14 +31,14 @@ def test_every_executable_exits_2_on_a_bad_parameter(launcher):
         assert 'cannot start' in proc.log(), (proc.name, proc.log()[-1500:])
 
 
-def _set(ros, node, name, value):
+def _set(ros, node, name, value, answer_s=30):
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
     client = ros.node.create_client(SetParameters, f'/{node}/set_parameters')
     assert client.wait_for_service(timeout_sec=60)
     req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
     fut = client.call_async(req)
-    assert wait_for(fut.done, 30)
+    assert wait_for(fut.done, answer_s)
     return fut.result().results[0]
 
 
@@ -65,6 +65,36 @@ def test_runtime_typo_refused_node_lives_and_volatile_goal_accepted(ros, launche
     fut = client.call_async(GetMap.Request())
     assert wait_for(fut.done, 30)                    # still answering
     assert planner.popen.poll() is None and imag.popen.poll() is None
+
+
+def test_parameter_service_answers_while_every_tick_is_slow(ros):
+    """A tick that takes longer than its 20 ms period keeps its callback group busy all the
+    time. rclpy offers a ready timer before a ready service, so a parameter service sharing
+    that group was starved and set_parameters never answered (seen in CI under load)."""
+    import threading
+    import time as _time
+    from rclpy.executors import MultiThreadedExecutor
+    from goal_ros.nodes.planner_node import PlannerNode
+
+    class SlowTicks(PlannerNode):
+        def _on_tick(self):
+            _time.sleep(0.03)
+
+    node = SlowTicks(context=ros.context)
+    executor = MultiThreadedExecutor(num_threads=2, context=ros.context)
+    executor.add_node(node)
+    spin = threading.Thread(target=executor.spin, daemon=True)
+    spin.start()
+    try:
+        _time.sleep(0.5)                                  # the tick is running back to back
+        t0 = _time.monotonic()
+        assert _set(ros, 'planner_node', 'goal_category', 'chair', answer_s=10).successful
+        assert _time.monotonic() - t0 < 10
+        assert node.goal == 'chair'
+    finally:
+        executor.shutdown()
+        spin.join(timeout=10)
+        node.destroy_node()
 
 
 def test_far_outlier_does_not_make_a_giant_map(ros, launcher):
