@@ -153,3 +153,4 @@ sim_node:
     command_source: action
     episode_gap_s: 0.5
     exit_when_done: false
+    wait_for_nodes: []

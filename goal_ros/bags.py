@@ -197,8 +197,9 @@ class PlayOptions:
     topics: Sequence[str] = ()
     remap: Mapping[str, str] = field(default_factory=dict)
     wait_for_subscribers_s: float = 0.0
-    # called with (bag topic, raw CDR) before each message is published (lock-step replay)
-    before_publish: Optional[Callable[[str, bytes], None]] = None
+    # called with (bag topic, message type, raw CDR) before each message is published
+    # (lock-step replay: goal_ros.lockstep)
+    before_publish: Optional[Callable[[str, str, bytes], None]] = None
 
 
 class BagPlayer:
@@ -298,7 +299,7 @@ class BagPlayer:
                     from goal_ros.convert import ns_to_stamp
                     self.clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
                 if self.options.before_publish is not None:
-                    self.options.before_publish(conn.topic, bytes(raw))
+                    self.options.before_publish(conn.topic, conn.msgtype, bytes(raw))
                 self.publishers[conn.topic].publish(bytes(raw))
                 self.published += 1
             if not self.options.loop:

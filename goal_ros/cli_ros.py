@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from goal_ros.lockstep import LockStepGate, subscribe_actions
+
 INTERRUPTED = 130       # exit status after SIGINT/SIGTERM (the shell's 128 + SIGINT)
 
 
@@ -130,7 +132,10 @@ def _run_episodes(pipe, args):
         pipe.start_pipeline(_pipeline_overrides(args))
         if not pipe.wait_ready():
             print('warning: the nodes did not all come up; starting the simulator anyway')
-        pipe.start('sim_node', _sim_overrides(args))
+        # a recording must hold the first frame: the simulator waits for the recorder
+        sim = _sim_overrides(args) + ([f"wait_for_nodes:=['{pipe.observer.get_name()}']"]
+                                      if pipe.records_camera else [])
+        pipe.start('sim_node', sim)
         ok = pipe.wait_results(args.episodes, args.timeout)
     except KeyboardInterrupt:
         interrupted = True
@@ -199,7 +204,7 @@ def run_replay(args) -> int:
         except KeyboardInterrupt:
             _interrupted('before playing')
             return INTERRUPTED
-        gate = _LockStep(pipe.observer) if args.lockstep else None
+        gate = LockStepGate(subscribe_actions(pipe.observer)) if args.lockstep else None
         player, error, interrupted = None, None, False
         try:
             player = BagPlayer(pipe.observer, bag, PlayOptions(
@@ -237,40 +242,6 @@ def run_replay(args) -> int:
         print(f'goal replay: {error}', file=sys.stderr)
         return 1
     return 0
-
-
-class _LockStep:
-    """``before_publish`` gate of a lock-step replay: once a camera frame (``rgb/image``)
-    is out, the next message waits for an ``action`` (up to ``timeout_s``); a copy of a
-    frame already played (same stamp, the simulator re-sent it) does not wait again."""
-
-    def __init__(self, node, frame_topic: str = 'rgb/image', timeout_s: float = 60.0):
-        import threading
-        from std_msgs.msg import String
-        from goal_ros.nodes.common import RELIABLE_QOS
-        self.frame_topic = frame_topic.lstrip('/')
-        self.timeout_s = timeout_s
-        self.acted = threading.Event()
-        self.armed = False
-        self.last_stamp = None
-        self.timeouts = 0
-        node.create_subscription(String, 'action', lambda _m: self.acted.set(), RELIABLE_QOS)
-
-    def __call__(self, topic: str, raw: bytes) -> None:
-        if self.armed:
-            if not self.acted.wait(self.timeout_s):
-                self.timeouts += 1
-            self.armed = False
-        if topic.lstrip('/') != self.frame_topic:
-            return
-        from rclpy.serialization import deserialize_message
-        from sensor_msgs.msg import Image
-        from goal_ros.convert import stamp_to_ns
-        stamp = stamp_to_ns(deserialize_message(raw, Image).header.stamp)
-        if stamp != self.last_stamp:
-            self.last_stamp = stamp
-            self.acted.clear()
-            self.armed = True
 
 
 def _replay_overrides(args, player):

@@ -223,6 +223,10 @@ class SimNodeConfig:
         episode_gap_s: wall seconds between announcing an episode (goal_category) and its
             first frame, so every node has the new goal.
         exit_when_done: shut down after the last episode.
+        wait_for_nodes: node names (without namespace) that must subscribe to every camera
+            and odometry topic, and be matched, before an episode's first frame (``goal
+            record`` names its recorder, so a bag holds every frame from the first); empty:
+            the first frame waits only for one rgb subscriber.
     """
 
     house: str = '2000000'
@@ -247,6 +251,7 @@ class SimNodeConfig:
     command_source: str = 'action'
     episode_gap_s: float = 0.5
     exit_when_done: bool = False
+    wait_for_nodes: Tuple[str, ...] = ()
 
 
 NODE_CONFIGS = {

@@ -90,6 +90,8 @@ class Pipeline:
         self.context = Context()
         self.observer = None
         self._finished = None
+        # the observer records the camera topics: a simulator must wait for it (wait_for_nodes)
+        self.records_camera = bag_path is not None and 'rgb/image' in (bag_topics or {})
         rclpy.init(context=self.context, domain_id=domain_id, args=[],
                    signal_handler_options=SignalHandlerOptions.NO)
         try:

@@ -86,6 +86,8 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.pub_goal = self.create_publisher(String, 'goal_category', LATCHED_QOS)
         self.pub_result = self.create_publisher(String, 'episode/result', RESULTS_QOS)
+        self.sensor_pubs = [p for p in (self.pub_rgb, self.pub_depth, self.pub_info,
+                                        self.pub_odom, self.pub_labels) if p is not None]
         if cfg.command_source == 'action':
             self.create_subscription(String, 'action', self.on_action, RELIABLE_QOS)
         elif cfg.command_source == 'cmd_vel':
@@ -138,7 +140,7 @@ class SimNode(Node):
         if self.state == 'next':
             self._start_next()
         elif self.state == 'gap' and now - self.t_state >= cfg.episode_gap_s and \
-                self.pub_rgb.get_subscription_count() > 0:
+                self._subscribers_ready():
             self.command = None
             self._publish_frame()
             self.state = 'wait'
@@ -155,6 +157,29 @@ class SimNode(Node):
                 # part of it (a best-effort reader) completes it.
                 self.republished += 1
                 self._send(self.frame_msgs)
+
+    def _subscribers_ready(self) -> bool:
+        """May the episode's first frame go out? At least one rgb subscriber; with
+        ``wait_for_nodes``, also each named node on every camera and odometry topic, and every
+        QoS-compatible subscriber in the graph matched to this publisher (a frame sent before
+        a reader is matched never reaches it)."""
+        if self.pub_rgb.get_subscription_count() == 0:
+            return False
+        need = set(self.params.config.wait_for_nodes)
+        if not need:
+            return True
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+        for pub in self.sensor_pubs:
+            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+            missing = need - {i.node_name for i in infos}
+            readers = sum(qos_check_compatible(pub.qos_profile, i.qos_profile)[0]
+                          != QoSCompatibility.ERROR for i in infos)
+            if missing or pub.get_subscription_count() < readers:
+                self.get_logger().info(
+                    f'waiting for {", ".join(sorted(missing)) or "matching"} on '
+                    f'{pub.topic_name} before the first frame', throttle_duration_sec=5)
+                return False
+        return True
 
     def _start_next(self) -> None:
         cfg = self.params.config

@@ -67,9 +67,6 @@ NODES = ['--set', "segmentation_node:label_source:='cloud'",
          '--set', 'imagination_node:n_steps:=2', '--set', 'planner_node:retry_imagine_steps:=0']
 
 
-@pytest.mark.xfail(reason='known race (issue 12): in lock-step replay the first decision can '
-                   'still be made on a map that lacks the first frame, so the first live '
-                   'waypoint is missing; reproduced on the ros branch too', strict=False)
 @pytest.mark.timeout(280)
 def test_recorded_bag_replays_to_the_same_waypoint(tmp_path, domain_id):
     from goal_ros.bags import bag_topics, read_messages

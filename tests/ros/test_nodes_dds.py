@@ -245,3 +245,34 @@ def test_bringup_runs_everything_in_one_process(ros, launcher):
     assert results[0]['steps'] <= 8
     proc.popen.send_signal(signal.SIGINT)
     assert proc.popen.wait(timeout=30) == 0
+
+
+def test_sim_holds_the_first_frame_until_the_named_recorder_is_matched(ros, launcher):
+    """`goal record` names its recorder in wait_for_nodes: frames sent before its readers are
+    matched would be missing from the bag (the replay then decided on other frames)."""
+    import time
+    import rclpy
+    from sensor_msgs.msg import CameraInfo, Image
+    from nav_msgs.msg import Odometry
+    from goal_ros.nodes.common import CAMERA_PUB_QOS
+    got = []
+    ros.node.create_subscription(Image, 'rgb/image', got.append, CAMERA_PUB_QOS)
+    proc = launcher.start('sim_node', TINY_SIM + ["wait_for_nodes:=['late_recorder']"])
+    assert wait_for(lambda: 'waiting for late_recorder' in proc.log(), 60), proc.log()[-1500:]
+    time.sleep(2.0)
+    assert got == []                          # an rgb subscriber alone is not enough now
+    recorder = rclpy.create_node('late_recorder', context=ros.context)
+    heard = {}
+    for topic, cls in (('rgb/image', Image), ('depth/image', Image), ('labels/image', Image),
+                       ('camera_info', CameraInfo), ('odom', Odometry)):
+        recorder.create_subscription(cls, topic, lambda m, t=topic: heard.setdefault(t, m),
+                                     CAMERA_PUB_QOS)
+    ros.executor.add_node(recorder)
+    try:
+        assert wait_for(lambda: len(heard) == 5, 60), (sorted(heard), proc.log()[-1500:])
+        first = min(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in got)
+        assert heard['rgb/image'].header.stamp == got[0].header.stamp   # the first frame
+        assert first == 1.0
+    finally:
+        ros.executor.remove_node(recorder)
+        recorder.destroy_node()
