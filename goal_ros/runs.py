@@ -163,13 +163,18 @@ class Pipeline:
             try:
                 codes = self.launcher.stop()
             finally:
+                # The executor stops before the bag closes: closing destroys the recording
+                # subscriptions (and their QoS event handlers), and destroying them while the
+                # spin thread builds its wait set raised InvalidHandle in that thread.
                 try:
-                    self.observer.close()
-                finally:
                     self.executor.shutdown()
                     self.thread.join(timeout=10)
-                    self.observer.destroy_node()
-                    rclpy.try_shutdown(context=self.context)
+                finally:
+                    try:
+                        self.observer.close()
+                    finally:
+                        self.observer.destroy_node()
+                        rclpy.try_shutdown(context=self.context)
         finally:
             for sig, h in previous.items():
                 if sig != signal.SIGINT:    # a second Ctrl-C stays ignored until exit

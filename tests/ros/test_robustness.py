@@ -130,13 +130,18 @@ def test_rviz_default_qos_sees_every_output(ros, launcher):
         launcher.start(name)
     topics = [t for t in OUTPUT_TOPICS if t not in ('episode/result',)]
     assert wait_for(lambda: all(ros.node.count_publishers(t) > 0 for t in topics), 90)
-    incompatible = []
-    for t in topics:
-        sub = ros.node.create_subscription(message_class(OUTPUT_TOPICS[t]), t, lambda m: None,
-                                           QoSProfile(depth=5))      # rviz2's default
-        for info in ros.node.get_publishers_info_by_topic(ros.node.resolve_topic_name(t)):
-            from rclpy.qos import ReliabilityPolicy
-            if info.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
-                incompatible.append(t)
-        ros.node.destroy_subscription(sub)
+    # rviz2's default subscription on every output; kept until the harness closes (destroying
+    # a subscription while the harness spins races with its wait set in Jazzy's rclpy)
+    subs = {t: ros.node.create_subscription(message_class(OUTPUT_TOPICS[t]), t, lambda m: None,
+                                            QoSProfile(depth=5)) for t in topics}
+
+    def unmatched():
+        return [t for t, sub in subs.items()
+                if sub.get_publisher_count() < ros.node.count_publishers(t)]
+    assert wait_for(lambda: not unmatched(), 60), unmatched()
+    from rclpy.qos import ReliabilityPolicy
+    incompatible = [t for t in topics
+                    for info in ros.node.get_publishers_info_by_topic(
+                        ros.node.resolve_topic_name(t))
+                    if info.qos_profile.reliability != ReliabilityPolicy.RELIABLE]
     assert not incompatible, incompatible
