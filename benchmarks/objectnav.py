@@ -32,7 +32,8 @@ from goal_core.eval.config import EvalConfig  # noqa: E402
 from goal_core.eval.episodes_io import episode_jobs  # noqa: E402
 from goal_core.eval.records import load_records  # noqa: E402
 from goal_core.eval.report import difficulty_table, headline_table, speed_table  # noqa: E402
-from goal_core.eval.runner import EpisodeJob, episode_key, run_episodes  # noqa: E402
+from goal_core.eval.runner import (EpisodeJob, config_key, episode_key,  # noqa: E402
+                                  run_episodes)
 
 DEFAULT_POLICIES = 'random,frontier,prior_only,goal_no_llm,independent_coupling,goal,oracle'
 
@@ -122,16 +123,17 @@ def main(argv=None) -> int:
     unique = {j.episode.episode_id: j for jobs in per_policy.values() for j in jobs}
     args.episode_list = [j.episode for j in unique.values()]
     args.episode_keys = [episode_key(j.spec, j.episode) for j in unique.values()]
+    cfg = EvalConfig(mode=args.mode, max_steps=args.max_steps, map_size_m=args.map_size_m)
+    explore = ExplorationConfig() if args.cost_per_m is None else \
+        ExplorationConfig(cost_per_m=args.cost_per_m)
+    agent_cfg = ObjectNavConfig(policy=PolicyConfig(
+        n_steps=args.n_steps, confidence_threshold=args.confidence_threshold),
+        exploration=explore)
+    args.config_key = config_key(cfg, agent_cfg)     # records made under other settings
     if not args.report_only:
-        cfg = EvalConfig(mode=args.mode, max_steps=args.max_steps, map_size_m=args.map_size_m)
         deadline = time.time() + 60 * args.budget_min if args.budget_min else None
         all_jobs = interleave(per_policy, args.chunk)
         t0 = time.time()
-        explore = ExplorationConfig() if args.cost_per_m is None else \
-            ExplorationConfig(cost_per_m=args.cost_per_m)
-        agent_cfg = ObjectNavConfig(policy=PolicyConfig(
-            n_steps=args.n_steps, confidence_threshold=args.confidence_threshold),
-            exploration=explore)
         done = run_episodes(all_jobs, run_dir, cfg, agent_cfg, workers=args.workers,
                             deadline=deadline, checkpoints=pin_weights(run_dir, policies),
                             on_record=lambda r: print(
@@ -163,7 +165,8 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     from goal_core.eval.report import episode_table, paired_table, subset_table
     keys = {e.episode_id: k for e, k in zip(args.episode_list, args.episode_keys)}
     records = {q: {r.episode_id: r for r in load_records(run_dir / q)
-                   if r.episode_id in keys and r.episode_key in (None, keys[r.episode_id])}
+                   if r.episode_id in keys and r.episode_key in (None, keys[r.episode_id])
+                   and r.config_key in (None, args.config_key)}
                for q in policies}
     common = set.intersection(*(set(v) for v in records.values())) if records else set()
     by_policy = {q: [records[q][e] for e in sorted(common)] for q in policies}

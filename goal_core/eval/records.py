@@ -36,6 +36,8 @@ class EpisodeRecord:
         visible_at_stop: the target was in view from the final pose.
         euclidean_m / visible_after_turn: copied from the episode (subsets, ratio table).
         episode_key: fingerprint of the scene spec and episode (``runner.episode_key``).
+        config_key: fingerprint of the evaluation and agent settings the episode ran under
+            (``runner.config_key``); None in records written before it existed.
         cpu_s / wall_s: process CPU seconds and wall seconds of the whole episode loop
             (CPU time is the load-independent speed figure on a shared machine).
     """
@@ -66,6 +68,7 @@ class EpisodeRecord:
     cpu_s: Optional[float] = None
     wall_s: Optional[float] = None
     episode_key: Optional[str] = None
+    config_key: Optional[str] = None
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -14,7 +14,7 @@ import os
 import time
 import traceback
 import zlib
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional
 
@@ -221,6 +221,7 @@ def _run_job(args) -> EpisodeRecord:
         maps = Path(out_dir) / 'maps' / f'{job.episode.episode_id}.npz' if job.save_maps else None
         rec = run_episode(world, job.episode, agent, cfg, job.policy, maps_path=maps)
         rec.episode_key = episode_key(job.spec, job.episode)
+        rec.config_key = config_key(cfg, _WORKER['agent_cfg'])
         return rec
     except Exception as exc:  # keep the run going; the record says what broke
         logger.error('episode %s (%s) failed: %s', job.episode.episode_id, job.policy,
@@ -238,14 +239,28 @@ def episode_key(spec: str, episode: Episode) -> str:
     return f'{zlib.crc32(doc.encode()):08x}'
 
 
-def record_matches(doc: dict, job: EpisodeJob) -> bool:
-    """Whether a saved record (dict) belongs to ``job``'s episode (records written before
-    keys existed are trusted)."""
+def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig) -> str:
+    """A short fingerprint of the evaluation and agent settings (every field, policy
+    parameters included): a record made under other settings (say a retuned frontier
+    utility) is run again instead of being tabulated beside new ones."""
+    doc = json.dumps({'eval': asdict(cfg), 'agent': asdict(agent_cfg)}, sort_keys=True,
+                     default=str)
+    return f'{zlib.crc32(doc.encode()):08x}'
+
+
+def record_matches(doc: dict, job: EpisodeJob, config: Optional[str] = None) -> bool:
+    """Whether a saved record (dict) belongs to ``job``'s episode and, when ``config`` is
+    given, was made under those settings (records written before a key existed are
+    trusted for that key)."""
     key = doc.get('episode_key')
-    return key is None or key == episode_key(job.spec, job.episode)
+    if key is not None and key != episode_key(job.spec, job.episode):
+        return False
+    made = doc.get('config_key')
+    return config is None or made is None or made == config
 
 
-def pending_jobs(jobs: Iterable[EpisodeJob], out_dir) -> List[EpisodeJob]:
+def pending_jobs(jobs: Iterable[EpisodeJob], out_dir,
+                 config: Optional[str] = None) -> List[EpisodeJob]:
     """Jobs without a finished record on disk (a crashed episode's record, or one made for
     another episode under the same id, is run again)."""
     todo = []
@@ -255,7 +270,7 @@ def pending_jobs(jobs: Iterable[EpisodeJob], out_dir) -> List[EpisodeJob]:
             todo.append(j)
             continue
         doc = json.loads(path.read_text())
-        if doc.get('error') or not record_matches(doc, j):
+        if doc.get('error') or not record_matches(doc, j, config):
             todo.append(j)
     return todo
 
@@ -272,7 +287,7 @@ def run_episodes(jobs: List[EpisodeJob], out_dir, cfg: EvalConfig = EvalConfig()
     ``deadline`` (a ``time.time()`` value) no new episode starts; running ones are dropped
     (they rerun next time).
     """
-    todo = pending_jobs(jobs, out_dir)
+    todo = pending_jobs(jobs, out_dir, config_key(cfg, agent_cfg))
     init = (cfg, agent_cfg, dict(checkpoints or {}))
     done: List[EpisodeRecord] = []
     tasks = [(j, str(out_dir)) for j in todo]

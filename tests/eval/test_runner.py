@@ -149,3 +149,26 @@ def test_a_record_made_for_another_episode_under_the_same_id_is_rerun(tmp_path):
     moved = EpisodeJob('two_rooms', Episode(ep.episode_id, -1, Pose2D(2.0, 1.0, 0.0), 'chair',
                                             ep.geodesic_m), 'frontier')
     assert pending_jobs([moved], tmp_path) == [moved]
+
+
+def test_a_record_made_under_other_settings_is_rerun(tmp_path):
+    from goal_core.agent.config import ExplorationConfig, ObjectNavConfig
+    from goal_core.eval.records import save_record
+    from goal_core.eval.runner import config_key, episode_key, pending_jobs
+    world = two_rooms()
+    ep = episode(world)
+    job = EpisodeJob('two_rooms', ep, 'frontier')
+    cfg = EvalConfig(mode='gt2d', max_steps=5)
+    rec = run_episode(world, ep, ObjectNavAgent(build_policy('frontier'), EvidenceMapper()),
+                      cfg, 'frontier')
+    rec.episode_key = episode_key(job.spec, ep)
+    old = config_key(cfg, ObjectNavConfig())
+    new = config_key(cfg, ObjectNavConfig(exploration=ExplorationConfig(cost_per_m=3.0)))
+    assert old != new and old == config_key(cfg, ObjectNavConfig())
+    rec.config_key = old
+    save_record(tmp_path, rec)
+    assert pending_jobs([job], tmp_path, old) == []
+    assert pending_jobs([job], tmp_path, new) == [job]
+    rec.config_key = None                      # written before the key existed: trusted
+    save_record(tmp_path, rec)
+    assert pending_jobs([job], tmp_path, new) == []
