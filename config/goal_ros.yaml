@@ -51,6 +51,7 @@ segmentation_node:
     input_qos: auto
     segment_every: 5
     segment_async: true
+    max_passes: 1
     torch_threads: 1
     map_margin_m: 3.0
     min_map_size_m: 8.0
@@ -68,6 +69,21 @@ segmentation_node:
       floor_requires_label: false
       floor_label_counts_as_free: true
       floor_label_slack_m: 0.15
+    detection:
+      max_object_height_m: 0.85
+      min_object_height_m: 0.0
+      voxel_m: 0.05
+      min_points_per_cell: 5
+      min_confidence: 0.7
+      min_sightings: 3
+      window_frames: 3
+    incremental:
+      cell_m: 0.5
+      context_m: 0.5
+      max_context_voxels: 24000
+      max_fusion_weight: 4
+      min_new_voxels: 32
+      max_wait_frames: 25
 imagination_node:
   ros__parameters:
     fixed_frame: ''

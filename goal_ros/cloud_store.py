@@ -3,6 +3,12 @@ full cloud, updated by the new/changed voxels of each frame (``goal/cloud/update
 
 Pure numpy, no ROS types. A voxel's mean position lies inside its cell, so the key of a
 published point is the key of its voxel on the mapper's side.
+
+Sightings (the detection rule's "observed in k frames", ``goal_core.agent.detection``): a
+voxel is sighted by a message when the message says it was observed in that frame (an
+update: every voxel in it) or when its value is new or changed (a whole cloud), at most
+once per stamp: a whole cloud that repeats what an update of the same frame said, an
+update replayed after an older whole cloud, or a copy of a message, adds nothing.
 """
 
 from __future__ import annotations
@@ -34,6 +40,21 @@ class CloudSnapshot:
     points: np.ndarray
     colors: np.ndarray
     labels: Optional[np.ndarray]
+    sightings: Optional[np.ndarray] = None
+
+
+@dataclass
+class Changes:
+    """The voxels of one message that were new or whose position or colour changed
+    (de-duplicated; the input of an incremental segmenter): ``points`` (M, 3) float32
+    metres, ``colors`` (M, 3) uint8; ``n_sighted``: voxels whose sightings went up."""
+
+    points: np.ndarray
+    colors: np.ndarray
+    n_sighted: int = 0
+
+
+SIGHTED = ('all', 'changed', 'none')
 
 
 class CloudStore:
@@ -48,6 +69,8 @@ class CloudStore:
         self.points = np.zeros((0, 3), np.float32)
         self.colors = np.zeros((0, 3), np.uint8)
         self.labels: Optional[np.ndarray] = None
+        self.sightings = np.zeros(0, np.uint16)      # frames each voxel was sighted in
+        self.sighted_ns = np.zeros(0, np.int64)      # stamp of its latest sighting
 
     def __len__(self) -> int:
         return len(self.keys)
@@ -58,13 +81,20 @@ class CloudStore:
                                                                                  np.uint8)
         return colors, None if labels is None else np.asarray(labels, np.int64)
 
-    def replace(self, points, colors=None, labels=None) -> None:
-        """The whole cloud (a full ``goal/cloud`` message)."""
-        self.clear()
-        self.update(points, colors, labels)
+    def replace(self, points, colors=None, labels=None, stamp_ns: int = 0,
+                sighted: str = 'changed') -> Changes:
+        """The whole cloud (a full ``goal/cloud`` message): voxels it lacks are dropped, the
+        others keep their sightings."""
+        return self._apply(points, colors, labels, stamp_ns, sighted, replace=True)
 
-    def update(self, points, colors=None, labels=None) -> None:
+    def update(self, points, colors=None, labels=None, stamp_ns: int = 0,
+               sighted: str = 'all') -> Changes:
         """New or changed voxels: each replaces the stored voxel of its cell."""
+        return self._apply(points, colors, labels, stamp_ns, sighted, replace=False)
+
+    def _apply(self, points, colors, labels, stamp_ns, sighted, replace) -> Changes:
+        if sighted not in SIGHTED:
+            raise ValueError(f'sighted must be one of {SIGHTED}, got {sighted!r}')
         pts = np.asarray(points, np.float32).reshape(-1, 3)
         colors, labels = self._defaults(len(pts), colors, labels)
         keys = voxel_keys(pts, self.voxel_m)
@@ -72,18 +102,40 @@ class CloudStore:
         idx = len(pts) - 1 - first
         pts, colors = pts[idx], colors[idx]
         labels = None if labels is None else labels[idx]
+        if replace and labels is None:
+            self.labels = None              # a whole cloud without labels: none any more
         if labels is not None and self.labels is None:
             self.labels = np.full(len(self.keys), -1, np.int64)
         if labels is None and self.labels is not None:
             labels = np.full(len(pts), -1, np.int64)
-        keep = ~np.isin(self.keys, keys, assume_unique=True)
+        pos = np.minimum(np.searchsorted(self.keys, keys), max(len(self.keys) - 1, 0))
+        hit = (self.keys[pos] == keys) if len(self.keys) else np.zeros(len(keys), bool)
+        old = pos[hit]
+        changed = ~hit
+        changed[hit] = ((self.points[old] != pts[hit]).any(axis=1)
+                        | (self.colors[old] != colors[hit]).any(axis=1))
+        sightings = np.zeros(len(keys), np.int64)
+        sighted_ns = np.full(len(keys), np.iinfo(np.int64).min)
+        sightings[hit] = self.sightings[old]
+        sighted_ns[hit] = self.sighted_ns[old]
+        sight = (np.ones(len(keys), bool) if sighted == 'all' else changed.copy()
+                 if sighted == 'changed' else np.zeros(len(keys), bool))
+        sight &= sighted_ns < int(stamp_ns)
+        sightings[sight] += 1
+        sighted_ns[sight] = int(stamp_ns)
+        keep = (np.zeros(len(self.keys), bool) if replace
+                else ~np.isin(self.keys, keys, assume_unique=True))
         all_keys = np.concatenate([self.keys[keep], keys])
         order = np.argsort(all_keys, kind='stable')
         self.keys = all_keys[order]
         self.points = np.concatenate([self.points[keep], pts])[order]
         self.colors = np.concatenate([self.colors[keep], colors])[order]
+        self.sightings = np.concatenate([self.sightings[keep], np.minimum(
+            sightings, 2 ** 16 - 1).astype(np.uint16)])[order]
+        self.sighted_ns = np.concatenate([self.sighted_ns[keep], sighted_ns])[order]
         if self.labels is not None:
             self.labels = np.concatenate([self.labels[keep], labels])[order]
+        return Changes(pts[changed], colors[changed], int(sight.sum()))
 
     def snapshot(self) -> CloudSnapshot:
-        return CloudSnapshot(self.points, self.colors, self.labels)
+        return CloudSnapshot(self.points, self.colors, self.labels, self.sightings)

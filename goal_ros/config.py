@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 from typing import Tuple
 
 from goal_core.agent.config import GoalUpdateConfig, PolicyConfig
+from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
+from goal_core.perception.incremental import IncrementalConfig
 from goal_core.perception.config import MappingConfig, ProjectionConfig
 from goal_core.planning.config import PlannerConfig
 from goal_core.embodiment import AgentConfig, CameraConfig
@@ -85,11 +87,13 @@ class SegmentationNodeConfig:
             reliable, else best effort), 'sensor' (best effort) or 'reliable'.
         label_source: 'model' (segment with the network), 'cloud' (use the incoming cloud's
             label field) or 'auto' (the network if it loads, else the cloud's labels).
-        segment_every: re-run the network on every n-th cloud (GOAL: 5); labels of new
-            points in between come from their voxel's last label.
-        segment_async: run the network in a worker thread on a snapshot of the cloud, so
-            maps keep flowing while it works (a 40k-point cloud takes tens of seconds on a
-            CPU); false segments inside the cloud callback.
+        segment_every: run a segmentation pass on every n-th cloud (GOAL: 5). A pass is
+            incremental: only windows around voxels never labelled before go through the
+            network (``incremental``), so its cost does not grow with the cloud; voxels
+            still waiting for a pass are unlabelled.
+        segment_async: run the passes in a worker thread, so maps keep flowing while the
+            network works; false runs them inside the cloud callback.
+        max_passes: segmentation passes per run at most (each within the budget).
         torch_threads: CPU threads for the network (0 = torch's default).
         map_margin_m: published maps cover the cloud's extent plus this margin.
         min_map_size_m: published maps are at least this wide and tall.
@@ -97,6 +101,10 @@ class SegmentationNodeConfig:
             window of this size around the cloud's median are left out (one far outlier
             must not allocate a giant grid).
         projection: core project_to_map settings.
+        detection: the detection rule every object cell of the published semantic map must
+            pass, whatever the label source (``goal_core.agent.detection``; the defaults
+            are ``LEARNED_DETECTION``, the rule of ``goal eval --mode learned``).
+        incremental: window sizes and budget of one segmentation pass.
     """
 
     fixed_frame: str = ''
@@ -106,11 +114,14 @@ class SegmentationNodeConfig:
     input_qos: str = 'auto'
     segment_every: int = 5
     segment_async: bool = True
+    max_passes: int = 1
     torch_threads: int = 1
     map_margin_m: float = 3.0
     min_map_size_m: float = 8.0
     max_map_size_m: float = 200.0
     projection: ProjectionConfig = field(default_factory=ProjectionConfig)
+    detection: DetectionConfig = field(default_factory=lambda: LEARNED_DETECTION)
+    incremental: IncrementalConfig = field(default_factory=IncrementalConfig)
 
 
 @dataclass(frozen=True)

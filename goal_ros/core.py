@@ -67,6 +67,23 @@ def project(points, labels, confidence, geometry, cfg, categories):
     return project_to_map(points, labels, confidence, geometry, cfg, categories)
 
 
+def incremental_segmenter(segmenter, cfg):
+    """Bounded-cost labels for a stream of cloud updates (``IncrementalSegmenter``)."""
+    from goal_core.perception.incremental import IncrementalSegmenter
+    return IncrementalSegmenter(segmenter, cfg)
+
+
+def confirm_objects(semantic, points, labels, confidence, sightings, cfg):
+    """``semantic`` (in place) keeping only the object cells that pass the detection rule
+    (``goal_core.agent.detection.detect_voxel_cells``) on the labelled voxel cloud."""
+    from goal_core.agent.detection import confirm_objects as core_confirm, detect_voxel_cells
+    from goal_core.perception.projection import category_index
+    cats = semantic.categories
+    found = detect_voxel_cells(points, category_index(labels, cats), confidence, sightings,
+                               semantic.geometry, len(cats), cfg)
+    return core_confirm(semantic, found)
+
+
 # ------------------------------------------------------------------ imagination
 
 def load_imaginer(model_path: str = '', prior_only: bool = False) -> Loaded:

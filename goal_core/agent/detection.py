@@ -10,10 +10,20 @@ official code accumulates its point cloud). The 2-D visibility mode (``gt2d``) h
 points: an object cell counts once a ray reaches it, and only objects with a part at or
 below ``max_object_height_m`` can be detected (the same height band).
 
-The learned mode adds two filters the perception issue tunes on val seeds:
-``min_confidence`` (a point's class probability) and ``min_sightings`` in the last
-``window_frames`` frames (a cell must be detected in that many recent frames). The
-ground-truth mode uses the same code with ``min_sightings = window_frames = 1``.
+The learned mode adds two filters: ``min_confidence`` (a point's class probability) and
+``min_sightings``. Its labels live on a voxel cloud and change as the segmentation sees more
+context, so the learned rule is evaluated on the current labelled cloud each time a map is
+made (``detect_voxel_cells``, ``confirm_objects``): a voxel counts for its category when its
+confidence is at least ``min_confidence``, it lies in the height band and it was observed in
+at least ``min_sightings`` frames (a voxel seen once, e.g. a flying pixel at a depth edge,
+never counts); a (category, cell) is detected while at least ``min_points_per_cell`` such
+voxels are in its column. Detections are not sticky: a relabelled voxel withdraws its vote,
+and a target that no longer passes is no longer in the map (the stop re-check,
+``target_within``, relies on that). ``LEARNED_DETECTION`` holds the learned mode's defaults;
+the in-process agent (``goal eval --mode learned``) and segmentation_node both use it. The
+per-frame ``ObjectDetector`` (ground-truth labels) counts sightings of a cell in the last
+``window_frames`` frames instead; the ground-truth mode runs it with
+``min_sightings = window_frames = 1``.
 """
 
 from __future__ import annotations
@@ -23,6 +33,8 @@ from dataclasses import dataclass
 from typing import Deque, Optional
 
 import numpy as np
+
+from goal_core.maps import FIRST_CATEGORY_CHANNEL, MapGeometry, SemanticMap
 
 
 @dataclass(frozen=True)
@@ -34,8 +46,10 @@ class DetectionConfig:
         min_points_per_cell: distinct voxels of a category a cell needs (official 5).
         min_confidence: learned mode: points below this class probability are ignored
             (official ``seg_pred_thr`` 0.7; gt labels have confidence 1).
-        min_sightings / window_frames: learned mode: a cell is confirmed once it was
-            detected in at least ``min_sightings`` of the last ``window_frames`` frames.
+        min_sightings: voxel rule (learned mode): a voxel counts once it was observed in at
+            least this many frames; per-frame rule (``ObjectDetector``): a cell is confirmed
+            once it was detected in at least this many of the last ``window_frames`` frames.
+        window_frames: the per-frame rule's window (frames); the voxel rule does not use it.
     """
 
     max_object_height_m: float = 0.85
@@ -56,6 +70,12 @@ class DetectionConfig:
                              f'window_frames ({self.window_frames})')
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ValueError(f'min_confidence must be in [0, 1], got {self.min_confidence}')
+
+
+#: The learned mode's rule (``goal eval --mode learned``, segmentation_node): the official
+#: 5 voxels per cell and 0.85 m band, the official segmentation threshold (0.7) and voxels
+#: seen in at least 3 frames. Not tuned on val seeds yet (chosen by hand).
+LEARNED_DETECTION = DetectionConfig(min_confidence=0.7, min_sightings=3, window_frames=3)
 
 
 def in_height_band(z_m: np.ndarray, cfg: DetectionConfig) -> np.ndarray:
@@ -130,3 +150,57 @@ class ObjectDetector:
         newly = confirmed[~flat_det[confirmed]]
         flat_det[newly] = True
         return newly
+
+
+def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: np.ndarray,
+                       sightings: np.ndarray, geometry: MapGeometry, n_categories: int,
+                       cfg: DetectionConfig = LEARNED_DETECTION) -> np.ndarray:
+    """The voxel rule (module doc) on a labelled voxel cloud -> (K, H, W) bool detections.
+
+    ``points_m`` (N,3) voxel positions in the map frame (metres, z above the floor; one row
+    per distinct voxel of side ``cfg.voxel_m``), ``category`` (N,) index into the map's
+    category channels (-1: no object category), ``confidence`` (N,) in [0, 1], ``sightings``
+    (N,) frames each voxel was observed in.
+    """
+    pts = np.asarray(points_m, np.float64).reshape(-1, 3)
+    n = len(pts)
+    category = np.asarray(category, np.int64).reshape(-1)
+    confidence = np.asarray(confidence, np.float64).reshape(-1)
+    sightings = np.asarray(sightings, np.int64).reshape(-1)
+    if not category.shape == confidence.shape == sightings.shape == (n,):
+        raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
+                         f'confidences and {sightings.shape} sightings')
+    H, W = geometry.shape
+    out = np.zeros((int(n_categories), H, W), bool)
+    if n == 0:
+        return out
+    rows, cols = geometry.world_to_cell(pts[:, 0], pts[:, 1])
+    ok = (geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
+          & in_height_band(pts[:, 2], cfg) & (category >= 0) & (category < n_categories)
+          & (confidence >= cfg.min_confidence) & (sightings >= cfg.min_sightings))
+    flat = (category[ok] * H + rows[ok]) * W + cols[ok]
+    counts = np.bincount(flat, minlength=out.size)
+    out.reshape(-1)[:] = counts >= cfg.min_points_per_cell
+    return out
+
+
+def confirm_objects(semantic: SemanticMap, detected: np.ndarray) -> SemanticMap:
+    """``semantic`` with every category cell that is not in ``detected`` (K, H, W) zeroed
+    (in place; returned for chaining). Free space and obstacles are untouched."""
+    objects = semantic.data[FIRST_CATEGORY_CHANNEL:]
+    if detected.shape != objects.shape:
+        raise ValueError(f'detections {detected.shape} do not match the map {objects.shape}')
+    objects[~detected] = 0.0
+    return semantic
+
+
+def target_within(semantic: SemanticMap, target: str, xy_m, radius_m: float,
+                  threshold: float = 0.5) -> bool:
+    """Whether ``semantic`` holds a ``target`` cell (value > ``threshold``) within
+    ``radius_m`` (Euclidean, cell centres) of ``xy_m``: the re-check before a stop."""
+    rr, cc = np.nonzero(semantic.category(target) > threshold)
+    if rr.size == 0:
+        return False
+    x, y = semantic.geometry.cell_to_world(rr, cc)
+    d2 = (np.asarray(x) - xy_m[0]) ** 2 + (np.asarray(y) - xy_m[1]) ** 2
+    return bool(d2.min() <= radius_m ** 2)

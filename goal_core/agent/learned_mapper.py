@@ -1,8 +1,11 @@
 """Learned mode: RGB-D -> point cloud -> sparse-UNet segmentation -> semantic map.
 
 Wraps perception's ``SemanticMapper`` behind the agent's ``Mapper`` interface and times
-mapping (integration + projection) and segmentation separately. The whole cloud is
-re-segmented every ``segment_every`` frames, as GOAL does.
+mapping (integration + projection) and segmentation separately. Every ``segment_every``
+frames the cloud is segmented (incrementally: only windows around new voxels, see
+``goal_core.perception.incremental``). Object cells of the map must pass the learned
+detection rule (``goal_core.agent.detection.LEARNED_DETECTION``: confidence, height band,
+voxels per cell, sightings), the rule segmentation_node applies too.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ import time
 from dataclasses import replace
 from typing import Optional
 
+from goal_core.agent.detection import (LEARNED_DETECTION, DetectionConfig, confirm_objects,
+                                       detect_voxel_cells)
 from goal_core.agent.observation import MapUpdate, Observation
 from goal_core.categories import CategorySet, get_category_set
 from goal_core.geometry import CameraIntrinsics
@@ -21,7 +26,8 @@ class LearnedMapper:
     """``Mapper`` over ``goal_core.perception.SemanticMapper`` with a learned ``Segmenter``."""
 
     def __init__(self, intrinsics: CameraIntrinsics, categories: CategorySet = None,
-                 segmenter=None, checkpoint: Optional[str] = None, segment_every: int = 5):
+                 segmenter=None, checkpoint: Optional[str] = None, segment_every: int = 5,
+                 detection: DetectionConfig = LEARNED_DETECTION):
         from goal_core.perception.segmenter import Segmenter
         from goal_core.perception.semantic_mapper import SemanticMapper, SemanticMapperConfig
         self.intrinsics = intrinsics
@@ -32,6 +38,7 @@ class LearnedMapper:
                       category_set=self.categories.name)
         self.mapper = SemanticMapper(self.segmenter, cfg)
         self.segment_every = segment_every
+        self.detection = detection
         self.geometry: Optional[MapGeometry] = None
         self._frames = 0
 
@@ -54,9 +61,17 @@ class LearnedMapper:
             self.mapper.segment()
             timings['segmentation'] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        projected = self.mapper.semantic_map(self.geometry)
-        timings['mapping'] += time.perf_counter() - t0
-        sem = projected.semantic
+        sem = self.mapper.semantic_map(self.geometry).semantic
         if sem.categories != self.categories:
             sem = SemanticMap(sem.data, sem.geometry, self.categories)
+        confirm_objects(sem, self.detections(sem.geometry))
+        timings['mapping'] += time.perf_counter() - t0
         return MapUpdate(sem, timings)
+
+    def detections(self, geometry: MapGeometry):
+        """(K, H, W) bool: the cells the learned detection rule finds on the current cloud."""
+        from goal_core.perception.projection import category_index
+        vl = self.mapper.voxel_labels()
+        return detect_voxel_cells(vl.points, category_index(vl.labels, self.categories),
+                                  vl.confidence, vl.frames_seen, geometry,
+                                  len(self.categories), self.detection)

@@ -24,6 +24,7 @@ probabilities scaled by the confidence).
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from typing import Optional
@@ -198,13 +199,24 @@ def segment_pass(segmenter, xyz: np.ndarray, rgb: np.ndarray, prob_store: np.nda
 
 
 class IncrementalSegmenter:
-    """``segment(points, colors)`` for a stream of growing clouds, at bounded cost.
+    """Bounded-cost labels for a stream of growing clouds.
 
-    A drop-in for ``Segmenter.segment`` where each call receives the whole accumulated
-    cloud (e.g. ``segmentation_node``): the cloud is merged into a voxel store keyed by
-    5 cm voxel, only windows around voxels not labelled before go through ``segmenter``
-    (``segment_pass``, at most ``max_passes`` per call) and every point gets its voxel's
-    fused label and confidence (-1 / 0 for voxels still waiting for a pass).
+    Two ways to feed it:
+
+    * ``observe(points, colors)`` with only the voxels a frame added or changed (e.g.
+      ``goal/cloud/updates``), then ``run_pass()`` whenever there is time, and
+      ``lookup(points)`` for the labels; the network only ever sees windows around voxels
+      not labelled before (``segment_pass``), so a pass costs at most the budget whatever
+      the cloud size. The three are thread-safe: ``run_pass`` may run in a worker thread
+      while ``observe`` and ``lookup`` go on (the network runs outside the lock, and its
+      result is fused into the voxels by key, so voxels added meanwhile wait for the next
+      pass);
+    * ``segment(points, colors)`` with the whole accumulated cloud (a drop-in for
+      ``Segmenter.segment``): observe + up to ``max_passes`` passes + lookup.
+
+    Every point gets its voxel's fused label and confidence (-1 / 0 for voxels still
+    waiting for a pass). ``n_passes`` / ``n_segmented`` count the passes and the voxels fed
+    to the network so far.
     """
 
     def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig(),
@@ -217,43 +229,88 @@ class IncrementalSegmenter:
         self.max_passes = int(max_passes)
         self.voxels = VoxelHashMap(voxel_size_m, max_voxels, n_prob_classes=NUM_CLASSES)
         self.calls = 0
+        self.n_passes = 0
+        self.n_segmented = 0
+        self._lock = threading.Lock()
 
     def reset(self) -> None:
-        self.voxels.clear()
-        self.calls = 0
+        with self._lock:
+            self.voxels.clear()
+            self.calls = 0
 
-    def segment(self, points: np.ndarray, colors: np.ndarray):
-        """Label (N,3) map-frame points (metres) with (N,3) uint8 colours -> ``Segmentation``."""
-        from goal_core.perception.segmenter import Segmentation
-        from goal_core.perception.voxel_map import pack_keys
-        t0 = time.perf_counter()
+    def __len__(self) -> int:
+        return self.voxels.n
+
+    def observe(self, points: np.ndarray, colors: np.ndarray) -> int:
+        """Merge (N,3) map-frame points (metres) with (N,3) uint8 colours as one frame;
+        returns how many voxels are still waiting for their first label."""
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         colors = np.asarray(colors).reshape(-1, 3)
         if len(points) != len(colors):
             raise ValueError(f'{len(points)} points but {len(colors)} colours')
-        labels = np.full(len(points), -1, np.int16)
+        finite = np.isfinite(points).all(axis=1)
+        with self._lock:
+            if finite.any():
+                self.voxels.merge(points[finite], colors[finite].astype(np.float64),
+                                  self.calls)
+            self.calls += 1
+            return int(np.count_nonzero(self.voxels.seg_count[:self.voxels.n] == 0))
+
+    def run_pass(self, force: bool = False) -> Optional[PassStats]:
+        """One bounded pass (``segment_pass``'s window rule); None when nothing is due."""
+        t0 = time.perf_counter()
+        with self._lock:
+            vox = self.voxels
+            n = vox.n
+            xyz = vox.xyz[:n]
+            win = plan_window(xyz, vox.seg_count[:n] == 0, vox.first_seen[:n], self.cfg, force)
+            if win is None:
+                return None
+            pts = xyz[win.context]
+            rgb = np.clip(np.rint(vox.rgb[win.context]), 0, 255).astype(np.uint8)
+            keys = vox.keys[win.update].copy()
+            pos = np.searchsorted(win.context, win.update)
+        prob = segmenter_probabilities(self.segmenter, pts, rgb)[pos]
+        with self._lock:
+            vox = self.voxels
+            rows = vox.lookup(keys)          # rows may have moved (eviction) or gone
+            ok = rows >= 0
+            rows, prob = rows[ok], prob[ok]
+            fuse(vox.seg_prob, vox.seg_count, rows, prob, self.cfg.max_fusion_weight)
+            fused = vox.seg_prob[rows].astype(np.float32)
+            best = fused.max(axis=1)
+            vox.seg_label[rows] = np.where(best > 0, fused.argmax(axis=1), -1).astype(np.int16)
+            vox.seg_conf[rows] = best
+            self.n_passes += 1
+            self.n_segmented += len(pts)
+        return PassStats(len(pts), len(rows), win.n_dirty_left, time.perf_counter() - t0, rows)
+
+    def lookup(self, points: np.ndarray):
+        """(labels (N,) int64, confidence (N,) float32) of the voxels of (N,3) points."""
+        from goal_core.perception.voxel_map import pack_keys
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        labels = np.full(len(points), -1, np.int64)
         conf = np.zeros(len(points), np.float32)
         finite = np.flatnonzero(np.isfinite(points).all(axis=1))
         if len(finite) == 0:
-            return Segmentation(labels, conf, time.perf_counter() - t0)
-        vox = self.voxels
-        vox.merge(points[finite], colors[finite].astype(np.float64), self.calls)
-        self.calls += 1
-        n = vox.n
-        xyz = vox.xyz[:n]
-        rgb = np.clip(np.rint(vox.rgb[:n]), 0, 255).astype(np.uint8)
+            return labels, conf
+        with self._lock:
+            vox = self.voxels
+            rows = vox.lookup(pack_keys(np.floor(points[finite] / vox.voxel_size_m)
+                                        .astype(np.int64)))
+            ok = rows >= 0
+            labels[finite[ok]] = vox.seg_label[rows[ok]]
+            conf[finite[ok]] = vox.seg_conf[rows[ok]]
+        return labels, conf
+
+    def segment(self, points: np.ndarray, colors: np.ndarray):
+        """Label (N,3) map-frame points (metres) with (N,3) uint8 colours -> ``Segmentation``."""
+        from goal_core.perception.segmenter import Segmentation
+        t0 = time.perf_counter()
+        self.observe(points, colors)
         for _ in range(self.max_passes):
-            stats = segment_pass(self.segmenter, xyz, rgb, vox.seg_prob[:n], vox.seg_count[:n],
-                                 vox.first_seen[:n], self.cfg)
-            if stats is None:
+            stats = self.run_pass()
+            if stats is None or stats.n_dirty_left == 0:
                 break
-            prob = vox.seg_prob[stats.updated].astype(np.float32)
-            vox.seg_label[stats.updated] = prob.argmax(axis=1).astype(np.int16)
-            vox.seg_conf[stats.updated] = prob.max(axis=1)
-            if stats.n_dirty_left == 0:
-                break
-        rows = vox.lookup(pack_keys(np.floor(points[finite] / vox.voxel_size_m).astype(np.int64)))
-        ok = rows >= 0
-        labels[finite[ok]] = vox.seg_label[rows[ok]]
-        conf[finite[ok]] = vox.seg_conf[rows[ok]]
-        return Segmentation(labels, conf, time.perf_counter() - t0)
+        labels, conf = self.lookup(points)
+        return Segmentation(labels.astype(np.int16), conf, time.perf_counter() - t0)

@@ -48,6 +48,17 @@ def _category_channels(categories: CategorySet) -> np.ndarray:
     return lut
 
 
+def category_index(labels: np.ndarray, categories: CategorySet = None) -> np.ndarray:
+    """(N,) segmentation label ids -> (N,) int64 index into ``categories`` (0..K-1), -1
+    for labels that are no category of the set (none, wall, floor, other, unmapped)."""
+    cats = categories or get_category_set()
+    lab = np.asarray(labels, np.int64).reshape(-1)
+    lut = _category_channels(cats) - FIRST_CATEGORY_CHANNEL
+    lut[lut < 0] = -1
+    ok = (lab >= 0) & (lab < NUM_CATEGORIES)
+    return np.where(ok, lut[np.clip(lab, 0, NUM_CATEGORIES - 1)], -1)
+
+
 def project_to_map(points: np.ndarray, labels: Optional[np.ndarray],
                    confidence: Optional[np.ndarray], geometry: MapGeometry,
                    cfg: ProjectionConfig = ProjectionConfig(),

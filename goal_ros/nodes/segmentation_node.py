@@ -1,8 +1,13 @@
 """segmentation_node: ``goal/cloud`` (+ ``goal/cloud/updates``) -> ``goal/labeled_cloud``,
 ``goal/semantic_map``, ``goal/map``, ``goal/semantic_map/image``.
 
-Keeps the voxel cloud (whole clouds replace it, per-frame updates merge into it), segments it (``Segmenter``), projects it top-down (``project_to_map``) and
-publishes, all with the cloud's stamp: ``labeled_cloud`` (PointCloud2 + ``label`` UINT32),
+Keeps the voxel cloud (whole clouds replace it, per-frame updates merge into it, each voxel
+counting the frames it was sighted in: ``CloudStore``), labels it (the cloud's own labels, or
+the network run incrementally: only windows around voxels never labelled before, so a run
+costs what the new part of the cloud costs, ``IncrementalSegmenter``), projects it top-down
+(``project_to_map``), keeps only the object cells that pass the detection rule of
+``goal eval --mode learned`` (``detection``: confidence, height band, voxels per cell,
+sightings) and publishes, all with the cloud's stamp: ``labeled_cloud`` (PointCloud2 + ``label`` UINT32),
 ``semantic_map`` (Image ``32FC<C>``, OccupancyGrid row order, latched), ``map``
 (OccupancyGrid free/obstacle/unknown, latched; it is the geometry of ``semantic_map``) and
 ``semantic_map/image`` (rgb8, north up), in the cloud's frame. Segmentation runs in its own
@@ -13,7 +18,6 @@ from __future__ import annotations
 
 import sys
 import threading
-import time
 from collections import deque
 
 import numpy as np
@@ -39,37 +43,6 @@ RANGES = {'segment_every': (1, 1000), 'map_margin_m': (0.0, 100.0),
 RUNTIME = ('segment_every', 'map_margin_m')
 
 
-class LabelMemory:
-    """Labels of the last segmentation, looked up by voxel for points in between.
-
-    ``store`` swaps one tuple, so a lookup from another thread sees old or new, never a mix.
-    """
-
-    def __init__(self, voxel_m: float):
-        self.voxel_m = voxel_m
-        self._data = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32))
-
-    def _key(self, points: np.ndarray) -> np.ndarray:
-        q = np.floor(np.asarray(points) / self.voxel_m).astype(np.int64) + (1 << 20)
-        return (q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2]
-
-    def store(self, points, labels, conf) -> None:
-        keys = self._key(points)
-        order = np.argsort(keys, kind='stable')
-        self._data = (keys[order], np.asarray(labels, np.int64)[order],
-                      np.asarray(conf, np.float32)[order])
-
-    def lookup(self, points):
-        keys_s, labels_s, conf_s = self._data
-        keys = self._key(points)
-        if not len(keys_s):
-            return np.full(len(keys), -1, np.int64), np.zeros(len(keys), np.float32)
-        idx = np.clip(np.searchsorted(keys_s, keys), 0, len(keys_s) - 1)
-        hit = keys_s[idx] == keys
-        return (np.where(hit, labels_s[idx], -1).astype(np.int64),
-                np.where(hit, conf_s[idx], 0.0).astype(np.float32))
-
-
 class SegmentationNode(Node):
     def __init__(self, **kwargs):
         super().__init__('segmentation_node', **kwargs)
@@ -88,7 +61,7 @@ class SegmentationNode(Node):
             loaded = core.load_segmenter(cfg.model_path)
             self.segmenter = loaded.component
             if loaded.fallback and cfg.label_source == 'auto':
-                self.use_cloud_labels = True
+                self.segmenter, self.use_cloud_labels = None, True
                 self.get_logger().warning(loaded.description.split(';')[0] + '; using the '
                                           "labels carried by the cloud's label field instead "
                                           '(simulator ground truth), geometry only without them')
@@ -98,13 +71,13 @@ class SegmentationNode(Node):
         if cfg.torch_threads > 0 and self.segmenter is not None and not self.use_cloud_labels:
             import torch
             torch.set_num_threads(cfg.torch_threads)
-        self.memory = LabelMemory(0.05)
+        self.incremental = None
         self.geometry = None
         self.clouds = 0
         self.segmentations = 0
+        self.segmented_voxels = 0
         self.seg_seconds = 0.0
         self.worker = None
-        self.generation = 0
         self.last_stamp = -1          # stamp of the newest map published
         self.last_seen = {}           # topic -> stamp of the last cloud applied
         self.watch = StampWatch()
@@ -119,6 +92,7 @@ class SegmentationNode(Node):
         self.pub_map = self.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
         self.pub_pic = self.create_publisher(Image, 'goal/semantic_map/image', LATCHED_QOS)
         self.store = CloudStore(0.05)
+        self.reset()
         self.cloud_subs = [
             AdaptiveSubscription(self, PointCloud2, 'goal/cloud', self.on_cloud,
                                  cfg.input_qos, callback_group=group),
@@ -126,14 +100,16 @@ class SegmentationNode(Node):
                                  cfg.input_qos, callback_group=group)]
 
     def reset(self) -> None:
-        self.memory = LabelMemory(0.05)
+        # A new segmenter state: a worker still running on the old one fuses into that.
+        if self.segmenter is not None:
+            self.incremental = core.incremental_segmenter(self.segmenter,
+                                                          self.params.config.incremental)
         self.geometry = None
         self.last_outputs = []
         self.last_stamp = -1
         self.last_seen = {}
         self.recent_updates.clear()
         self.store.clear()
-        self.generation += 1          # a running worker's result is dropped
 
     @guarded('goal/cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
@@ -165,20 +141,25 @@ class SegmentationNode(Node):
             self.reset()
         self.last_seen[topic] = stamp
         if full:
-            self.store.replace(part.points, part.colors, part.labels)
+            changes = [self.store.replace(part.points, part.colors, part.labels, stamp)]
             later = [(t, u) for t, u in self.recent_updates if t > stamp]
-            for _, u in later:              # updates that overtook this cloud still count
-                self.store.update(u.points, u.colors, u.labels)
+            for t, u in later:              # updates that overtook this cloud still count
+                changes.append(self.store.update(u.points, u.colors, u.labels, t))
             self.recent_updates.clear()
             self.recent_updates.extend(later)
         else:
-            self.store.update(part.points, part.colors, part.labels)
+            changes = [self.store.update(part.points, part.colors, part.labels, stamp)]
             self.recent_updates.append((stamp, part))
+        if self.incremental is not None:
+            for ch in changes:              # the network only ever sees what is new
+                self.incremental.observe(ch.points, ch.colors)
         if stamp <= self.last_stamp:
             return                          # nothing newer than the map already published
         self.last_stamp = stamp
         snap = self.store.snapshot()
-        cloud = self._inside_cap(cv.CloudArrays(snap.points, snap.colors, snap.labels))
+        keep = self._inside_cap(snap.points)
+        cloud = cv.CloudArrays(snap.points[keep], snap.colors[keep],
+                               None if snap.labels is None else snap.labels[keep])
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)
@@ -188,60 +169,61 @@ class SegmentationNode(Node):
             labels, conf = cloud.labels, np.ones(len(cloud.labels), np.float32)
         elif self.use_cloud_labels and self.segmenter is None:
             labels, conf = np.full(len(cloud.points), -1), np.zeros(len(cloud.points))
-        elif cfg.segment_async:
-            if self.clouds % cfg.segment_every == 0 and len(cloud.points):
-                self._segment_in_background(cloud.points, colors)
-            labels, conf = self.memory.lookup(cloud.points)
-        elif self.clouds % cfg.segment_every == 0 and len(cloud.points):
-            labels, conf = self._segment(cloud.points, colors)
-            self.memory.store(cloud.points, labels, conf)
         else:
-            labels, conf = self.memory.lookup(cloud.points)
+            if self.clouds % cfg.segment_every == 0 and len(cloud.points):
+                if cfg.segment_async:
+                    self._segment_in_background()
+                else:
+                    self._segment(self.incremental)
+            labels, conf = self.incremental.lookup(cloud.points)
         self.clouds += 1
         self.geometry = core.map_geometry_for(cloud.points, self.geometry, cfg.map_margin_m,
                                               cfg.min_map_size_m)
         smap = core.project(cloud.points, labels, conf, self.geometry, cfg.projection,
                             self.categories).semantic
+        core.confirm_objects(smap, cloud.points, labels, conf, snap.sightings[keep],
+                             cfg.detection)
         self._publish(msg.header, cloud, colors, labels, smap)
 
-    def _inside_cap(self, cloud):
-        """Drops points outside a ``max_map_size_m`` window around the cloud's median."""
+    def _inside_cap(self, pts) -> np.ndarray:
+        """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median."""
         cap = self.params.config.max_map_size_m
-        pts = cloud.points
+        keep = np.ones(len(pts), bool)
         if not len(pts):
-            return cloud
+            return keep
         lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
         if (hi - lo).max() <= cap:
-            return cloud
+            return keep
         centre = np.median(pts[:, :2], axis=0)
         keep = (np.abs(pts[:, :2] - centre) <= cap / 2).all(axis=1)
         self.outliers += int((~keep).sum())
         self.get_logger().warning(
             f'cloud spans {(hi - lo).max():.0f} m > max_map_size_m {cap:.0f}: '
             f'{int((~keep).sum())} far points left out of the map', throttle_duration_sec=10.0)
-        return cv.CloudArrays(pts[keep], None if cloud.colors is None else cloud.colors[keep],
-                              None if cloud.labels is None else cloud.labels[keep])
+        return keep
 
-    def _segment(self, points, colors):
-        t0 = time.monotonic()
-        seg = self.segmenter.segment(points, colors)
-        self.segmentations += 1
-        self.seg_seconds += time.monotonic() - t0
-        return np.asarray(seg.labels, np.int64), np.asarray(seg.confidence, np.float32)
+    def _segment(self, incremental) -> None:
+        """Up to ``max_passes`` incremental passes (each within the voxel budget)."""
+        for _ in range(self.params.config.max_passes):
+            stats = incremental.run_pass()
+            if stats is None:
+                return
+            self.segmentations += 1
+            self.segmented_voxels += stats.n_context
+            self.seg_seconds += stats.elapsed_s
+            if stats.n_dirty_left == 0:
+                return
 
-    def _segment_in_background(self, points, colors) -> None:
+    def _segment_in_background(self) -> None:
         if self.worker is not None and self.worker.is_alive():
             return
-        generation = self.generation
+        incremental = self.incremental        # a reset swaps it; this run keeps the old
 
         def work():
             try:
-                labels, conf = self._segment(points, colors)
+                self._segment(incremental)
             except Exception as exc:  # noqa: BLE001 -- keep the node up, say why
                 self.get_logger().error(f'segmentation failed: {type(exc).__name__}: {exc}')
-                return
-            if generation == self.generation:
-                self.memory.store(points, labels, conf)
         self.worker = threading.Thread(target=work, daemon=True, name='segmentation')
         self.worker.start()
 
@@ -260,8 +242,8 @@ class SegmentationNode(Node):
         n_cat = int((smap.objects.max(axis=0) > 0.5).sum()) if smap.objects.size else 0
         self.get_logger().info(
             f'cloud {self.clouds}: {len(cloud.points)} points -> {smap.geometry.width}x'
-            f'{smap.geometry.height} map, {n_cat} object cells', throttle_duration_sec=10.0)
-
+            f'{smap.geometry.height} map, {n_cat} detected object cells',
+            throttle_duration_sec=10.0)
 
     def close(self) -> None:
         if self.worker is not None:
@@ -270,7 +252,8 @@ class SegmentationNode(Node):
         src = 'cloud labels' if self.use_cloud_labels else 'the segmentation network'
         self.get_logger().info(
             f'summary: {self.clouds} clouds -> maps ({size} cells last), {self.segmentations} '
-            f'segmentation runs ({self.seg_seconds:.0f} s), labels from {src}, '
+            f'segmentation passes ({self.segmented_voxels} voxels, {self.seg_seconds:.0f} s), '
+            f'labels from {src}, '
             f'{self.outliers} far points left out, {self.duplicates} duplicate clouds, '
             f'{self.input_errors.total()} bad messages')
 

@@ -12,7 +12,6 @@ from goal_core.maps import MapGeometry, SemanticMap
 from goal_ros import convert as cv
 from goal_ros import planning as pl
 from goal_ros.nodes.common import InputErrors, StampSync
-from goal_ros.nodes.segmentation_node import LabelMemory
 from goal_ros.viz import semantic_map_picture
 
 
@@ -41,15 +40,6 @@ def test_input_errors_log_once_per_cause(caplog):
             errs.report('odom', cv.FrameError('bad frame'))
         errs.report('odom', cv.PoseError('nan'))
     assert len(caplog.records) == 2 and errs.total() == 4
-
-
-def test_label_memory_lookup_by_voxel():
-    mem = LabelMemory(0.05)
-    pts = np.array([[0.01, 0.01, 0.01], [1.0, 2.0, 0.5]], np.float32)
-    mem.store(pts, [3, 7], [0.9, 0.8])
-    labels, conf = mem.lookup(np.array([[0.02, 0.03, 0.04], [5, 5, 5], [1.01, 2.01, 0.51]]))
-    np.testing.assert_array_equal(labels, [3, -1, 7])
-    np.testing.assert_allclose(conf, [0.9, 0.0, 0.8], rtol=1e-6)
 
 
 def test_waypoint_from_probability_respects_forbidden():
