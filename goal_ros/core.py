@@ -152,6 +152,20 @@ def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls
                           False, False)
 
 
+def target_within(semantic, target: str, xy_m, radius_m: float, threshold: float) -> bool:
+    """A ``target`` cell of ``semantic`` within ``radius_m`` of ``xy_m`` (the stop re-check)."""
+    from goal_core.agent.detection import target_within as core_target_within
+    return core_target_within(semantic, target, xy_m, radius_m, threshold)
+
+
+def without_stop(result, cfg):
+    """``result`` with its stop replaced by a turn in place (look around instead)."""
+    from dataclasses import replace
+    from goal_core.planning.actions import VelocityCommand
+    return replace(result, action='turn_left', stop=False,
+                   velocity=VelocityCommand(0.0, cfg.max_angular_rps))
+
+
 def changed_voxels(mapper) -> np.ndarray:
     """(M,) indices into ``mapper.cloud()`` of the voxels the last integrated frame added or
     updated (the content of an incremental cloud message)."""

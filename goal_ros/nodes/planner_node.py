@@ -369,6 +369,8 @@ class PlannerNode(ImagineClientMixin, Node):
         if result is None:
             result = self._plan(g, pose, goal_mask, is_target)
         self.acted_stamp = stamp
+        if result.stop and not self._target_still_detected(pose):
+            result = core.without_stop(result, self.params.config.planner)
         self.last_move = (pose, result.action)
         self.waypoint_steps += 1
         self.stats['actions'] += 1
@@ -381,6 +383,23 @@ class PlannerNode(ImagineClientMixin, Node):
         self.get_logger().info(
             f'step {self.stats["actions"]}: {result.action} toward {mode} '
             f'({result.distance_m:.2f} m)', throttle_duration_sec=5.0)
+
+    def _target_still_detected(self, pose) -> bool:
+        """The stop re-check (the in-process agent's rule: a stop needs the target on the
+        current map): the newest semantic map still has a goal cell within the stop
+        distance of the robot (its object cells passed the detection rule)."""
+        cfg = self.params.config
+        _, grid, sem = self.latest
+        smap = cv.image_to_semantic_map(sem, cv.info_to_geometry(grid.info), self.categories)
+        reach = cfg.planner.stop_distance_m + cfg.planner.stop_tolerance_m + \
+            1.5 * smap.geometry.resolution_m
+        if core.target_within(smap, self.goal, (pose.x, pose.y), reach,
+                              cfg.policy.target_threshold):
+            return True
+        self.stats['stops_withdrawn'] = self.stats.get('stops_withdrawn', 0) + 1
+        self.get_logger().info(f'stop withdrawn: no {self.goal} within {reach:.2f} m on the '
+                               'newest map; looking around')
+        return False
 
     # ------------------------------------------------------------ plan_to
 

@@ -1,0 +1,169 @@
+"""The learned detection rule on a labelled voxel cloud, and streaming incremental labels.
+
+Known answers on hand-made voxel sets: what makes a target cell of the map (and what does
+not), and which voxels reach the network when a cloud grows frame by frame.
+"""
+
+import threading
+
+import numpy as np
+import pytest
+
+from goal_core.agent.detection import (LEARNED_DETECTION, DetectionConfig, confirm_objects,
+                                       detect_voxel_cells, target_within)
+from goal_core.categories import get_category_set
+from goal_core.maps import MapGeometry, SemanticMap
+from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
+from goal_core.perception.labels import FLOOR_LABEL, NUM_CLASSES, OTHER_LABEL
+from goal_core.perception.projection import category_index, project_to_map
+
+CATS = get_category_set()
+GEO = MapGeometry(40, 40, (0.0, 0.0), 0.05)
+TABLE = CATS.index('table')
+
+
+def column(x, y, n, z0=0.1, dz=0.05):
+    """``n`` voxels stacked in the map cell around (x, y), one per 5 cm from ``z0`` up."""
+    return np.stack([np.full(n, x), np.full(n, y), z0 + dz * np.arange(n)], 1)
+
+
+def detect(points, sightings, confidence=0.9, category=TABLE, cfg=LEARNED_DETECTION):
+    n = len(points)
+    return detect_voxel_cells(points, np.full(n, category), np.full(n, confidence),
+                              np.full(n, sightings), GEO, len(CATS), cfg)
+
+
+def cell(x, y):
+    r, c = GEO.world_to_cell(x, y)
+    return int(r), int(c)
+
+
+def test_one_spurious_voxel_never_makes_a_cell():
+    found = detect(column(0.51, 0.51, 1), sightings=50, confidence=1.0)
+    assert not found.any()
+
+
+def test_an_object_seen_in_enough_frames_makes_its_cell():
+    obj = column(1.02, 0.52, 8)                          # 0.10 .. 0.45 m: in the band
+    assert not detect(obj, sightings=2).any()            # seen in 2 frames: not yet
+    found = detect(obj, sightings=3)
+    assert found.sum() == 1 and found[(TABLE,) + cell(1.02, 0.52)]
+    assert not detect(obj[:4], sightings=3).any()        # 4 voxels < 5 per cell
+    assert not detect(obj, sightings=3, confidence=0.6).any()   # below 0.7
+    assert not detect(column(1.02, 0.52, 8, z0=0.9), sightings=9).any()  # above 0.85 m
+
+
+def test_categories_count_separately_and_non_categories_never_count():
+    obj = column(1.02, 0.52, 6)
+    cat = np.array([TABLE] * 3 + [TABLE + 1] * 3)        # 3 + 3 voxels of two categories
+    found = detect_voxel_cells(obj, cat, np.ones(6), np.full(6, 5), GEO, len(CATS),
+                               DetectionConfig(min_points_per_cell=4))
+    assert not found.any()
+    assert (category_index(np.array([FLOOR_LABEL, OTHER_LABEL, -1, 99]), CATS) == -1).all()
+    lab = CATS.to_mp3d21[TABLE]
+    assert category_index(np.array([lab]), CATS).tolist() == [TABLE]
+
+
+def test_confirm_objects_keeps_only_detected_cells_and_the_stop_check_reads_them():
+    real, noise = column(1.02, 0.52, 8), column(0.27, 1.52, 1)
+    pts = np.concatenate([real, noise])
+    labels = np.full(len(pts), CATS.to_mp3d21[TABLE])
+    conf = np.full(len(pts), 0.95)
+    smap = project_to_map(pts, labels, conf, GEO, categories=CATS).semantic
+    assert smap.category('table')[cell(0.27, 1.52)] == 1.0      # projection alone keeps it
+    found = detect_voxel_cells(pts, category_index(labels, CATS), conf, np.full(len(pts), 4),
+                               GEO, len(CATS))
+    confirm_objects(smap, found)
+    assert smap.category('table')[cell(0.27, 1.52)] == 0.0      # the spurious voxel is gone
+    assert smap.category('table')[cell(1.02, 0.52)] == 1.0
+    assert smap.objects.sum() == 1.0
+    assert target_within(smap, 'table', (1.5, 0.5), 0.6)
+    assert not target_within(smap, 'table', (0.27, 1.52), 0.6)
+    assert not target_within(smap, 'chair', (1.0, 0.5), 5.0)
+    with pytest.raises(ValueError, match='do not match'):
+        confirm_objects(SemanticMap.empty(GEO, CATS), found[:3])
+
+
+def test_bad_voxel_arrays_are_refused():
+    with pytest.raises(ValueError, match='sightings'):
+        detect_voxel_cells(np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(2), GEO,
+                           len(CATS))
+
+
+class Recorder:
+    """A segmenter that records the points of every call; labels everything 'table'-ish."""
+
+    def __init__(self, gate=None):
+        self.calls, self.gate = [], gate
+
+    def probabilities(self, points, colors):
+        self.calls.append(np.array(points, np.float64))
+        if self.gate is not None:
+            self.gate.wait(10)
+        prob = np.zeros((len(points), NUM_CLASSES), np.float32)
+        prob[:, CATS.to_mp3d21[TABLE]] = 0.9
+        prob[:, FLOOR_LABEL] = 0.1
+        return prob
+
+
+def patch(x0, y0, n=10):
+    g = (np.arange(n) + 0.5) * 0.05
+    xx, yy = np.meshgrid(x0 + g, y0 + g)
+    return np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)], 1)
+
+
+CFG = IncrementalConfig(cell_m=0.5, context_m=0.5, min_new_voxels=1)
+
+
+def test_only_new_voxels_and_their_window_reach_the_network():
+    rec = Recorder()
+    inc = IncrementalSegmenter(rec, CFG)
+    grey = lambda p: np.full((len(p), 3), 100, np.uint8)   # noqa: E731
+    a = patch(0.0, 0.0)
+    inc.observe(a, grey(a))
+    stats = inc.run_pass()
+    assert stats.n_context == len(a) and len(rec.calls) == 1
+    labels, conf = inc.lookup(a)
+    assert (labels == CATS.to_mp3d21[TABLE]).all() and np.allclose(conf, 0.9, atol=1e-3)
+    assert inc.run_pass() is None                        # nothing new: no network run
+    inc.observe(a, grey(a))                              # the same voxels seen again
+    assert inc.run_pass() is None
+    for k in range(1, 6):                                # the cloud grows far away
+        b = patch(3.0 * k, 3.0)
+        inc.observe(b, grey(b))
+        inc.run_pass()
+        # only the new patch went through the network, not the 100 * k voxels before it
+        assert len(rec.calls[-1]) == len(b)
+        assert np.abs(rec.calls[-1][:, 0] - 3.0 * k).max() < 0.5
+    assert len(inc) == 600 and inc.n_segmented == 600 and inc.n_passes == 6
+    labels, _ = inc.lookup(np.array([[100.0, 100.0, 0.0], [np.nan, 0, 0]]))
+    assert labels.tolist() == [-1, -1]
+
+
+def test_voxels_added_during_a_pass_wait_for_the_next_one():
+    gate = threading.Event()
+    rec = Recorder(gate)
+    inc = IncrementalSegmenter(rec, CFG)
+    grey = lambda p: np.full((len(p), 3), 100, np.uint8)   # noqa: E731
+    a, b = patch(0.0, 0.0), patch(5.0, 5.0)
+    inc.observe(a, grey(a))
+    worker = threading.Thread(target=inc.run_pass)
+    worker.start()
+    assert _wait(lambda: len(rec.calls) == 1)
+    inc.observe(b, grey(b))                              # while the network runs
+    assert (inc.lookup(b)[0] == -1).all()
+    gate.set()
+    worker.join(10)
+    assert (inc.lookup(a)[0] >= 0).all() and (inc.lookup(b)[0] == -1).all()
+    inc.run_pass()
+    assert len(rec.calls[-1]) == len(b) and (inc.lookup(b)[0] >= 0).all()
+
+
+def _wait(pred, timeout_s=10.0):
+    import time
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return pred()

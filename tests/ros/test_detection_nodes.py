@@ -1,0 +1,164 @@
+"""Perception without false targets, over real DDS (segmentation_node in its own process).
+
+The published semantic map only holds object cells that pass the learned detection rule
+(``goal_core.agent.detection.LEARNED_DETECTION``): a spurious labelled voxel of the target,
+or an object seen in a single frame, never makes a target cell; a real object does once it
+was seen in enough frames. In-process: a segmentation run only feeds new voxels (and their
+window) to the network, however large the cloud has grown.
+"""
+
+import numpy as np
+import pytest
+
+from conftest import wait_for
+from goal_core.categories import get_category_set
+from goal_core.perception.labels import FLOOR_LABEL
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
+
+CATS = get_category_set()
+TABLE = CATS.to_mp3d21[CATS.index('table')]          # segmentation label id of 'table'
+REAL, SPURIOUS, FLASH = (1.02, 0.52), (0.27, 1.52), (2.02, 1.02)
+
+
+def column(xy, n, label, z0=0.1):
+    pts = np.stack([np.full(n, xy[0]), np.full(n, xy[1]), z0 + 0.05 * np.arange(n)], 1)
+    return pts, np.full(n, label)
+
+
+def floor():
+    g = (np.arange(60) + 0.5) * 0.05
+    xx, yy = np.meshgrid(g, g)
+    pts = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], 1)
+    return pts, np.full(len(pts), FLOOR_LABEL)
+
+
+def frame(k):
+    """Frame k's observed voxels: the floor, a real table (8 voxels, every frame), one
+    spurious table voxel (every frame) and, in frame 1 only, a table-labelled flash."""
+    parts = [floor(), column(REAL, 8, TABLE), column(SPURIOUS, 1, TABLE, z0=0.4)]
+    if k == 1:
+        parts.append(column(FLASH, 8, TABLE))
+    return (np.concatenate([p for p, _ in parts]).astype(np.float32),
+            np.concatenate([lab for _, lab in parts]))
+
+
+class Recorder:
+    """A segmenter that records the points of every call and calls everything 'table'."""
+
+    def __init__(self):
+        self.calls = []
+
+    def probabilities(self, points, colors):
+        from goal_core.perception.labels import NUM_CLASSES
+        self.calls.append(np.array(points, np.float64))
+        prob = np.zeros((len(points), NUM_CLASSES), np.float32)
+        prob[:, TABLE] = 1.0
+        return prob
+
+
+def test_only_real_objects_seen_in_enough_frames_become_target_cells(ros, launcher):
+    from nav_msgs.msg import OccupancyGrid
+    from sensor_msgs.msg import Image, PointCloud2
+    from goal_ros import convert as cv
+    from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
+    maps, grids = {}, {}
+    ros.node.create_subscription(Image, 'goal/semantic_map', lambda m: maps.__setitem__(
+        cv.stamp_to_ns(m.header.stamp), m), LATCHED_QOS)
+    ros.node.create_subscription(OccupancyGrid, 'goal/map', lambda m: grids.__setitem__(
+        cv.stamp_to_ns(m.header.stamp), m), LATCHED_QOS)
+    pub = ros.node.create_publisher(PointCloud2, 'goal/cloud/updates', CAMERA_PUB_QOS)
+    proc = launcher.start('segmentation_node', ["label_source:='cloud'", "input_qos:='reliable'",
+                                                'min_map_size_m:=2.0', 'map_margin_m:=0.5'])
+    assert wait_for(lambda: pub.get_subscription_count() > 0, 60), proc.log()[-2000:]
+    tables = {}
+    for k in (1, 2, 3, 4):
+        stamp = k * 10 ** 9
+        pts, labels = frame(k)
+        pub.publish(cv.arrays_to_cloud(pts, 'odom', stamp, labels=labels))
+        assert wait_for(lambda: stamp in maps and stamp in grids, 30), proc.log()[-2000:]
+        geo = cv.info_to_geometry(grids[stamp].info)       # the semantic map's geometry
+        smap = cv.image_to_semantic_map(maps[stamp], geo, CATS)
+        tables[k] = smap.category('table') > 0.5
+        assert smap.objects.max() <= 1.0
+
+    def at(xy):
+        r, c = geo.world_to_cell(*xy)
+        return int(r), int(c)
+    assert not tables[1].any() and not tables[2].any()    # seen in 1 and 2 frames: not yet
+    for k in (3, 4):                                       # seen in 3 frames: detected
+        assert tables[k].sum() == 1 and tables[k][at(REAL)], np.argwhere(tables[k])
+        assert not tables[k][at(SPURIOUS)] and not tables[k][at(FLASH)]
+    assert proc.popen.poll() is None
+
+
+def test_a_segmentation_run_feeds_only_new_voxels_to_the_network(ros):
+    from rclpy.parameter import Parameter
+    from goal_ros import convert as cv
+    from goal_ros.nodes.segmentation_node import SegmentationNode
+    node = SegmentationNode(context=ros.context, parameter_overrides=[
+        Parameter('label_source', value='model'), Parameter('model_path', value='/nonexistent'),
+        Parameter('segment_async', value=False), Parameter('segment_every', value=1),
+        Parameter('incremental.min_new_voxels', value=1)])
+    try:
+        rec = Recorder()
+        node.segmenter = node.incremental.segmenter = rec
+        total = 0
+        for k in range(6):                                  # the cloud grows patch by patch
+            g = (np.arange(10) + 0.5) * 0.05
+            xx, yy = np.meshgrid(3.0 * k + g, g)
+            patch = np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)], 1)
+            for t in (0, 1, 2):                             # each patch seen in 3 frames
+                node._cloud(cv.arrays_to_cloud(patch, 'odom', (10 * k + t + 1) * 10 ** 8),
+                            full=False)
+            total += len(patch)
+            assert len(node.store) == total
+            # one run per new patch, on that patch only (plus no context: it lies alone)
+            assert len(rec.calls) == k + 1 and len(rec.calls[-1]) == len(patch)
+            assert np.abs(rec.calls[-1][:, 0] - 3.0 * k).max() < 0.5
+        assert node.segmented_voxels == total and node.segmentations == 6
+        assert node.last_outputs, 'no map published'
+        sem = node.last_outputs[2][1]
+        smap = cv.image_to_semantic_map(sem, node.geometry, CATS)
+        # every patch: 100 table voxels at 0.30 m seen in 3 frames, 1 per cell: < 5 per cell
+        assert not smap.objects.any()
+    finally:
+        node.destroy_node()
+
+
+def test_planner_withdraws_a_stop_when_the_newest_map_lost_the_target(ros):
+    from rclpy.parameter import Parameter
+    from goal_core.geometry import Pose2D
+    from goal_core.maps import MapGeometry, SemanticMap
+    from goal_core.planning.actions import VelocityCommand
+    from goal_core.planning.local import ShortTermGoal
+    from goal_core.planning.planner import PlanResult
+    from goal_ros import convert as cv
+    from goal_ros import core
+    from goal_ros.nodes.planner_node import PlannerNode
+    node = PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('goal_category', value='table'), Parameter('planner.stop_distance_m',
+                                                             value=0.8)])
+    try:
+        geo = MapGeometry(60, 60, (-1.0, -1.0), 0.05)
+
+        def pair(stamp, with_table):
+            sm = SemanticMap.empty(geo, CATS)
+            sm.data[0] = 1.0
+            if with_table:
+                sm.category('table')[20:24, 20:24] = 1.0        # around (0.1, 0.1)
+            return (stamp, cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, 'map', stamp),
+                    cv.semantic_map_to_image(sm, 'map', stamp))
+        node.latest = pair(5, True)
+        assert node._target_still_detected(Pose2D(0.8, 0.1, 0.0))       # 0.65 m away
+        assert not node._target_still_detected(Pose2D(1.5, 1.5, 0.0))   # 1.9 m away
+        node.latest = pair(6, False)                  # the newest map dropped the table
+        assert not node._target_still_detected(Pose2D(0.8, 0.1, 0.0))
+        assert node.stats['stops_withdrawn'] == 2
+        stop = PlanResult('stop', VelocityCommand(0.0, 0.0),
+                          ShortTermGoal((0, 0), 0.0, True, np.zeros((1, 2), int)), 0.0, True, True)
+        turn = core.without_stop(stop, node.params.config.planner)
+        assert (turn.action, turn.stop, turn.velocity.linear_mps) == ('turn_left', False, 0.0)
+        assert turn.velocity.angular_rps > 0
+    finally:
+        node.destroy_node()
