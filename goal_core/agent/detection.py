@@ -152,10 +152,33 @@ class ObjectDetector:
         return newly
 
 
+@dataclass(frozen=True)
+class VoxelDetections:
+    """What the voxel rule found, sparse (flat indices into the (K, H, W) category stack).
+
+    Attributes:
+        shape: (K, H, W).
+        cells: sorted flat indices of the detected (category, cell) pairs.
+        candidates: sorted flat indices of every (category, cell) holding at least one voxel
+            labelled with that category (whatever its confidence, height or sightings): the
+            only cells a projection of the same voxels can have marked.
+    """
+
+    shape: tuple
+    cells: np.ndarray
+    candidates: np.ndarray
+
+    def mask(self) -> np.ndarray:
+        """(K, H, W) bool of the detected cells."""
+        out = np.zeros(self.shape, bool)
+        out.reshape(-1)[self.cells] = True
+        return out
+
+
 def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: np.ndarray,
                        sightings: np.ndarray, geometry: MapGeometry, n_categories: int,
-                       cfg: DetectionConfig = LEARNED_DETECTION) -> np.ndarray:
-    """The voxel rule (module doc) on a labelled voxel cloud -> (K, H, W) bool detections.
+                       cfg: DetectionConfig = LEARNED_DETECTION) -> VoxelDetections:
+    """The voxel rule (module doc) on a labelled voxel cloud; O(voxels), not O(map).
 
     ``points_m`` (N,3) voxel positions in the map frame (metres, z above the floor; one row
     per distinct voxel of side ``cfg.voxel_m``), ``category`` (N,) index into the map's
@@ -171,26 +194,33 @@ def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: n
         raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
                          f'confidences and {sightings.shape} sightings')
     H, W = geometry.shape
-    out = np.zeros((int(n_categories), H, W), bool)
+    shape = (int(n_categories), H, W)
+    empty = np.zeros(0, np.int64)
     if n == 0:
-        return out
+        return VoxelDetections(shape, empty, empty)
     rows, cols = geometry.world_to_cell(pts[:, 0], pts[:, 1])
-    ok = (geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
-          & in_height_band(pts[:, 2], cfg) & (category >= 0) & (category < n_categories)
-          & (confidence >= cfg.min_confidence) & (sightings >= cfg.min_sightings))
-    flat = (category[ok] * H + rows[ok]) * W + cols[ok]
-    counts = np.bincount(flat, minlength=out.size)
-    out.reshape(-1)[:] = counts >= cfg.min_points_per_cell
-    return out
+    labelled = (geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
+                & (category >= 0) & (category < n_categories))
+    flat = (category * H + rows) * W + cols
+    ok = (labelled & in_height_band(pts[:, 2], cfg) & (confidence >= cfg.min_confidence)
+          & (sightings >= cfg.min_sightings))
+    ids, counts = np.unique(flat[ok], return_counts=True)
+    return VoxelDetections(shape, ids[counts >= cfg.min_points_per_cell],
+                           np.unique(flat[labelled]))
 
 
-def confirm_objects(semantic: SemanticMap, detected: np.ndarray) -> SemanticMap:
-    """``semantic`` with every category cell that is not in ``detected`` (K, H, W) zeroed
-    (in place; returned for chaining). Free space and obstacles are untouched."""
+def confirm_objects(semantic: SemanticMap, detections: VoxelDetections) -> SemanticMap:
+    """``semantic`` (the projection of the same voxels) with every category cell that is not
+    detected zeroed, in place (returned for chaining); O(voxels). Free space and obstacles
+    are untouched."""
     objects = semantic.data[FIRST_CATEGORY_CHANNEL:]
-    if detected.shape != objects.shape:
-        raise ValueError(f'detections {detected.shape} do not match the map {objects.shape}')
-    objects[~detected] = 0.0
+    if tuple(detections.shape) != objects.shape:
+        raise ValueError(f'detections {detections.shape} do not match the map {objects.shape}')
+    drop = np.setdiff1d(detections.candidates, detections.cells, assume_unique=True)
+    if objects.flags.c_contiguous:
+        objects.reshape(-1)[drop] = 0.0
+    else:                                   # a window view of a larger map
+        objects.flat[drop] = 0.0
     return semantic
 
 

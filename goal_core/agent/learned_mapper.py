@@ -69,7 +69,7 @@ class LearnedMapper:
         return MapUpdate(sem, timings)
 
     def detections(self, geometry: MapGeometry):
-        """(K, H, W) bool: the cells the learned detection rule finds on the current cloud."""
+        """``VoxelDetections``: what the learned detection rule finds on the current cloud."""
         from goal_core.perception.projection import category_index
         vl = self.mapper.voxel_labels()
         return detect_voxel_cells(vl.points, category_index(vl.labels, self.categories),

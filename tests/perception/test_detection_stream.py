@@ -30,7 +30,7 @@ def column(x, y, n, z0=0.1, dz=0.05):
 def detect(points, sightings, confidence=0.9, category=TABLE, cfg=LEARNED_DETECTION):
     n = len(points)
     return detect_voxel_cells(points, np.full(n, category), np.full(n, confidence),
-                              np.full(n, sightings), GEO, len(CATS), cfg)
+                              np.full(n, sightings), GEO, len(CATS), cfg).mask()
 
 
 def cell(x, y):
@@ -58,7 +58,7 @@ def test_categories_count_separately_and_non_categories_never_count():
     cat = np.array([TABLE] * 3 + [TABLE + 1] * 3)        # 3 + 3 voxels of two categories
     found = detect_voxel_cells(obj, cat, np.ones(6), np.full(6, 5), GEO, len(CATS),
                                DetectionConfig(min_points_per_cell=4))
-    assert not found.any()
+    assert not found.mask().any() and len(found.candidates) == 2
     assert (category_index(np.array([FLOOR_LABEL, OTHER_LABEL, -1, 99]), CATS) == -1).all()
     lab = CATS.to_mp3d21[TABLE]
     assert category_index(np.array([lab]), CATS).tolist() == [TABLE]
@@ -73,6 +73,7 @@ def test_confirm_objects_keeps_only_detected_cells_and_the_stop_check_reads_them
     assert smap.category('table')[cell(0.27, 1.52)] == 1.0      # projection alone keeps it
     found = detect_voxel_cells(pts, category_index(labels, CATS), conf, np.full(len(pts), 4),
                                GEO, len(CATS))
+    assert found.mask().sum() == 1 and len(found.candidates) == 2
     confirm_objects(smap, found)
     assert smap.category('table')[cell(0.27, 1.52)] == 0.0      # the spurious voxel is gone
     assert smap.category('table')[cell(1.02, 0.52)] == 1.0
@@ -81,7 +82,7 @@ def test_confirm_objects_keeps_only_detected_cells_and_the_stop_check_reads_them
     assert not target_within(smap, 'table', (0.27, 1.52), 0.6)
     assert not target_within(smap, 'chair', (1.0, 0.5), 5.0)
     with pytest.raises(ValueError, match='do not match'):
-        confirm_objects(SemanticMap.empty(GEO, CATS), found[:3])
+        confirm_objects(SemanticMap.empty(MapGeometry(4, 4, (0.0, 0.0), 0.05), CATS), found)
 
 
 def test_bad_voxel_arrays_are_refused():
