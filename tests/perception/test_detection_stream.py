@@ -168,3 +168,24 @@ def _wait(pred, timeout_s=10.0):
             return True
         time.sleep(0.01)
     return pred()
+
+
+def test_the_learned_agent_mapper_applies_the_same_rule():
+    """goal eval --mode learned: a wall of 'table' voxels in view (0-0.85 m part in band)
+    becomes target cells only from the third frame that sees it (min_sightings 3)."""
+    from goal_core.agent.learned_mapper import LearnedMapper
+    from goal_core.agent.observation import Observation
+    from goal_core.geometry import CameraIntrinsics, Pose2D, camera_pose_from_base
+    k = CameraIntrinsics.from_hfov(32, 24, 79.0)
+    mapper = LearnedMapper(k, CATS, segmenter=Recorder(), segment_every=1)
+    mapper.reset(MapGeometry(80, 80, (-2.0, -2.0), 0.05))
+    pose = Pose2D(0.0, 0.0, 0.0)
+    obs = Observation(pose, rgb=np.full((24, 32, 3), 90, np.uint8),
+                      depth_m=np.full((24, 32), 1.0, np.float32),
+                      T_map_optical=camera_pose_from_base(pose, 0.88))
+    counts = []
+    for _ in range(4):
+        counts.append(int((mapper.update(obs).semantic.category('table') > 0.5).sum()))
+    assert counts[0] == counts[1] == 0 and counts[2] > 0 and counts[3] == counts[2]
+    det = mapper.detections(mapper.geometry)
+    assert det.mask()[TABLE].sum() == counts[2]

@@ -1,0 +1,146 @@
+"""Tune the learned detection rule on VAL houses: false targets against targets found.
+
+For each val house a ``random_trajectory`` is rendered and fed to the learned pipeline as
+the agent and segmentation_node run it (sparse UNet, incremental passes every 5 frames,
+``SemanticMapper.voxel_labels``) and to a ground-truth-label mapper on the same voxels.
+Every rule setting (``--confidences`` x ``--sightings``, 5 voxels per cell, 0.85 m band) is
+then applied to the final labelled cloud, per (house, category):
+
+* false target: the rule detects the category somewhere at least ``--false-m`` (2 m, the
+  issue's false-stop distance) from every cell of that category in the house's true map
+  (``full_semantic_map``): heading there and stopping would be a false stop;
+* found: the category was detectable in the observed cloud (its true voxels pass the
+  ground-truth rule) and the rule detects it within ``--found-m`` of such a cell.
+
+Prints one table row per setting: false-target rate over the (house, category) pairs with
+any detection, found rate over the detectable pairs. Never run on test seeds.
+
+Usage: ``.venv/bin/python benchmarks/detection_rule.py --houses 4 --steps 100``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+
+def parse_args():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--houses', type=int, default=4)
+    p.add_argument('--offset', type=int, default=0, help='first val seed offset')
+    p.add_argument('--steps', type=int, default=100)
+    p.add_argument('--confidences', default='0.0,0.2,0.3,0.4,0.5,0.6,0.7')
+    p.add_argument('--sightings', default='1,3,5')
+    p.add_argument('--false-m', type=float, default=2.0)
+    p.add_argument('--found-m', type=float, default=1.0)
+    p.add_argument('--json', default=None, help='also write the per-house numbers here')
+    return p.parse_args()
+
+
+def observe_house(seed: int, n_steps: int, seg):
+    """(learned VoxelLabels, truth VoxelLabels, true SemanticMap) of one trajectory."""
+    from goal_core.perception.semantic_mapper import SemanticMapper, SemanticMapperConfig
+    from goal_core.world.house import generate_house
+    from goal_core.world.maps import full_semantic_map
+    from goal_core.world.render import Renderer
+    from goal_core.world.trajectories import random_trajectory
+    scene = generate_house(seed)
+    gt = full_semantic_map(scene)
+    renderer = Renderer(scene)
+    poses = random_trajectory(scene, n_steps, np.random.default_rng([seed, 97]), gt=gt)
+    learned = SemanticMapper(seg, SemanticMapperConfig(segment_every=10 ** 9))
+    truth = SemanticMapper(None, SemanticMapperConfig())
+    for pose in poses:
+        f = renderer.render_base(pose)
+        learned.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical)
+        truth.integrate(f.rgb, f.depth_m, f.intrinsics, f.T_map_optical, labels=f.labels)
+        k = learned.mapper.frame_index
+        if k == 1 or k % 5 == 0:                    # the LearnedMapper's cadence
+            learned.segment()
+    return learned.voxel_labels(), truth.voxel_labels(), gt.semantic
+
+
+def _cells_xy(mask, geometry):
+    rr, cc = np.nonzero(mask)
+    x, y = geometry.cell_to_world(rr, cc)
+    return np.stack([np.asarray(x), np.asarray(y)], 1)
+
+
+def _min_dist(a, b):
+    if len(a) == 0 or len(b) == 0:
+        return np.full(len(a), np.inf)
+    from scipy.spatial import cKDTree
+    return cKDTree(b).query(a)[0]
+
+
+def score_house(learned, truth, true_map, settings, false_m, found_m):
+    """{setting: (n_false, n_detected_pairs, n_found, n_detectable)} for one house."""
+    from goal_core.agent.detection import DetectionConfig, detect_voxel_cells
+    from goal_core.categories import get_category_set
+    from goal_core.perception.projection import category_index, map_geometry_for
+    cats = get_category_set()
+    geo = map_geometry_for(np.concatenate([learned.points, truth.points]), None, 1.0)
+    # the truth voxels' labels are render ids: 0..K-1 are the categories of the set
+    t_cat = np.where((truth.labels >= 0) & (truth.labels < len(cats)), truth.labels, -1)
+    detectable = detect_voxel_cells(truth.points, t_cat, np.ones(len(t_cat)),
+                                    np.full(len(t_cat), 99), geo, len(cats),
+                                    DetectionConfig()).mask()
+    l_cat = category_index(learned.labels, cats)
+    out = {}
+    for conf, k in settings:
+        cfg = DetectionConfig(min_confidence=conf, min_sightings=k, window_frames=k)
+        det = detect_voxel_cells(learned.points, l_cat, learned.confidence, learned.frames_seen,
+                                 geo, len(cats), cfg).mask()
+        n_false = n_pairs = n_found = n_det = 0
+        for c, name in enumerate(cats.names):
+            mine = _cells_xy(det[c], geo)
+            real = _cells_xy(true_map.category(name) > 0.5, true_map.geometry)
+            seen = _cells_xy(detectable[c], geo)
+            if len(mine):
+                n_pairs += 1
+                n_false += bool((_min_dist(mine, real) >= false_m).any())
+            if len(seen):
+                n_det += 1
+                n_found += bool(len(mine) and (_min_dist(seen, mine) <= found_m).any())
+        out[(conf, k)] = (n_false, n_pairs, n_found, n_det)
+    return out
+
+
+def main() -> int:
+    args = parse_args()
+    import torch
+    torch.set_num_threads(1)
+    from goal_core.perception.segmenter import Segmenter
+    from goal_core.seeds import split_seeds
+    seg = Segmenter.from_checkpoint(None)
+    settings = [(float(c), int(k)) for c in args.confidences.split(',')
+                for k in args.sightings.split(',')]
+    totals = {s: np.zeros(4, np.int64) for s in settings}
+    per_house = {}
+    t0 = time.time()
+    for seed in split_seeds('val', args.houses, args.offset):
+        learned, truth, true_map = observe_house(seed, args.steps, seg)
+        res = score_house(learned, truth, true_map, settings, args.false_m, args.found_m)
+        per_house[seed] = {f'{c}/{k}': v for (c, k), v in res.items()}
+        for s, v in res.items():
+            totals[s] += v
+        print(f'val house {seed}: {len(learned)} voxels ({time.time() - t0:.0f} s)', flush=True)
+    print(f'\n{args.houses} val houses, {args.steps}-step random trajectories; 5 voxels per cell, '
+          f'0.85 m band; false = detected >= {args.false_m} m from every true cell of the '
+          f'category; found = within {args.found_m} m of a detectable true cell\n')
+    print('| min_confidence | min_sightings | false-target pairs | found / detectable |')
+    print('|---:|---:|---:|---:|')
+    for (c, k), (nf, npair, nfound, ndet) in totals.items():
+        print(f'| {c:.1f} | {k} | {nf}/{npair} ({100 * nf / max(npair, 1):.0f} %) | '
+              f'{nfound}/{ndet} ({100 * nfound / max(ndet, 1):.0f} %) |')
+    if args.json:
+        with open(args.json, 'w') as fh:
+            json.dump(per_house, fh, indent=1)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
