@@ -74,7 +74,10 @@ class DetectionConfig:
 
 #: The learned mode's rule (``goal eval --mode learned``, segmentation_node): the official
 #: 5 voxels per cell and 0.85 m band, the official segmentation threshold (0.7) and voxels
-#: seen in at least 3 frames. Not tuned on val seeds yet (chosen by hand).
+#: seen in at least 3 frames. Checked on 6 val houses (``benchmarks/detection_rule.py``,
+#: ``benchmarks/results/detection_rule_val.md``): 17 % of the detected (house, category)
+#: pairs have a detection >= 2 m from any true instance, 34 % of the detectable ones are
+#: found; thresholds 0.3-0.6 find 48-66 % with 28-70 % false pairs.
 LEARNED_DETECTION = DetectionConfig(min_confidence=0.7, min_sightings=3, window_frames=3)
 
 
