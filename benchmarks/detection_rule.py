@@ -3,7 +3,7 @@
 For each val house a ``random_trajectory`` is rendered and fed to the learned pipeline as
 the agent and segmentation_node run it (sparse UNet, incremental passes every 5 frames,
 ``SemanticMapper.voxel_labels``) and to a ground-truth-label mapper on the same voxels.
-Every rule setting (``--confidences`` x ``--sightings``, 5 voxels per cell, 0.85 m band) is
+Every rule setting (``--confidences`` x ``--sightings`` x ``--min-voxels``, 0.85 m band) is
 then applied to the final labelled cloud, per (house, category):
 
 * false target: the rule detects the category somewhere at least ``--false-m`` (2 m, the
@@ -34,6 +34,9 @@ def parse_args():
     p.add_argument('--steps', type=int, default=100)
     p.add_argument('--confidences', default='0.0,0.2,0.3,0.4,0.5,0.6,0.7')
     p.add_argument('--sightings', default='1,3,5')
+    p.add_argument('--min-voxels', default='5', help='min_points_per_cell values')
+    p.add_argument('--cache', default=None,
+                   help='folder: keep each house\'s labelled clouds there (npz) and reuse them')
     p.add_argument('--false-m', type=float, default=2.0)
     p.add_argument('--found-m', type=float, default=1.0)
     p.add_argument('--json', default=None, help='also write the per-house numbers here')
@@ -63,6 +66,40 @@ def observe_house(seed: int, n_steps: int, seg):
     return learned.voxel_labels(), truth.voxel_labels(), gt.semantic
 
 
+def cached_house(seed: int, args, seg):
+    """``observe_house``, kept in ``args.cache/<seed>-<steps>.npz`` when given (arrays only)."""
+    from pathlib import Path
+    from goal_core.atomic import atomic_write_bytes
+    from goal_core.categories import get_category_set
+    from goal_core.maps import MapGeometry, SemanticMap
+    from goal_core.perception.semantic_mapper import VoxelLabels
+    path = Path(args.cache) / f'{seed}-{args.steps}.npz' if args.cache else None
+    if path is not None and path.exists():
+        z = np.load(path, allow_pickle=False)
+        vox = {}
+        for who in ('learned', 'truth'):
+            n = len(z[f'{who}_labels'])
+            vox[who] = VoxelLabels(z[f'{who}_points'], z[f'{who}_labels'], z[f'{who}_conf'],
+                                   np.zeros(n, np.uint16), z[f'{who}_frames'],
+                                   np.zeros(n, np.int64), np.zeros(n, np.int64))
+        g = z['geometry']
+        geo = MapGeometry(int(g[0]), int(g[1]), (float(g[2]), float(g[3])), float(g[4]))
+        return vox['learned'], vox['truth'], SemanticMap(z['true_map'], geo, get_category_set())
+    learned, truth, true_map = observe_house(seed, args.steps, seg)
+    if path is not None:
+        import io
+        path.parent.mkdir(parents=True, exist_ok=True)
+        g = true_map.geometry
+        buf = io.BytesIO()
+        np.savez_compressed(buf, true_map=true_map.data, geometry=np.array(
+            [g.height, g.width, g.origin_xy_m[0], g.origin_xy_m[1], g.resolution_m]),
+            **{f'{w}_{k}': getattr(v, a) for w, v in (('learned', learned), ('truth', truth))
+               for k, a in (('points', 'points'), ('labels', 'labels'),
+                            ('conf', 'confidence'), ('frames', 'frames_seen'))})
+        atomic_write_bytes(path, buf.getvalue())
+    return learned, truth, true_map
+
+
 def _cells_xy(mask, geometry):
     rr, cc = np.nonzero(mask)
     x, y = geometry.cell_to_world(rr, cc)
@@ -90,8 +127,9 @@ def score_house(learned, truth, true_map, settings, false_m, found_m):
                                     DetectionConfig()).mask()
     l_cat = category_index(learned.labels, cats)
     out = {}
-    for conf, k in settings:
-        cfg = DetectionConfig(min_confidence=conf, min_sightings=k, window_frames=k)
+    for conf, k, m in settings:
+        cfg = DetectionConfig(min_confidence=conf, min_sightings=k, window_frames=k,
+                              min_points_per_cell=m)
         det = detect_voxel_cells(learned.points, l_cat, learned.confidence, learned.frames_seen,
                                  geo, len(cats), cfg).mask()
         n_false = n_pairs = n_found = n_det = 0
@@ -105,7 +143,7 @@ def score_house(learned, truth, true_map, settings, false_m, found_m):
             if len(seen):
                 n_det += 1
                 n_found += bool(len(mine) and (_min_dist(seen, mine) <= found_m).any())
-        out[(conf, k)] = (n_false, n_pairs, n_found, n_det)
+        out[(conf, k, m)] = (n_false, n_pairs, n_found, n_det)
     return out
 
 
@@ -116,25 +154,26 @@ def main() -> int:
     from goal_core.perception.segmenter import Segmenter
     from goal_core.seeds import split_seeds
     seg = Segmenter.from_checkpoint(None)
-    settings = [(float(c), int(k)) for c in args.confidences.split(',')
-                for k in args.sightings.split(',')]
+    settings = [(float(c), int(k), int(m)) for m in args.min_voxels.split(',')
+                for c in args.confidences.split(',') for k in args.sightings.split(',')]
     totals = {s: np.zeros(4, np.int64) for s in settings}
     per_house = {}
     t0 = time.time()
     for seed in split_seeds('val', args.houses, args.offset):
-        learned, truth, true_map = observe_house(seed, args.steps, seg)
+        learned, truth, true_map = cached_house(seed, args, seg)
         res = score_house(learned, truth, true_map, settings, args.false_m, args.found_m)
-        per_house[seed] = {f'{c}/{k}': v for (c, k), v in res.items()}
+        per_house[seed] = {f'{c}/{k}/{m}': v for (c, k, m), v in res.items()}
         for s, v in res.items():
             totals[s] += v
         print(f'val house {seed}: {len(learned)} voxels ({time.time() - t0:.0f} s)', flush=True)
-    print(f'\n{args.houses} val houses, {args.steps}-step random trajectories; 5 voxels per cell, '
+    print(f'\n{args.houses} val houses, {args.steps}-step random trajectories; '
           f'0.85 m band; false = detected >= {args.false_m} m from every true cell of the '
           f'category; found = within {args.found_m} m of a detectable true cell\n')
-    print('| min_confidence | min_sightings | false-target pairs | found / detectable |')
-    print('|---:|---:|---:|---:|')
-    for (c, k), (nf, npair, nfound, ndet) in totals.items():
-        print(f'| {c:.1f} | {k} | {nf}/{npair} ({100 * nf / max(npair, 1):.0f} %) | '
+    print('| min_points_per_cell | min_confidence | min_sightings | false-target pairs | '
+          'found / detectable |')
+    print('|---:|---:|---:|---:|---:|')
+    for (c, k, m), (nf, npair, nfound, ndet) in totals.items():
+        print(f'| {m} | {c:.1f} | {k} | {nf}/{npair} ({100 * nf / max(npair, 1):.0f} %) | '
               f'{nfound}/{ndet} ({100 * nfound / max(ndet, 1):.0f} %) |')
     if args.json:
         with open(args.json, 'w') as fh:
