@@ -67,6 +67,23 @@ def project(points, labels, confidence, geometry, cfg, categories):
     return project_to_map(points, labels, confidence, geometry, cfg, categories)
 
 
+def incremental_segmenter(segmenter, cfg):
+    """Bounded-cost labels for a stream of cloud updates (``IncrementalSegmenter``)."""
+    from goal_core.perception.incremental import IncrementalSegmenter
+    return IncrementalSegmenter(segmenter, cfg)
+
+
+def confirm_objects(semantic, points, labels, confidence, sightings, cfg):
+    """``semantic`` (in place) keeping only the object cells that pass the detection rule
+    (``goal_core.agent.detection.detect_voxel_cells``) on the labelled voxel cloud."""
+    from goal_core.agent.detection import confirm_objects as core_confirm, detect_voxel_cells
+    from goal_core.perception.projection import category_index
+    cats = semantic.categories
+    found = detect_voxel_cells(points, category_index(labels, cats), confidence, sightings,
+                               semantic.geometry, len(cats), cfg)
+    return core_confirm(semantic, found)
+
+
 # ------------------------------------------------------------------ imagination
 
 def load_imaginer(model_path: str = '', prior_only: bool = False) -> Loaded:
@@ -133,6 +150,20 @@ def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls
         stg = ShortTermGoal((int(cell[0]), int(cell[1])), np.inf, False, np.zeros((1, 2), int))
         return PlanResult('turn_left', VelocityCommand(0.0, cfg.max_angular_rps), stg, np.inf,
                           False, False)
+
+
+def target_within(semantic, target: str, xy_m, radius_m: float, threshold: float) -> bool:
+    """A ``target`` cell of ``semantic`` within ``radius_m`` of ``xy_m`` (the stop re-check)."""
+    from goal_core.agent.detection import target_within as core_target_within
+    return core_target_within(semantic, target, xy_m, radius_m, threshold)
+
+
+def without_stop(result, cfg):
+    """``result`` with its stop replaced by a turn in place (look around instead)."""
+    from dataclasses import replace
+    from goal_core.planning.actions import VelocityCommand
+    return replace(result, action='turn_left', stop=False,
+                   velocity=VelocityCommand(0.0, cfg.max_angular_rps))
 
 
 def changed_voxels(mapper) -> np.ndarray:

@@ -10,10 +10,20 @@ official code accumulates its point cloud). The 2-D visibility mode (``gt2d``) h
 points: an object cell counts once a ray reaches it, and only objects with a part at or
 below ``max_object_height_m`` can be detected (the same height band).
 
-The learned mode adds two filters the perception issue tunes on val seeds:
-``min_confidence`` (a point's class probability) and ``min_sightings`` in the last
-``window_frames`` frames (a cell must be detected in that many recent frames). The
-ground-truth mode uses the same code with ``min_sightings = window_frames = 1``.
+The learned mode adds two filters: ``min_confidence`` (a point's class probability) and
+``min_sightings``. Its labels live on a voxel cloud and change as the segmentation sees more
+context, so the learned rule is evaluated on the current labelled cloud each time a map is
+made (``detect_voxel_cells``, ``confirm_objects``): a voxel counts for its category when its
+confidence is at least ``min_confidence``, it lies in the height band and it was observed in
+at least ``min_sightings`` frames (a voxel seen once, e.g. a flying pixel at a depth edge,
+never counts); a (category, cell) is detected while at least ``min_points_per_cell`` such
+voxels are in its column. Detections are not sticky: a relabelled voxel withdraws its vote,
+and a target that no longer passes is no longer in the map (the stop re-check,
+``target_within``, relies on that). ``LEARNED_DETECTION`` holds the learned mode's defaults;
+the in-process agent (``goal eval --mode learned``) and segmentation_node both use it. The
+per-frame ``ObjectDetector`` (ground-truth labels) counts sightings of a cell in the last
+``window_frames`` frames instead; the ground-truth mode runs it with
+``min_sightings = window_frames = 1``.
 """
 
 from __future__ import annotations
@@ -23,6 +33,8 @@ from dataclasses import dataclass
 from typing import Deque, Optional
 
 import numpy as np
+
+from goal_core.maps import FIRST_CATEGORY_CHANNEL, MapGeometry, SemanticMap
 
 
 @dataclass(frozen=True)
@@ -34,8 +46,10 @@ class DetectionConfig:
         min_points_per_cell: distinct voxels of a category a cell needs (official 5).
         min_confidence: learned mode: points below this class probability are ignored
             (official ``seg_pred_thr`` 0.7; gt labels have confidence 1).
-        min_sightings / window_frames: learned mode: a cell is confirmed once it was
-            detected in at least ``min_sightings`` of the last ``window_frames`` frames.
+        min_sightings: voxel rule (learned mode): a voxel counts once it was observed in at
+            least this many frames; per-frame rule (``ObjectDetector``): a cell is confirmed
+            once it was detected in at least this many of the last ``window_frames`` frames.
+        window_frames: the per-frame rule's window (frames); the voxel rule does not use it.
     """
 
     max_object_height_m: float = 0.85
@@ -56,6 +70,15 @@ class DetectionConfig:
                              f'window_frames ({self.window_frames})')
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ValueError(f'min_confidence must be in [0, 1], got {self.min_confidence}')
+
+
+#: The learned mode's rule (``goal eval --mode learned``, segmentation_node): the official
+#: 5 voxels per cell and 0.85 m band, the official segmentation threshold (0.7) and voxels
+#: seen in at least 3 frames. Checked on 6 val houses (``benchmarks/detection_rule.py``,
+#: ``benchmarks/results/detection_rule_val.md``): 17 % of the detected (house, category)
+#: pairs have a detection >= 2 m from any true instance, 34 % of the detectable ones are
+#: found; thresholds 0.3-0.6 find 48-66 % with 28-70 % false pairs.
+LEARNED_DETECTION = DetectionConfig(min_confidence=0.7, min_sightings=3, window_frames=3)
 
 
 def in_height_band(z_m: np.ndarray, cfg: DetectionConfig) -> np.ndarray:
@@ -130,3 +153,87 @@ class ObjectDetector:
         newly = confirmed[~flat_det[confirmed]]
         flat_det[newly] = True
         return newly
+
+
+@dataclass(frozen=True)
+class VoxelDetections:
+    """What the voxel rule found, sparse (flat indices into the (K, H, W) category stack).
+
+    Attributes:
+        shape: (K, H, W).
+        cells: sorted flat indices of the detected (category, cell) pairs.
+        candidates: sorted flat indices of every (category, cell) holding at least one voxel
+            labelled with that category (whatever its confidence, height or sightings): the
+            only cells a projection of the same voxels can have marked.
+    """
+
+    shape: tuple
+    cells: np.ndarray
+    candidates: np.ndarray
+
+    def mask(self) -> np.ndarray:
+        """(K, H, W) bool of the detected cells."""
+        out = np.zeros(self.shape, bool)
+        out.reshape(-1)[self.cells] = True
+        return out
+
+
+def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: np.ndarray,
+                       sightings: np.ndarray, geometry: MapGeometry, n_categories: int,
+                       cfg: DetectionConfig = LEARNED_DETECTION) -> VoxelDetections:
+    """The voxel rule (module doc) on a labelled voxel cloud; O(voxels), not O(map).
+
+    ``points_m`` (N,3) voxel positions in the map frame (metres, z above the floor; one row
+    per distinct voxel of side ``cfg.voxel_m``), ``category`` (N,) index into the map's
+    category channels (-1: no object category), ``confidence`` (N,) in [0, 1], ``sightings``
+    (N,) frames each voxel was observed in.
+    """
+    pts = np.asarray(points_m, np.float64).reshape(-1, 3)
+    n = len(pts)
+    category = np.asarray(category, np.int64).reshape(-1)
+    confidence = np.asarray(confidence, np.float64).reshape(-1)
+    sightings = np.asarray(sightings, np.int64).reshape(-1)
+    if not category.shape == confidence.shape == sightings.shape == (n,):
+        raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
+                         f'confidences and {sightings.shape} sightings')
+    H, W = geometry.shape
+    shape = (int(n_categories), H, W)
+    empty = np.zeros(0, np.int64)
+    if n == 0:
+        return VoxelDetections(shape, empty, empty)
+    rows, cols = geometry.world_to_cell(pts[:, 0], pts[:, 1])
+    labelled = (geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
+                & (category >= 0) & (category < n_categories))
+    flat = (category * H + rows) * W + cols
+    ok = (labelled & in_height_band(pts[:, 2], cfg) & (confidence >= cfg.min_confidence)
+          & (sightings >= cfg.min_sightings))
+    ids, counts = np.unique(flat[ok], return_counts=True)
+    return VoxelDetections(shape, ids[counts >= cfg.min_points_per_cell],
+                           np.unique(flat[labelled]))
+
+
+def confirm_objects(semantic: SemanticMap, detections: VoxelDetections) -> SemanticMap:
+    """``semantic`` (the projection of the same voxels) with every category cell that is not
+    detected zeroed, in place (returned for chaining); O(voxels). Free space and obstacles
+    are untouched."""
+    objects = semantic.data[FIRST_CATEGORY_CHANNEL:]
+    if tuple(detections.shape) != objects.shape:
+        raise ValueError(f'detections {detections.shape} do not match the map {objects.shape}')
+    drop = np.setdiff1d(detections.candidates, detections.cells, assume_unique=True)
+    if objects.flags.c_contiguous:
+        objects.reshape(-1)[drop] = 0.0
+    else:                                   # a window view of a larger map
+        objects.flat[drop] = 0.0
+    return semantic
+
+
+def target_within(semantic: SemanticMap, target: str, xy_m, radius_m: float,
+                  threshold: float = 0.5) -> bool:
+    """Whether ``semantic`` holds a ``target`` cell (value > ``threshold``) within
+    ``radius_m`` (Euclidean, cell centres) of ``xy_m``: the re-check before a stop."""
+    rr, cc = np.nonzero(semantic.category(target) > threshold)
+    if rr.size == 0:
+        return False
+    x, y = semantic.geometry.cell_to_world(rr, cc)
+    d2 = (np.asarray(x) - xy_m[0]) ** 2 + (np.asarray(y) - xy_m[1]) ** 2
+    return bool(d2.min() <= radius_m ** 2)
