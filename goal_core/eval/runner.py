@@ -241,9 +241,12 @@ def episode_key(spec: str, episode: Episode) -> str:
 
 def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig) -> str:
     """A short fingerprint of the evaluation and agent settings (every field, policy
-    parameters included): a record made under other settings (say a retuned frontier
+    parameters and the mappers' detection rules included): a record made under other settings (say a retuned frontier
     utility) is run again instead of being tabulated beside new ones."""
-    doc = json.dumps({'eval': asdict(cfg), 'agent': asdict(agent_cfg)}, sort_keys=True,
+    from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
+    doc = json.dumps({'eval': asdict(cfg), 'agent': asdict(agent_cfg),
+                      'detection': asdict(DetectionConfig()),      # the mappers' rules
+                      'learned_detection': asdict(LEARNED_DETECTION)}, sort_keys=True,
                      default=str)
     return f'{zlib.crc32(doc.encode()):08x}'
 
