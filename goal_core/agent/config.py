@@ -72,6 +72,8 @@ class ExplorationConfig:
         gain_per_m: utility per metre of frontier segment length (explore_lite gain_scale).
         cost_per_m: utility lost per metre of geodesic distance (explore_lite
             potential_scale, in metres here); utility = gain * length - cost * distance.
+            3.0 (explore_lite's default potential_scale / gain_scale ratio) was the best
+            of 0.5 / 1 / 3 / 6 on 30 val episodes (benchmarks/results/frontier_val_sweep.md).
         stick_bonus / stick_radius_m: a frontier segment within ``stick_radius_m`` of the
             previous waypoint gets this much extra utility (hysteresis against dithering).
         no_progress_steps / no_progress_min_m: a waypoint whose geodesic distance has not
@@ -86,7 +88,7 @@ class ExplorationConfig:
     closing_cells: int = 5
     min_segment_m: float = 0.5
     gain_per_m: float = 1.0
-    cost_per_m: float = 0.5
+    cost_per_m: float = 3.0
     stick_bonus: float = 2.0
     stick_radius_m: float = 1.5
     no_progress_steps: int = 30
