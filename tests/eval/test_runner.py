@@ -163,7 +163,7 @@ def test_a_record_made_under_other_settings_is_rerun(tmp_path):
                       cfg, 'frontier')
     rec.episode_key = episode_key(job.spec, ep)
     old = config_key(cfg, ObjectNavConfig())
-    new = config_key(cfg, ObjectNavConfig(exploration=ExplorationConfig(cost_per_m=3.0)))
+    new = config_key(cfg, ObjectNavConfig(exploration=ExplorationConfig(cost_per_m=6.0)))
     assert old != new and old == config_key(cfg, ObjectNavConfig())
     rec.config_key = old
     save_record(tmp_path, rec)
