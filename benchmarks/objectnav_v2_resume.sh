@@ -3,7 +3,9 @@
 # records committed in benchmarks/results/objectnav_v2/. Finished episodes are never re-run;
 # the imagination policies keep the weights the run started with (commit PIN, SHA-256
 # prefixes in the tables), so a newer shipped model never mixes into this run.
-# Four background processes, one thread each, nice 19. Tables at any time: add --report-only.
+# Six background processes, one thread each, nice 19 (frontier apart: it was rerun from
+# the start after its utility was tuned on val, benchmarks/results/frontier_val_sweep.md).
+# Tables at any time: add --report-only.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUN=runs/objectnav_v2
@@ -25,8 +27,10 @@ start() {  # start LOG ARGS... unless the same arguments already run
   local log=$1; shift
   pgrep -f -- "$*\$" > /dev/null || nice -n 19 $B "$@" >> "$RUN/$log" 2>&1 < /dev/null &
 }
-start gt2d_a.log --mode gt2d --policies random,frontier,prior_only,goal_no_llm
+start gt2d_a.log --mode gt2d --policies random,prior_only,goal_no_llm
 start gt2d_b.log --mode gt2d --policies goal,oracle
 start gt2d_c.log --mode gt2d --policies independent_coupling
-start gt.log --limit 150 --mode gt --policies random,frontier,goal,oracle
+start gt2d_f.log --mode gt2d --policies frontier
+start gt.log --limit 150 --mode gt --policies random,goal,oracle
+start gt_f.log --limit 150 --mode gt --policies frontier
 echo "started; logs in $RUN/*.log"
