@@ -116,23 +116,33 @@ def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls
     """``PlanResult``; a degenerate field (scikit-fmm finds no goal boundary) plans again
     without the FMM crop, then turns in place. ``walls``: (H, W) bool cells goal regions
     do not grow across (obstacles that are not objects; None: no such limit)."""
-    from goal_core.planning.planner import plan_step as core_plan_step
+    return plan_step_field(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus,
+                           walls).result
+
+
+def plan_step_field(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls,
+                    memo=None):
+    """``plan_step`` that also returns the distance field it descended (``FieldPlan``);
+    ``memo`` (``FieldMemo``) reuses the FMM of identical inputs."""
+    from goal_core.planning.planner import plan_step_field as core_plan_step_field
     try:
-        return core_plan_step(trav, goal_mask, pose, geometry, cfg,
-                              goal_is_target=goal_is_target, focus=focus, walls=walls)
+        return core_plan_step_field(trav, goal_mask, pose, geometry, cfg,
+                                    goal_is_target=goal_is_target, focus=focus, walls=walls,
+                                    memo=memo)
     except ValueError as exc:
         logger.warning('plan_step failed (%s); planning without the crop', exc)
     try:
-        return core_plan_step(trav, goal_mask, pose, geometry, cfg,
-                              goal_is_target=goal_is_target, focus=None, walls=walls)
+        return core_plan_step_field(trav, goal_mask, pose, geometry, cfg,
+                                    goal_is_target=goal_is_target, focus=None, walls=walls,
+                                    memo=memo)
     except ValueError:
         from goal_core.planning.actions import VelocityCommand
         from goal_core.planning.local import ShortTermGoal
-        from goal_core.planning.planner import PlanResult
+        from goal_core.planning.planner import FieldPlan, PlanResult
         cell = geometry.world_to_cell(pose.x, pose.y)
         stg = ShortTermGoal((int(cell[0]), int(cell[1])), np.inf, False, np.zeros((1, 2), int))
-        return PlanResult('turn_left', VelocityCommand(0.0, cfg.max_angular_rps), stg, np.inf,
-                          False, False)
+        return FieldPlan(PlanResult('turn_left', VelocityCommand(0.0, cfg.max_angular_rps), stg,
+                                    np.inf, False, False), np.full(geometry.shape, np.inf))
 
 
 def changed_voxels(mapper) -> np.ndarray:

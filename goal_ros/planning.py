@@ -49,21 +49,40 @@ def agent_cell(pose, geometry: MapGeometry) -> Cell:
 
 
 def disk_mask(geometry: MapGeometry, xy, radius_m: float) -> np.ndarray:
-    """(H, W) bool cells whose centre lies within ``radius_m`` of ``xy`` (at least its cell)."""
-    rows = np.arange(geometry.height)[:, None]
-    cols = np.arange(geometry.width)[None, :]
-    x, y = geometry.cell_to_world(rows, cols)
-    mask = (x - xy[0]) ** 2 + (y - xy[1]) ** 2 <= radius_m ** 2
-    r, c = geometry.world_to_cell(xy[0], xy[1])
-    if geometry.contains(r, c):
-        mask[int(r), int(c)] = True
+    """(H, W) bool cells whose centre lies within ``radius_m`` of ``xy`` (at least its cell).
+
+    Evaluated on the disk's bounding window only (same cells as testing the whole grid)."""
+    mask = np.zeros(geometry.shape, bool)
+    mark_disk(mask, geometry, xy, radius_m)
     return mask
 
 
+def mark_disk(mask: np.ndarray, geometry: MapGeometry, xy, radius_m: float) -> None:
+    """Sets ``disk_mask(geometry, xy, radius_m)`` cells in ``mask`` (in place)."""
+    x0, y0 = float(xy[0]), float(xy[1])
+    r = abs(float(radius_m))        # the whole-grid test compared with radius_m ** 2
+    ox, oy = geometry.origin_xy_m
+    res = geometry.resolution_m
+    # one cell of slack each side: the exact test below decides
+    r_lo = max(int(np.floor((y0 - r - oy) / res)) - 1, 0)
+    r_hi = min(int(np.floor((y0 + r - oy) / res)) + 2, geometry.height)
+    c_lo = max(int(np.floor((x0 - r - ox) / res)) - 1, 0)
+    c_hi = min(int(np.floor((x0 + r - ox) / res)) + 2, geometry.width)
+    if r_lo < r_hi and c_lo < c_hi:
+        rows = np.arange(r_lo, r_hi)[:, None]
+        cols = np.arange(c_lo, c_hi)[None, :]
+        x, y = geometry.cell_to_world(rows, cols)
+        mask[r_lo:r_hi, c_lo:c_hi] |= (x - x0) ** 2 + (y - y0) ** 2 <= r ** 2
+    rr, cc = geometry.world_to_cell(x0, y0)
+    if geometry.contains(rr, cc):
+        mask[int(rr), int(cc)] = True
+
+
 def invalid_mask(geometry: MapGeometry, invalid: List[Tuple[float, float, float]]) -> np.ndarray:
+    """(H, W) bool union of the (x, y, radius_m) disks."""
     out = np.zeros(geometry.shape, bool)
     for x, y, radius in invalid:
-        out |= disk_mask(geometry, (x, y), radius)
+        mark_disk(out, geometry, (x, y), radius)
     return out
 
 
@@ -97,3 +116,78 @@ def full_path(g: Grids, goal_mask: np.ndarray, cfg, max_cells: int = 4000) -> np
         cells = np.asarray([g.agent_cell])
     x, y = g.geometry.cell_to_world(cells[:, 0], cells[:, 1])
     return np.stack([x, y], -1)
+
+
+def field_path(g: Grids, field: np.ndarray, max_cells: int = 4000) -> np.ndarray:
+    """(K, 2) world metres from the agent down ``field`` (the field the action descends)."""
+    from goal_core.planning.local import descend
+    cells = descend(field, g.agent_cell, max_cells)
+    x, y = g.geometry.cell_to_world(cells[:, 0], cells[:, 1])
+    return np.stack([x, y], -1)
+
+
+class MapView:
+    """One map pair as the planner uses it, converted once: every decision on the same
+    map (a timer ticking faster than maps arrive) reuses the grids, masks and walls.
+
+    ``values``/``geometry`` come from the OccupancyGrid; ``convert_semantic()`` (called
+    once per goal) gives the SemanticMap; ``grids`` and ``frontier`` keep their last
+    answers keyed by everything they depend on.
+    """
+
+    def __init__(self, values: np.ndarray, geometry: MapGeometry, convert_semantic,
+                 wall_mask_of):
+        self.values = values
+        self.geometry = geometry
+        self._convert = convert_semantic
+        self._wall_mask_of = wall_mask_of
+        self._walls = None
+        self._targets = {}
+        self._grids = {}
+        self._frontier = {}
+
+    def _semantic(self, goal: str, threshold: float):
+        smap = self._convert()
+        if self._walls is None:
+            self._walls = self._wall_mask_of(smap)
+        self._targets = {(goal, threshold): smap.category(goal) > threshold}
+
+    def target(self, goal: str, threshold: float) -> np.ndarray:
+        """(H, W) bool cells of ``goal`` above ``threshold``."""
+        if (goal, threshold) not in self._targets:
+            self._semantic(goal, threshold)
+        return self._targets[(goal, threshold)]
+
+    def walls(self, goal: str, threshold: float) -> np.ndarray:
+        """(H, W) bool obstacle cells of no object category (``core.wall_mask``)."""
+        if self._walls is None:
+            self._semantic(goal, threshold)
+        return self._walls
+
+    def grids(self, pose, cfg, blocked: List[Tuple[float, float, float]], walls) -> Grids:
+        """``grids_from_values`` with the collision disks ``blocked`` and ``walls`` (masked
+        by the occupied cells); the same agent cell and inputs give the same object."""
+        key = (agent_cell(pose, self.geometry), cfg, tuple(blocked))
+        g = self._grids.get(key)
+        if g is None:
+            g = grids_from_values(self.values, self.geometry, pose, cfg,
+                                  invalid_mask(self.geometry, blocked))
+            g.walls = walls & g.occupied
+            for a in (g.occupied, g.known, g.free, g.traversible, g.walls):
+                a.setflags(write=False)         # shared by every decision on this map
+            self._grids = {key: g}
+        return g
+
+    def frontier(self, g: Grids, min_cluster_cells: int, min_distance_m: float,
+                 invalid: List[Tuple[float, float, float]]):
+        """(frontier goal, forbidden) masks for ``g`` (see ``frontier_goal``)."""
+        key = (min_cluster_cells, min_distance_m, tuple(invalid))
+        hit = self._frontier.get(key)
+        if hit is not None and hit[0] is g:     # holding g: its id cannot be reused
+            return hit[1]
+        forbidden = invalid_mask(g.geometry, invalid)
+        out = (frontier_goal(g, min_cluster_cells, min_distance_m, forbidden), forbidden)
+        for a in out:
+            a.setflags(write=False)
+        self._frontier = {key: (g, out)}
+        return out

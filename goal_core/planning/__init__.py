@@ -9,8 +9,9 @@ from goal_core.planning.config import PlannerConfig
 from goal_core.planning.fmm import coarse_geodesic_distance, geodesic_distance
 from goal_core.planning.frontier import frontier_mask, frontier_targets, nearest_cell
 from goal_core.planning.local import ShortTermGoal, short_term_goal
-from goal_core.planning.planner import (PlanResult, distance_field, goal_region, plan_from_field,
-                                        plan_step)
+from goal_core.planning.field_cache import FieldMemo
+from goal_core.planning.planner import (FieldPlan, PlanResult, distance_field, goal_region,
+                                        plan_from_field, plan_step, plan_step_field)
 from goal_core.planning.stop import should_stop
 from goal_core.planning.traversible import TraversibleMap, dilate, traversible_map
 
@@ -19,7 +20,7 @@ __all__ = [
     'heading_error', 'velocity_command', 'CollisionEvent', 'CollisionTracker',
     'recovery_actions', 'PlannerConfig', 'geodesic_distance', 'coarse_geodesic_distance',
     'frontier_mask', 'frontier_targets', 'nearest_cell', 'goal_region', 'plan_from_field',
-    'ShortTermGoal',
+    'ShortTermGoal', 'FieldMemo', 'FieldPlan', 'plan_step_field',
     'short_term_goal', 'PlanResult', 'distance_field', 'plan_step', 'should_stop',
     'TraversibleMap', 'dilate', 'traversible_map',
 ]

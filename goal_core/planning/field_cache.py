@@ -1,5 +1,12 @@
-"""Reuse a goal's distance field across steps while its path stays open.
+"""Reuse distance fields across steps: exactly (``FieldMemo``) or while a path stays open
+(``DistanceFieldCache``).
 
+``FieldMemo`` returns a field computed before for the very same inputs (traversible grid,
+goal region, crop focus, resolution, crop margin: compared by content), so its answers
+are bit-identical to recomputing; a controller that re-plans on an unchanged map (the ROS
+planner ticking faster than maps arrive) pays for the FMM once.
+
+``DistanceFieldCache`` (an approximation the in-process agent uses):
 With unknown space planned as free, the traversible grid mostly loses cells as the map
 fills in, and removing cells can only lengthen paths: if no cell of the cached shortest
 path from the agent has been blocked, that path is still shortest. The cache therefore
@@ -9,6 +16,8 @@ field, or the field is ``refresh_steps`` old (cells freed by visits are picked u
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from typing import Callable, Hashable, Optional, Tuple
 
 import numpy as np
@@ -16,6 +25,59 @@ import numpy as np
 from goal_core.planning.local import descend
 
 MAX_PATH_CELLS = 4000
+
+
+def mask_digest(mask: Optional[np.ndarray]) -> bytes:
+    """A 16-byte digest of a (H, W) bool mask's shape and content (None -> b'')."""
+    if mask is None:
+        return b''
+    m = np.asarray(mask, dtype=bool)
+    h = hashlib.blake2b(digest_size=16)
+    h.update(np.asarray(m.shape, np.int64).tobytes())
+    h.update(np.packbits(m, axis=None).tobytes())
+    return h.digest()
+
+
+class FieldMemo:
+    """The last ``size`` distance fields, keyed by the content of their inputs.
+
+    ``get(key_parts, compute)``: ``key_parts`` is a tuple of masks (digested by content)
+    and plain hashable values; a hit returns the stored field, else ``compute()`` is run and
+    stored. Stored fields are read-only (a caller cannot corrupt a later hit).
+    """
+
+    def __init__(self, size: int = 4):
+        if size < 1:
+            raise ValueError(f'FieldMemo size must be >= 1, got {size}')
+        self.size = int(size)
+        self._fields: 'OrderedDict[tuple, np.ndarray]' = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def clear(self) -> None:
+        self._fields.clear()
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    @staticmethod
+    def key(parts: tuple) -> tuple:
+        return tuple(mask_digest(p) if isinstance(p, np.ndarray) else p for p in parts)
+
+    def get(self, parts: tuple, compute: Callable[[], np.ndarray]) -> np.ndarray:
+        key = self.key(parts)
+        field = self._fields.get(key)
+        if field is not None:
+            self._fields.move_to_end(key)
+            self.hits += 1
+            return field
+        field = np.asarray(compute())
+        field.setflags(write=False)
+        self._fields[key] = field
+        while len(self._fields) > self.size:
+            self._fields.popitem(last=False)
+        self.misses += 1
+        return field
 
 
 class DistanceFieldCache:

@@ -24,10 +24,24 @@ from goal_core.maps import MapGeometry
 from goal_core.planning.actions import (STOP, VelocityCommand, discrete_action, heading_error,
                                         velocity_command)
 from goal_core.planning.config import PlannerConfig
+from goal_core.planning.field_cache import FieldMemo
 from goal_core.planning.fmm import geodesic_distance
 from goal_core.planning.local import ShortTermGoal, short_term_goal
 from goal_core.planning.stop import should_stop
 from goal_core.planning.traversible import dilate
+
+
+@dataclass(frozen=True)
+class FieldPlan:
+    """``plan_step``'s answer with the distance field it descended.
+
+    Attributes:
+        result: the plan.
+        field: (H, W) float64 geodesic metres to the goal region (inf = unreachable).
+    """
+
+    result: 'PlanResult'
+    field: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -85,12 +99,18 @@ def goal_region(goal_mask: np.ndarray, traversible: np.ndarray, geometry: MapGeo
 
 def distance_field(traversible: np.ndarray, region: np.ndarray, geometry: MapGeometry,
                    cfg: PlannerConfig = PlannerConfig(),
-                   focus: Optional[np.ndarray] = None) -> np.ndarray:
+                   focus: Optional[np.ndarray] = None,
+                   memo: Optional[FieldMemo] = None) -> np.ndarray:
     """Geodesic metres to the goal ``region`` (inf where unreachable).
 
     When ``focus`` (H, W bool, e.g. known cells) is given and ``cfg.crop_margin_cells`` > 0,
-    the FMM runs only on the bounding box of focus and region plus the margin.
+    the FMM runs only on the bounding box of focus and region plus the margin. With a
+    ``memo`` the field of identical inputs is reused (read-only, bit-identical).
     """
+    if memo is not None:
+        return memo.get((traversible, region, focus, float(geometry.resolution_m),
+                         int(cfg.crop_margin_cells)),
+                        lambda: distance_field(traversible, region, geometry, cfg, focus))
     res = geometry.resolution_m
     if focus is None or cfg.crop_margin_cells <= 0 or not region.any():
         return geodesic_distance(traversible, region, res)
@@ -123,13 +143,25 @@ def plan_step(traversible: np.ndarray, goal_mask: np.ndarray, pose: Pose2D,
         focus: optional (H, W) bool (known cells) to crop the FMM around.
         walls: optional (H, W) bool; goal regions do not grow across them.
     """
+    return plan_step_field(traversible, goal_mask, pose, geometry, cfg, goal_is_target, focus,
+                           walls).result
+
+
+def plan_step_field(traversible: np.ndarray, goal_mask: np.ndarray, pose: Pose2D,
+                    geometry: MapGeometry, cfg: PlannerConfig = PlannerConfig(),
+                    goal_is_target: bool = False, focus: Optional[np.ndarray] = None,
+                    walls: Optional[np.ndarray] = None,
+                    memo: Optional[FieldMemo] = None) -> FieldPlan:
+    """``plan_step`` that also returns the field; ``memo`` reuses the FMM of identical
+    inputs (same answer, bit for bit)."""
     agent = agent_cell(pose, geometry)
     region = goal_region(goal_mask, traversible, geometry, cfg, goal_is_target, walls)
     if focus is not None:
         focus = np.asarray(focus, dtype=bool).copy()
         focus[agent] = True
-    field = distance_field(traversible, region, geometry, cfg, focus)
-    return plan_from_field(field, goal_mask, pose, geometry, cfg, goal_is_target)
+    field = distance_field(traversible, region, geometry, cfg, focus, memo)
+    return FieldPlan(plan_from_field(field, goal_mask, pose, geometry, cfg, goal_is_target),
+                     field)
 
 
 def plan_from_field(field: np.ndarray, goal_mask: np.ndarray, pose: Pose2D,

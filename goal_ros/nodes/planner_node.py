@@ -29,6 +29,7 @@ from std_msgs.msg import String
 
 from goal_core.categories import get_category_set
 from goal_core.geometry import Pose2D
+from goal_core.planning.field_cache import FieldMemo
 from goal_core.timesync import PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
@@ -60,6 +61,8 @@ class PlannerNode(ImagineClientMixin, Node):
         self.frame = cfg.fixed_frame or None
         self._set_goal(cfg.goal_category)
         self.latest = None              # (stamp, grid msg, semantic msg)
+        self.view = None                # (grid msg, semantic msg, pl.MapView) of one map
+        self.memo = FieldMemo(8)        # FMM fields of identical inputs (ticks on one map)
         self.waypoints: 'OrderedDict[int, tuple]' = OrderedDict()
         self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0}
         self.reset_episode()
@@ -93,6 +96,9 @@ class PlannerNode(ImagineClientMixin, Node):
         self.create_service(GetPlan, 'goal/plan_to', self.on_plan_to)
         steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_tick,
                      callback_group=decisions)
+        # A new map pair is decided on at once (not at the next tick): frame -> action
+        # latency does not wait up to a control period.
+        self.new_map = self.create_guard_condition(self._on_tick, callback_group=decisions)
         self.started = time.monotonic()
         self.first_map_s = None
         steady_timer(self, 0.5, self._check_pending, callback_group=decisions)
@@ -208,6 +214,7 @@ class PlannerNode(ImagineClientMixin, Node):
         if self.latest is not None and stamp < self.latest[0]:
             self.sync.reset()           # nothing of the old episode may pair with the new
         self.latest = (stamp, grid, sem)
+        self.new_map.trigger()
 
     @serialized
     def _on_tick(self) -> None:
@@ -283,35 +290,45 @@ class PlannerNode(ImagineClientMixin, Node):
                                  pl.invalid_mask(geometry, self.blocked))
         return g
 
+    def _view(self, grid, sem) -> 'pl.MapView':
+        """The conversions of one map pair (made once, reused by every tick on it)."""
+        if self.view is None or self.view[0] is not grid or self.view[1] is not sem:
+            arrays = cv.grid_to_arrays(grid)
+            cfg = self.params.config
+            self.view = (grid, sem, pl.MapView(
+                arrays.values, arrays.geometry,
+                lambda: cv.image_to_semantic_map(sem, arrays.geometry, self.categories),
+                lambda smap: core.wall_mask(smap, cfg.planner)))
+        return self.view[2]
+
     def _decide(self, stamp, grid, sem, pose, allow_imagine: bool = True) -> None:
         """Target if mapped, else the imagined waypoint (re-imagined when the adaptive rule
         says so), else the nearest frontier. ``allow_imagine`` is false right after a call."""
         cfg = self.params.config
         if allow_imagine:
             self._note_collision(pose)
-        arrays = cv.grid_to_arrays(grid)
-        smap = cv.image_to_semantic_map(sem, arrays.geometry, self.categories)
-        g = self._grids(arrays.values, arrays.geometry, pose)
-        g.walls = core.wall_mask(smap, cfg.planner) & g.occupied
+        view = self._view(grid, sem)
+        thr = cfg.policy.target_threshold
+        g = view.grids(pose, cfg.planner, self.blocked, view.walls(self.goal, thr))
         if not g.known.any() or not g.geometry.contains(*g.geometry.world_to_cell(pose.x, pose.y)):
             return self._turn(stamp, 'nothing mapped around the robot yet')
-        target = smap.category(self.goal) > cfg.policy.target_threshold
+        target = view.target(self.goal, thr)
         if target.any():
             return self._act(stamp, g, pose, target, True, 'target')
         if cfg.policy_name == 'goal':
-            goal = result = None
+            goal = plan = None
             if self.waypoint_xy is not None:
                 goal = pl.disk_mask(g.geometry, self.waypoint_xy, 0.0)
-                result = self._plan(g, pose, goal, False)
-            if allow_imagine and self._needs_new_waypoint(pose, result, g.geometry):
+                plan = self._plan(g, pose, goal, False)
+            if allow_imagine and self._needs_new_waypoint(
+                    pose, None if plan is None else plan.result, g.geometry):
                 if self._call_imagine(stamp):
                     return
-                goal = result = None
-            if result is not None:
-                return self._act(stamp, g, pose, goal, False, 'waypoint', result)
-        forbidden = pl.invalid_mask(g.geometry, self.invalid)
-        goal = pl.frontier_goal(g, cfg.policy.frontier_min_cluster_cells,
-                                cfg.policy.frontier_min_distance_m, forbidden)
+                goal = plan = None
+            if plan is not None:
+                return self._act(stamp, g, pose, goal, False, 'waypoint', plan)
+        goal, forbidden = view.frontier(g, cfg.policy.frontier_min_cluster_cells,
+                                        cfg.policy.frontier_min_distance_m, self.invalid)
         if not goal.any():
             goal = ~g.known & ~forbidden
         self._act(stamp, g, pose, goal, False, 'frontier')
@@ -361,20 +378,23 @@ class PlannerNode(ImagineClientMixin, Node):
         self.pub_cmd.publish(cmd)
 
     def _plan(self, g, pose, goal_mask, is_target: bool):
-        return core.plan_step(g.traversible, goal_mask, pose, g.geometry,
-                              self.params.config.planner, is_target, g.known, g.goal_walls)
+        """``FieldPlan``: the step and the field it descends (FMM reused on identical inputs)."""
+        return core.plan_step_field(g.traversible, goal_mask, pose, g.geometry,
+                                    self.params.config.planner, is_target, g.known,
+                                    g.goal_walls, self.memo)
 
-    def _act(self, stamp, g, pose, goal_mask, is_target: bool, mode: str, result=None) -> None:
-        cfg = self.params.config
-        if result is None:
-            result = self._plan(g, pose, goal_mask, is_target)
+    def _act(self, stamp, g, pose, goal_mask, is_target: bool, mode: str, plan=None) -> None:
+        if plan is None:
+            plan = self._plan(g, pose, goal_mask, is_target)
+        result = plan.result
         self.acted_stamp = stamp
         self.last_move = (pose, result.action)
         self.waypoint_steps += 1
         self.stats['actions'] += 1
         if result.stop:
             self.stats['stops'] += 1
-        xy = pl.full_path(g, goal_mask, cfg.planner) if goal_mask.any() else np.zeros((0, 2))
+        # the path the action follows: down the same field to the goal region
+        xy = pl.field_path(g, plan.field) if goal_mask.any() else np.zeros((0, 2))
         self.pub_plan.publish(cv.xy_to_path(xy, self.frame, stamp))
         self._publish_cmd(stamp, result.velocity.linear_mps, result.velocity.angular_rps)
         self.pub_action.publish(String(data=result.action))
