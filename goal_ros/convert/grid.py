@@ -103,9 +103,26 @@ def semantic_to_occupancy(smap: SemanticMap, threshold: float = 0.5) -> np.ndarr
     return out
 
 
+_ROWS_PER_BLOCK = 16
+
+
+def _moveaxis_copy(a: np.ndarray, source: int, destination: int, row_axis: int) -> np.ndarray:
+    """``np.ascontiguousarray(np.moveaxis(a, source, destination))`` float32, copied a block
+    of rows at a time (the channel transposition of a whole map thrashes the cache: 5x
+    slower). ``row_axis`` is the rows' axis of the output."""
+    view = np.moveaxis(np.asarray(a), source, destination)
+    out = np.empty(view.shape, np.float32)
+    n = view.shape[row_axis]
+    index = [slice(None)] * view.ndim
+    for r0 in range(0, n, _ROWS_PER_BLOCK):
+        index[row_axis] = slice(r0, r0 + _ROWS_PER_BLOCK)
+        out[tuple(index)] = view[tuple(index)]
+    return out
+
+
 def semantic_map_to_image(smap: SemanticMap, frame_id: str = 'map', stamp=None) -> Image:
     """SemanticMap (C, H, W) -> ``32FC<C>`` Image (H rows in OccupancyGrid order, W, C)."""
-    hwc = np.moveaxis(smap.data, 0, -1)
+    hwc = _moveaxis_copy(smap.data, 0, -1, 0)
     return array_to_image(hwc, f'32FC{smap.data.shape[0]}', frame_id, stamp)
 
 
@@ -122,7 +139,7 @@ def image_to_semantic_map(msg: Image, geometry: MapGeometry,
     if hwc.shape[:2] != geometry.shape:
         raise GridError(f'semantic map is {hwc.shape[0]}x{hwc.shape[1]}, its geometry '
                         f'{geometry.height}x{geometry.width}')
-    data = np.ascontiguousarray(np.moveaxis(hwc, -1, 0), dtype=np.float32)
+    data = _moveaxis_copy(hwc, -1, 0, 1)
     if not np.isfinite(data).all():
         raise GridError('semantic map contains NaN or inf')
     return SemanticMap(data, geometry, categories)

@@ -93,9 +93,13 @@ def array_to_image(arr: np.ndarray, encoding: str, frame_id: str, stamp=None) ->
         raise ImageError(f'{encoding} needs (H, W, {ch}), got {np.asarray(arr).shape}')
     a = np.ascontiguousarray(a, dtype=dt)
     h, w = a.shape[:2]
+    # check_fields: the data setter then keeps our array instead of copying it once more
     msg = Image(header=make_header(frame_id, stamp), height=h, width=w, encoding=encoding,
-                is_bigendian=sys.byteorder == 'big', step=w * ch * dt.itemsize)
-    msg.data = array.array('B', a.tobytes())
+                is_bigendian=sys.byteorder == 'big', step=w * ch * dt.itemsize,
+                check_fields=True)
+    data = array.array('B')
+    data.frombytes(memoryview(a).cast('B'))      # one copy (tobytes + array() made two)
+    msg.data = data
     return msg
 
 

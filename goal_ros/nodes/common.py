@@ -210,6 +210,30 @@ def startup_failure(name: str, exc: BaseException) -> int:
     return EXIT_BAD_PARAMETER
 
 
+MALLOC_MMAP_THRESHOLD_BYTES = 1 << 20
+MALLOC_ARENA_MAX = 2
+
+
+def tune_allocator() -> bool:
+    """glibc malloc settings for a node that receives large messages (a semantic map is
+    tens of MB) on several executor threads. By default glibc raises its mmap threshold
+    after the first large free (up to 32 MB), so later maps are carved from per-thread heap
+    arenas that keep the freed pages: RSS grew ~200 MiB a minute per node
+    (benchmarks/results/ros_pipeline.md). A fixed 1 MiB threshold returns every large
+    buffer to the OS when freed; two arenas bound the per-thread heaps. ``GOAL_ROS_MALLOC=
+    default`` (or a non-glibc libc) leaves malloc alone. Returns whether it applied."""
+    if os.environ.get('GOAL_ROS_MALLOC') == 'default' or not sys.platform.startswith('linux'):
+        return False
+    try:
+        import ctypes
+        libc = ctypes.CDLL('libc.so.6')
+        m_arena_max, m_mmap_threshold = -8, -3
+        return bool(libc.mallopt(m_mmap_threshold, MALLOC_MMAP_THRESHOLD_BYTES)
+                    and libc.mallopt(m_arena_max, MALLOC_ARENA_MAX))
+    except (OSError, AttributeError):
+        return False
+
+
 def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
     """The Jazzy ``main()``: init, spin, clean shutdown on SIGINT/SIGTERM. Exit code 0, or 2
     when the node cannot start (a bad parameter, a missing file), with the reason."""
@@ -217,6 +241,7 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
     from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                                  SingleThreadedExecutor)
     use_shipped_dds_profile()
+    tune_allocator()
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     try:

@@ -5,8 +5,9 @@
 Keeps the latest ``semantic_map`` (Image ``32FC<C>``) with its geometry from ``map``
 (OccupancyGrid of the same stamp) and the target from ``goal_category`` (std_msgs/String,
 latched or volatile) or the ``goal_category`` parameter (an unknown category is refused). ``imagine`` returns the target's imagined
-probability as an OccupancyGrid (0-100) in the map's geometry and stamp, and publishes the
-full imagined map ``imagined_map`` (Image ``32FC<C>``) and the ``waypoint`` (PoseStamped).
+probability as an OccupancyGrid (0-100) in the map's geometry and stamp, publishes the
+``waypoint`` (PoseStamped) before answering and the full imagined map ``imagined_map``
+(Image ``32FC<C>``) right after (the caller does not wait for it).
 A call it cannot serve returns an empty map (width = height = 0) and logs why. The
 service runs in its own callback group, so topics keep flowing during a long call.
 """
@@ -14,6 +15,7 @@ service runs in its own callback group, so topics keep flowing during a long cal
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections import OrderedDict
 
@@ -75,6 +77,12 @@ class ImaginationNode(Node):
         self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
         self.create_service(GetMap, 'goal/imagine', self.on_imagine,
                             callback_group=MutuallyExclusiveCallbackGroup())
+        # The full imagined map (tens of MB) is converted and published after the answer
+        # has gone out, in a group of its own: the caller does not wait for a picture.
+        self._imagined = None          # (SemanticMap, frame, stamp) waiting to be published
+        self._imagined_lock = threading.Lock()
+        self.publish_imagined = self.create_guard_condition(
+            self._publish_imagined, callback_group=MutuallyExclusiveCallbackGroup())
 
     @staticmethod
     def _check(cfg) -> None:
@@ -196,7 +204,9 @@ class ImaginationNode(Node):
         self.total_elapsed_s += self.last_elapsed_s
         frame = msg.header.frame_id
         geo = partial.geometry
-        self.pub_imagined.publish(cv.semantic_map_to_image(result.imagined, frame, stamp))
+        with self._imagined_lock:
+            self._imagined = (result.imagined, frame, stamp)
+        self.publish_imagined.trigger()
         cell = result.waypoint_cell
         if cell is None and result.target_prob.size and result.target_prob.max() > 0:
             # Not confident: the most likely cell still beats none (GOAL's fallback).
@@ -212,6 +222,12 @@ class ImaginationNode(Node):
         values = cv.probability_to_grid_values(result.target_prob)
         return cv.array_to_grid(values, geo, frame, stamp)
 
+    @guarded('goal/imagined_map')
+    def _publish_imagined(self) -> None:
+        with self._imagined_lock:
+            pending, self._imagined = self._imagined, None
+        if pending is not None:
+            self.pub_imagined.publish(cv.semantic_map_to_image(*pending))
 
     def close(self) -> None:
         mean = self.total_elapsed_s / max(self.served, 1)
