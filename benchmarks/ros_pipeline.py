@@ -14,7 +14,10 @@ on the latest map while an imagine call is out.
 Latency: a frame's stamp is carried by cloud -> map -> plan; the planner publishes ``plan``
 and ``action`` in the same callback, so latency = time ``plan`` with stamp S arrives - time
 frame S was published. Frames the pipeline cannot keep up with are dropped by design
-(sensor QoS), so the table also gives the fraction of frames that produced an action.
+(sensor QoS), so the table also gives the fraction of frames that produced an action. The
+stage table says where a frame waits or is lost: the first arrival of stamp S on
+``goal/cloud/updates`` (or ``goal/cloud``: mapping_node), ``goal/map`` (segmentation_node)
+and ``goal/plan`` (planner_node).
 Memory: RSS sampled every 5 s; "growth" compares the mean of the last fifth of the run with
 the mean of the second fifth (after warm-up).
 """
@@ -125,13 +128,28 @@ def main(argv=None) -> int:
     feeder = Feeder(node, args.house, args.width, args.height)
     latencies, imagine_lat = [], []
     seen = set()
+    stages = {'cloud': {}, 'map': {}, 'plan': {}}     # stage -> stamp -> seconds after the frame
+
+    def arrived(stage, msg):
+        t = cv.stamp_to_ns(msg.header.stamp)
+        if t in feeder.sent and t not in stages[stage]:
+            stages[stage][t] = time.monotonic() - feeder.sent[t]
 
     def on_plan(msg):
         t = cv.stamp_to_ns(msg.header.stamp)
+        arrived('plan', msg)
         if t in feeder.sent and t not in seen:
             seen.add(t)
             latencies.append(time.monotonic() - feeder.sent[t])
     node.create_subscription(PathMsg, 'goal/plan', on_plan, LATCHED_QOS)
+    from nav_msgs.msg import OccupancyGrid
+    from sensor_msgs.msg import PointCloud2
+    from goal_ros.nodes.common import CAMERA_PUB_QOS
+    node.create_subscription(OccupancyGrid, 'goal/map', lambda m: arrived('map', m),
+                             LATCHED_QOS)
+    for topic in ('goal/cloud', 'goal/cloud/updates'):
+        node.create_subscription(PointCloud2, topic, lambda m: arrived('cloud', m),
+                                 CAMERA_PUB_QOS)
     client = node.create_client(GetMap, 'goal/imagine')
     print(f'waiting for the nodes (domain {domain}) ...', file=sys.stderr)
     client.wait_for_service(timeout_sec=180)
@@ -162,7 +180,7 @@ def main(argv=None) -> int:
     spin.join(timeout=5)
     node.destroy_node()
     rclpy.try_shutdown()
-    report(args, feeder, latencies, imagine_lat, samples, elapsed, codes)
+    report(args, feeder, latencies, imagine_lat, samples, elapsed, codes, stages)
     return 0
 
 
@@ -170,7 +188,7 @@ def _pct(a, q):
     return float(np.percentile(a, q)) if len(a) else math.nan
 
 
-def report(args, feeder, lat, ilat, samples, elapsed, codes) -> None:
+def report(args, feeder, lat, ilat, samples, elapsed, codes, stages=None) -> None:
     load = os.getloadavg()
     print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
           f'camera, house {args.house} (CPU, {os.cpu_count()} cores, shared; load average at '
@@ -183,6 +201,16 @@ def report(args, feeder, lat, ilat, samples, elapsed, codes) -> None:
           f'{_pct(lat, 90):.2f} / {max(lat) if lat else math.nan:.2f} |')
     print(f'| imagine service latency p50 / max (s), {len(ilat)} calls | {_pct(ilat, 50):.2f} / '
           f'{max(ilat) if ilat else math.nan:.2f} |')
+    if stages:
+        print('\n| stage (first arrival of a frame\'s stamp) | frames reaching it | '
+              'latency after the frame p50 / p90 (s) |')
+        print('|---|---|---|')
+        names = {'cloud': 'cloud update (mapping_node)', 'map': 'map (segmentation_node)',
+                 'plan': 'plan + action (planner_node)'}
+        for key, label in names.items():
+            v = list(stages[key].values())
+            print(f'| {label} | {len(v)} ({len(v) / max(feeder.k, 1):.0%}) | '
+                  f'{_pct(v, 50):.2f} / {_pct(v, 90):.2f} |')
     print('\n| node | CPU (% of one core) | RSS start (MiB) | RSS end (MiB) | '
           'growth after warm-up (MiB) | exit |')
     print('|---|---|---|---|---|---|')

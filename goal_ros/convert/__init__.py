@@ -22,6 +22,7 @@ from goal_ros.convert.pose import (matrix_to_pose, matrix_to_quaternion, odometr
                                    path_to_xy, pose2d_to_odometry, pose2d_to_pose,
                                    pose2d_to_pose_stamped, pose_to_matrix, pose_to_pose2d,
                                    xy_to_path)
+from goal_ros.convert.raw_image import RawImage, as_image, parse_raw_image
 from goal_ros.convert.stamps import make_header, ns_to_stamp, stamp_to_ns
 
 __all__ = [n for n in dir() if not n.startswith('_')]

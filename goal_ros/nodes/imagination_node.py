@@ -70,7 +70,10 @@ class ImaginationNode(Node):
         self.last_elapsed_s = 0.0
         self.pub_imagined = self.create_publisher(Image, 'goal/imagined_map', LATCHED_QOS)
         self.pub_waypoint = self.create_publisher(PoseStamped, 'goal/waypoint', LATCHED_QOS)
-        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS)
+        # raw: the map's bytes are read in place (cv.RawImage), not copied by rclpy; only
+        # the map an imagine call uses is ever converted
+        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS,
+                                 raw=True)
         self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
         self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
@@ -128,7 +131,8 @@ class ImaginationNode(Node):
             self.geometries.popitem(last=False)
 
     @guarded('goal/semantic_map')
-    def on_semantic(self, msg: Image) -> None:
+    def on_semantic(self, msg) -> None:
+        msg = cv.as_image(msg)
         self._frame(msg, 'semantic_map')
         cv.encoding_layout(msg.encoding)
         if msg.width * msg.height > MAX_IMAGINE_CELLS:

@@ -82,8 +82,9 @@ class PlannerNode(ImagineClientMixin, Node):
         self.pose_lock = threading.Lock()
         self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS,
                                  callback_group=inputs)
+        # raw: the map's bytes are read in place (cv.RawImage), not copied by rclpy
         self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS,
-                                 callback_group=inputs)
+                                 callback_group=inputs, raw=True)
         self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS,
                                  callback_group=inputs)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
@@ -197,7 +198,8 @@ class PlannerNode(ImagineClientMixin, Node):
         self._pair(self.sync.add('map', msg))
 
     @guarded('goal/semantic_map')
-    def on_semantic(self, msg: Image) -> None:
+    def on_semantic(self, msg) -> None:
+        msg = cv.as_image(msg)
         self._check_frame(msg.header.frame_id, 'semantic_map')
         n = 2 + len(self.categories)
         if msg.encoding != f'32FC{n}':
