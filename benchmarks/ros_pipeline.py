@@ -17,7 +17,8 @@ frame S was published. Frames the pipeline cannot keep up with are dropped by de
 (sensor QoS), so the table also gives the fraction of frames that produced an action. The
 stage table says where a frame waits or is lost: the first arrival of stamp S on
 ``goal/cloud/updates`` (or ``goal/cloud``: mapping_node), ``goal/map`` (segmentation_node)
-and ``goal/plan`` (planner_node).
+and ``goal/plan`` (planner_node). (Not ``goal/semantic_map``: one more reader of a 21 MB map
+costs the publisher and this process ~50 ms of CPU per map and would skew the figures.)
 Memory: RSS sampled every 5 s; "growth" compares the mean of the last fifth of the run with
 the mean of the second fifth (after warm-up).
 """
