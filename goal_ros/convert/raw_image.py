@@ -1,12 +1,12 @@
-"""A sensor_msgs/Image read straight from its serialized (CDR) bytes, without rclpy's copy.
+"""A sensor_msgs/Image read straight from its serialized (CDR) bytes.
 
 A subscription with ``raw=True`` hands over the serialized message; ``RawImage`` parses
-the few header fields and keeps ``data`` as a zero-copy view into those bytes. Taking a
-21 MB semantic map the usual way costs rclpy tens of ms per message (a copy into a Python
-``array``) in every node that receives it, whether or not it is used; raw, it is one
-buffer. ``RawImage`` has the attributes the converters read (``header.stamp``,
-``header.frame_id``, ``height``, ``width``, ``encoding``, ``is_bigendian``, ``step``,
-``data``), so ``image_to_array`` and friends take it as they take an ``Image``.
+the few header fields and keeps ``data`` as a zero-copy view into those bytes, so a 21 MB
+semantic map is one buffer in the receiving node instead of two (the CPU cost of taking it
+is the middleware's and the same either way: msgs_doc/transport.md). ``RawImage`` has the
+attributes the converters read (``header.stamp``, ``header.frame_id``, ``height``,
+``width``, ``encoding``, ``is_bigendian``, ``step``, ``data``), so ``image_to_array`` and
+friends take it as they take an ``Image``.
 
 Layout (XCDR1, as rmw_fastrtps writes it): a 4-byte encapsulation header (0x00 0x01 =
 little endian, 0x00 0x00 = big endian), then the fields in order, each primitive aligned

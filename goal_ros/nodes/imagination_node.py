@@ -70,8 +70,8 @@ class ImaginationNode(Node):
         self.last_elapsed_s = 0.0
         self.pub_imagined = self.create_publisher(Image, 'goal/imagined_map', LATCHED_QOS)
         self.pub_waypoint = self.create_publisher(PoseStamped, 'goal/waypoint', LATCHED_QOS)
-        # raw: the map's bytes are read in place (cv.RawImage), not copied by rclpy; only
-        # the map an imagine call uses is ever converted
+        # raw: the map's bytes are read in place (cv.RawImage): one buffer per map, not two;
+        # only the map an imagine call uses is ever converted
         self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS,
                                  raw=True)
         self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS)

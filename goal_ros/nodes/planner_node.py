@@ -82,7 +82,7 @@ class PlannerNode(ImagineClientMixin, Node):
         self.pose_lock = threading.Lock()
         self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS,
                                  callback_group=inputs)
-        # raw: the map's bytes are read in place (cv.RawImage), not copied by rclpy
+        # raw: the map's bytes are read in place (cv.RawImage): one buffer per map, not two
         self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS,
                                  callback_group=inputs, raw=True)
         self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS,
