@@ -57,11 +57,12 @@ def geodesic_distance(traversible: np.ndarray, goal_mask: np.ndarray,
 def _drop_unreachable(d: np.ndarray, free: np.ndarray, goal_mask: np.ndarray) -> np.ndarray:
     """Set ``inf`` on free cells not 8-connected to a goal (skfmm leaves them finite)."""
     from scipy import ndimage
-    labels, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
-    good = np.unique(labels[goal_mask])
-    good = good[good > 0]
+    labels, n = ndimage.label(free, structure=np.ones((3, 3), bool))
+    keep = np.zeros(n + 1, bool)            # label -> holds a goal cell (0 = blocked)
+    keep[labels[goal_mask]] = True
+    keep[0] = False
     d = d.copy()
-    d[~np.isin(labels, good)] = np.inf
+    d[~keep[labels]] = np.inf
     return d
 
 
