@@ -152,13 +152,27 @@ def changed_voxels(mapper) -> np.ndarray:
     return np.flatnonzero(v.last_seen[:v.n] == mapper.frame_index - 1)
 
 
-def cloud_labels(mapper) -> Optional[np.ndarray]:
-    """(N,) majority label per voxel of ``mapper.cloud()`` (-1 none), or None without labels."""
+def cloud_labels(mapper, rows: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+    """(N,) majority label per voxel of ``mapper.cloud()`` (-1 none), or None without labels;
+    with ``rows``, those voxels only (``cloud_labels(mapper)[rows]``)."""
     hist = getattr(mapper.voxels, 'label_hist', None)
     if hist is None:
         return None
     h = hist[:mapper.voxels.n]
+    if rows is not None:
+        h = h[rows]
     return np.where(h.sum(axis=1) > 0, h.argmax(axis=1), -1).astype(np.int64)
+
+
+def cloud_rows(mapper, rows: np.ndarray):
+    """``(points, colors)`` of the voxels ``rows`` of ``mapper.cloud()``, without building the
+    whole cloud (a per-frame update costs what the frame changed, not the map's size)."""
+    v = mapper.voxels
+    rows = np.asarray(rows, np.int64)
+    if rows.size and (rows.min() < 0 or rows.max() >= v.n):
+        raise IndexError(f'voxel rows outside 0..{v.n - 1}')
+    return (v.xyz[rows],
+            np.clip(np.rint(v.rgb[rows]), 0, 255).astype(np.uint8))
 
 
 def frontier_goal(free, known, min_cluster_cells: int):

@@ -258,22 +258,23 @@ class MappingNode(Node):
         with ``incremental_cloud``), else this frame's new/changed voxels on
         ``goal/cloud/updates``."""
         cfg = self.params.config
-        points, colors = self.mapper.cloud()
-        labels = core.cloud_labels(self.mapper) if cfg.use_label_image else None
         full = (not cfg.incremental_cloud or self.last_cloud is None
                 or self.since_full + 1 >= cfg.full_cloud_every)
         if not full:
             # a skipped frame changed nothing, but its (empty) update still carries its stamp
             rows = np.zeros(0, np.int64) if skipped else core.changed_voxels(self.mapper)
+            points, colors = core.cloud_rows(self.mapper, rows)
+            labels = core.cloud_labels(self.mapper, rows) if cfg.use_label_image else None
             self.since_full += 1
             self.last_cloud = (self.pub_updates, cv.arrays_to_cloud(
-                points[rows], self.pose_frame, stamp, colors=colors[rows],
-                labels=None if labels is None else labels[rows]))
+                points, self.pose_frame, stamp, colors=colors, labels=labels))
             self.pub_updates.publish(self.last_cloud[1])
             return
         now = time.monotonic()
         if now - self.last_publish < cfg.publish_period_s:
             return
+        points, colors = self.mapper.cloud()
+        labels = core.cloud_labels(self.mapper) if cfg.use_label_image else None
         self.last_publish = now
         self.since_full = 0
         if cfg.max_published_points and len(points) > cfg.max_published_points:
