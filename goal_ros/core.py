@@ -133,23 +133,33 @@ def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls
     """``PlanResult``; a degenerate field (scikit-fmm finds no goal boundary) plans again
     without the FMM crop, then turns in place. ``walls``: (H, W) bool cells goal regions
     do not grow across (obstacles that are not objects; None: no such limit)."""
-    from goal_core.planning.planner import plan_step as core_plan_step
+    return plan_step_field(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus,
+                           walls).result
+
+
+def plan_step_field(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls,
+                    memo=None):
+    """``plan_step`` that also returns the distance field it descended (``FieldPlan``);
+    ``memo`` (``FieldMemo``) reuses the FMM of identical inputs."""
+    from goal_core.planning.planner import plan_step_field as core_plan_step_field
     try:
-        return core_plan_step(trav, goal_mask, pose, geometry, cfg,
-                              goal_is_target=goal_is_target, focus=focus, walls=walls)
+        return core_plan_step_field(trav, goal_mask, pose, geometry, cfg,
+                                    goal_is_target=goal_is_target, focus=focus, walls=walls,
+                                    memo=memo)
     except ValueError as exc:
         logger.warning('plan_step failed (%s); planning without the crop', exc)
     try:
-        return core_plan_step(trav, goal_mask, pose, geometry, cfg,
-                              goal_is_target=goal_is_target, focus=None, walls=walls)
+        return core_plan_step_field(trav, goal_mask, pose, geometry, cfg,
+                                    goal_is_target=goal_is_target, focus=None, walls=walls,
+                                    memo=memo)
     except ValueError:
         from goal_core.planning.actions import VelocityCommand
         from goal_core.planning.local import ShortTermGoal
-        from goal_core.planning.planner import PlanResult
+        from goal_core.planning.planner import FieldPlan, PlanResult
         cell = geometry.world_to_cell(pose.x, pose.y)
         stg = ShortTermGoal((int(cell[0]), int(cell[1])), np.inf, False, np.zeros((1, 2), int))
-        return PlanResult('turn_left', VelocityCommand(0.0, cfg.max_angular_rps), stg, np.inf,
-                          False, False)
+        return FieldPlan(PlanResult('turn_left', VelocityCommand(0.0, cfg.max_angular_rps), stg,
+                                    np.inf, False, False), np.full(geometry.shape, np.inf))
 
 
 def target_within(semantic, target: str, xy_m, radius_m: float, threshold: float) -> bool:
@@ -173,13 +183,27 @@ def changed_voxels(mapper) -> np.ndarray:
     return np.flatnonzero(v.last_seen[:v.n] == mapper.frame_index - 1)
 
 
-def cloud_labels(mapper) -> Optional[np.ndarray]:
-    """(N,) majority label per voxel of ``mapper.cloud()`` (-1 none), or None without labels."""
+def cloud_labels(mapper, rows: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+    """(N,) majority label per voxel of ``mapper.cloud()`` (-1 none), or None without labels;
+    with ``rows``, those voxels only (``cloud_labels(mapper)[rows]``)."""
     hist = getattr(mapper.voxels, 'label_hist', None)
     if hist is None:
         return None
     h = hist[:mapper.voxels.n]
+    if rows is not None:
+        h = h[rows]
     return np.where(h.sum(axis=1) > 0, h.argmax(axis=1), -1).astype(np.int64)
+
+
+def cloud_rows(mapper, rows: np.ndarray):
+    """``(points, colors)`` of the voxels ``rows`` of ``mapper.cloud()``, without building the
+    whole cloud (a per-frame update costs what the frame changed, not the map's size)."""
+    v = mapper.voxels
+    rows = np.asarray(rows, np.int64)
+    if rows.size and (rows.min() < 0 or rows.max() >= v.n):
+        raise IndexError(f'voxel rows outside 0..{v.n - 1}')
+    return (v.xyz[rows],
+            np.clip(np.rint(v.rgb[rows]), 0, 255).astype(np.uint8))
 
 
 def frontier_goal(free, known, min_cluster_cells: int):
