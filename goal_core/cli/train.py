@@ -6,7 +6,9 @@ atomically every ``train.ckpt_every`` steps and, with ``--export``, writes the E
 weights (fp16) as a shipped-model file. Under ``torchrun`` it trains with DDP.
 ``goal train houses --out DIR --houses N`` builds the house cache that recipe-v2 configs
 train on (``train.data: houses:DIR``; a fresh mask per sample). ``--export --best`` writes
-the run's best VAL checkpoint instead of the last EMA.
+the run's best VAL checkpoint instead of the last EMA. ``--init-from PT`` (or
+``train.init_from``) starts a fresh run from trained weights (model and EMA; optimiser
+and schedule fresh) and logs their VAL metrics as step 0.
 The ``segmentation`` sub-parser belongs to ``goal_core.perception.cli.register_train``.
 """
 
@@ -43,6 +45,9 @@ def _register_imagination(sub) -> None:
     p.add_argument('--data', help='dataset dir, poni:<dir> or synthetic:<n> (overrides config)')
     p.add_argument('--out', help='run directory (overrides train.out_dir)')
     p.add_argument('--steps', type=int, help='stop at this step (the schedule keeps train.steps)')
+    p.add_argument('--init-from', metavar='PT',
+                   help='a fresh run starts from these weights (EMA if the file has them; '
+                        'sets train.init_from); its VAL metrics are logged as step 0')
     p.add_argument('--fresh', action='store_true',
                    help='ignore an existing checkpoint in the run directory (it is overwritten)')
     p.add_argument('--force', action='store_true',
@@ -116,6 +121,8 @@ def run_imagination(args) -> int:
         over['train.data'] = args.data
     if args.out:
         over['train.out_dir'] = args.out
+    if args.init_from:
+        over['train.init_from'] = args.init_from
     try:
         cfg = load_config(ImaginationTrainConfig, args.config, over)
     except ConfigError as exc:
@@ -138,6 +145,9 @@ def run_imagination(args) -> int:
     if cfg.train.val_data and not args.export_only:
         from goal_core.imagination.monitor import ValMonitor
         monitor = ValMonitor(trainer)
+        if trainer.step == 0 and cfg.train.init_from:
+            Path(cfg.train.out_dir).mkdir(parents=True, exist_ok=True)
+            monitor(trainer)                # the starting weights' VAL row (and best.pt)
     hist = [] if args.export_only else trainer.run(
         args.steps, progress=None if args.no_progress else progress, on_checkpoint=monitor)
     if hist:

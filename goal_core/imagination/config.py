@@ -97,6 +97,9 @@ class TrainSection:
     val_data: str = ''             # val-split dataset dir: metrics per checkpoint ('' = none)
     val_max_samples: int = 80
     val_n_steps: int = 1
+    init_from: str = ''            # weights file (shipped model or checkpoint; its EMA weights
+                                   # if it has them) that a fresh run starts from, model and
+                                   # EMA alike ('' = random init); a resume ignores it
 
     def __post_init__(self):
         if self.loss_region not in ('all', 'moving'):

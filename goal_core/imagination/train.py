@@ -96,8 +96,36 @@ class Trainer:
             self.prior = load_prior(cfg.coupling.prior_file, cfg.coupling.category_set)
         self.step = 0
         self.elapsed_s = 0.0
+        self.init_meta = self.init_from(tr.init_from) if tr.init_from else None
         logger.info('model %s: %d parameters on %s', self.dit_cfg, count_parameters(self.model),
                     self.device)
+
+    def init_from(self, path) -> dict:
+        """Start from the weights of ``path`` (``ema_model`` preferred): model and EMA get
+        them, optimiser and schedule stay fresh. The file's architecture (its stored model
+        config, when it has one) must equal this run's; returns the file's ``meta``."""
+        from goal_core.config import ConfigError, from_dict
+        from goal_core.imagination.config import ModelSection
+        from goal_core.imagination.checkpoint import check_compatible, extract_state_dict
+        path = Path(path)
+        w = extract_state_dict(read_checkpoint(path), path)
+        if w.config is not None and isinstance(w.config.get('model'), dict):
+            try:
+                theirs = from_dict(ModelSection, w.config['model'])
+            except (ConfigError, TypeError, ValueError) as exc:
+                raise CheckpointError(f'{path}: unreadable model config ({exc})') from None
+            kind = (w.config.get('coupling') or {}).get('kind', 'dependent')
+            other = theirs.dit_config(kind)
+            if other != self.dit_cfg:
+                raise CheckpointError(f'{path}: made for {other}, this run builds {self.dit_cfg}')
+        check_compatible(self.model, w.state_dict, path)
+        ref = self.model.state_dict()
+        sd = {k: v.to(ref[k].dtype) for k, v in w.state_dict.items()}
+        self.model.load_state_dict(sd)
+        self.ema.model.load_state_dict(sd)
+        logger.info('initialised from %s (%s; its step %s)', path, w.source_key or 'flat',
+                    w.meta.get('step', '?'))
+        return dict(w.meta)
 
     # ---- one step -------------------------------------------------------------------------
     def train_step(self) -> StepResult:

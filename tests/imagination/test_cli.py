@@ -52,3 +52,19 @@ def test_poni_maps_are_a_data_source(tmp_path):
     assert len(ds) == 2 and ds[0].full.shape == (23, 48, 48)
     b = make_batch(ds, [0, 1], 32, 1.4, None, None, seed=0, step=0)
     assert b.partial.shape == (2, 23, 32, 32)
+
+
+def test_init_from_is_recorded_in_the_exported_file(tmp_path):
+    from goal_core.imagination.checkpoint import read_checkpoint
+    torch.set_num_threads(1)
+    base = ['train', 'imagination', '--config', 'config/models/imagination_tiny.yaml',
+            '--data', 'synthetic:8:32', '--no-progress', '--set', 'train.steps=2']
+    first, second = tmp_path / 'a.pt', tmp_path / 'b.pt'
+    args = _parse(base + ['--out', str(tmp_path / 'ra'), '--export', str(first)])
+    assert args.func(args) == 0
+    args = _parse(base + ['--out', str(tmp_path / 'rb'), '--init-from', str(first),
+                          '--steps', '0', '--export', str(second)])
+    assert args.func(args) == 0                 # no step: the export is the initial weights
+    a, b = read_checkpoint(first), read_checkpoint(second)
+    assert b['config']['train']['init_from'] == str(first)
+    assert all(torch.equal(a['ema_model'][k], b['ema_model'][k]) for k in a['ema_model'])

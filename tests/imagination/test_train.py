@@ -84,3 +84,31 @@ def test_schedule_shape():
     assert f[0] == pytest.approx(0.1) and f[10] == pytest.approx(1.0)
     assert f[50] < 1.0 and f[90] == pytest.approx(0.1) and f[100] == pytest.approx(0.1)
     assert all(a <= b + 1e-12 for a, b in zip(f[:10], f[1:11]))
+
+
+def test_init_from_starts_model_and_ema_from_the_file_and_refuses_another_architecture(tmp_path):
+    from goal_core.config import to_dict
+    from goal_core.imagination.checkpoint import CheckpointError, save_weights
+    ds = SyntheticDataset(4, 32)
+    src = Trainer(_cfg(tmp_path / 'src', steps=3), ds)
+    src.run()
+    pt = tmp_path / 'init.pt'
+    save_weights(pt, src.ema.model.state_dict(), to_dict(src.cfg), {'step': 3}, half=False)
+    fresh = Trainer(_cfg(tmp_path / 'fresh'), ds)
+    started = Trainer(_cfg(tmp_path / 'b', init_from=str(pt)), ds)
+    ema = src.ema.model.state_dict()
+    assert started.init_meta == {'step': 3}
+    assert _states_equal(started.model.state_dict(), ema)
+    assert _states_equal(started.ema.model.state_dict(), ema)
+    assert not _states_equal(fresh.model.state_dict(), ema)
+    assert started.step == 0 and started.sched.get_last_lr()[0] == fresh.sched.get_last_lr()[0]
+    hist = started.run()                  # trains on from there
+    assert len(hist) == 6 and not _states_equal(started.model.state_dict(), ema)
+    # same tensor shapes, another t_scale: the stored model config is compared, not only shapes
+    other = to_dict(src.cfg)
+    other['model']['t_scale'] = 1000.0
+    save_weights(tmp_path / 'other.pt', src.ema.model.state_dict(), other, {}, half=False)
+    with pytest.raises(CheckpointError, match='made for'):
+        Trainer(_cfg(tmp_path / 'c', init_from=str(tmp_path / 'other.pt')), ds)
+    with pytest.raises(CheckpointError, match='no such checkpoint'):
+        Trainer(_cfg(tmp_path / 'd', init_from=str(tmp_path / 'missing.pt')), ds)
