@@ -52,6 +52,7 @@ segmentation_node:
     segment_every: 5
     segment_async: true
     max_passes: 1
+    publish_gap_ratio: 0.0
     torch_threads: 1
     map_margin_m: 3.0
     min_map_size_m: 8.0

@@ -94,6 +94,12 @@ class SegmentationNodeConfig:
         segment_async: run the passes in a worker thread, so maps keep flowing while the
             network works; false runs them inside the cloud callback.
         max_passes: segmentation passes per run at most (each within the budget).
+        publish_gap_ratio: after a map that took T seconds to build and publish, the next
+            waits at least this x T; clouds arriving meanwhile are only merged (cheap), so a
+            backlog drains and the newest state is published, instead of one whole map per
+            queued cloud. 0 = one map per cloud (the default: at 1.0 the 10 Hz pipeline's
+            p50 frame -> action fell from 1.20 to 0.74 s but p90 rose from 1.72 to 3.21 s,
+            benchmarks/results/ros_pipeline.md).
         torch_threads: CPU threads for the network (0 = torch's default).
         map_margin_m: published maps cover the cloud's extent plus this margin.
         min_map_size_m: published maps are at least this wide and tall.
@@ -115,6 +121,7 @@ class SegmentationNodeConfig:
     segment_every: int = 5
     segment_async: bool = True
     max_passes: int = 1
+    publish_gap_ratio: float = 0.0
     torch_threads: int = 1
     map_margin_m: float = 3.0
     min_map_size_m: float = 8.0

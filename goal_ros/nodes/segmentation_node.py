@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import sys
 import threading
+import time
 from collections import deque
 
 import numpy as np
@@ -34,13 +35,14 @@ from goal_ros import core
 from goal_ros.cloud_store import CloudStore
 from goal_ros.config import SegmentationNodeConfig
 from goal_ros.nodes.common import (CAMERA_PUB_QOS, LATCHED_QOS, AdaptiveSubscription,
-                                   InputErrors, guarded, spin_node)
+                                   InputErrors, guarded, spin_node, steady_timer)
 from goal_ros.params import ConfigParameters
 from goal_ros.viz import semantic_map_picture
 
 RANGES = {'segment_every': (1, 1000), 'map_margin_m': (0.0, 100.0),
+          'publish_gap_ratio': (0.0, 100.0),
           'min_map_size_m': (0.5, 500.0), 'max_map_size_m': (1.0, 2000.0)}
-RUNTIME = ('segment_every', 'map_margin_m')
+RUNTIME = ('segment_every', 'map_margin_m', 'publish_gap_ratio')
 
 
 class SegmentationNode(Node):
@@ -85,6 +87,10 @@ class SegmentationNode(Node):
         self.last_outputs = []
         self.outliers = 0
         self.duplicates = 0
+        self.clouds_since_pass = cfg.segment_every      # the first cloud gets a pass
+        self.pending_header = None    # header of the newest merged cloud not yet published
+        self.next_publish_t = 0.0     # monotonic time before which no map is built
+        self.deferred = 0             # clouds merged without a map of their own
         group = MutuallyExclusiveCallbackGroup()
         # reliable: rviz2's and Foxglove's default subscriptions match it
         self.pub_cloud = self.create_publisher(PointCloud2, 'goal/labeled_cloud', CAMERA_PUB_QOS)
@@ -98,6 +104,8 @@ class SegmentationNode(Node):
                                  cfg.input_qos, callback_group=group),
             AdaptiveSubscription(self, PointCloud2, 'goal/cloud/updates', self.on_update,
                                  cfg.input_qos, callback_group=group)]
+        # the map held back by publish_gap_ratio goes out when its gap has passed
+        steady_timer(self, 0.02, self._publish_pending, callback_group=group)
 
     def reset(self) -> None:
         # A new segmenter state: a worker still running on the old one fuses into that.
@@ -110,6 +118,8 @@ class SegmentationNode(Node):
         self.last_seen = {}
         self.recent_updates.clear()
         self.store.clear()
+        self.pending_header = None
+        self.next_publish_t = 0.0
 
     @guarded('goal/cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
@@ -153,9 +163,31 @@ class SegmentationNode(Node):
         if self.incremental is not None:
             for ch in changes:              # the network only ever sees what is new
                 self.incremental.observe(ch.points, ch.colors)
+        self.clouds += 1
+        self.clouds_since_pass += 1
         if stamp <= self.last_stamp:
             return                          # nothing newer than the map already published
         self.last_stamp = stamp
+        if self.pending_header is not None:
+            self.deferred += 1              # the held-back map will show this cloud too
+        self.pending_header = msg.header
+        if time.monotonic() >= self.next_publish_t:
+            self._publish_pending()
+
+    @guarded('segmentation map')
+    def _publish_pending(self) -> None:
+        """Build and publish the map of everything merged so far, stamped with the newest
+        cloud, unless the gap after the previous map has not passed yet."""
+        if self.pending_header is None or time.monotonic() < self.next_publish_t:
+            return
+        header, self.pending_header = self.pending_header, None
+        t0 = time.monotonic()
+        self._build_and_publish(header)
+        spent = time.monotonic() - t0
+        self.next_publish_t = time.monotonic() + self.params.config.publish_gap_ratio * spent
+
+    def _build_and_publish(self, header) -> None:
+        cfg = self.params.config
         snap = self.store.snapshot()
         keep = self._inside_cap(snap.points)
         cloud = cv.CloudArrays(snap.points[keep], snap.colors[keep],
@@ -170,20 +202,20 @@ class SegmentationNode(Node):
         elif self.use_cloud_labels and self.segmenter is None:
             labels, conf = np.full(len(cloud.points), -1), np.zeros(len(cloud.points))
         else:
-            if self.clouds % cfg.segment_every == 0 and len(cloud.points):
+            if self.clouds_since_pass >= cfg.segment_every and len(cloud.points):
+                self.clouds_since_pass = 0
                 if cfg.segment_async:
                     self._segment_in_background()
                 else:
                     self._segment(self.incremental)
             labels, conf = self.incremental.lookup(cloud.points)
-        self.clouds += 1
         self.geometry = core.map_geometry_for(cloud.points, self.geometry, cfg.map_margin_m,
                                               cfg.min_map_size_m)
         smap = core.project(cloud.points, labels, conf, self.geometry, cfg.projection,
                             self.categories).semantic
         core.confirm_objects(smap, cloud.points, labels, conf, snap.sightings[keep],
                              cfg.detection)
-        self._publish(msg.header, cloud, colors, labels, smap)
+        self._publish(header, cloud, colors, labels, smap)
 
     def _inside_cap(self, pts) -> np.ndarray:
         """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median."""
@@ -251,7 +283,8 @@ class SegmentationNode(Node):
         size = f'{self.geometry.width}x{self.geometry.height}' if self.geometry else 'no'
         src = 'cloud labels' if self.use_cloud_labels else 'the segmentation network'
         self.get_logger().info(
-            f'summary: {self.clouds} clouds -> maps ({size} cells last), {self.segmentations} '
+            f'summary: {self.clouds} clouds -> maps ({self.deferred} merged into a later map; '
+            f'{size} cells last), {self.segmentations} '
             f'segmentation passes ({self.segmented_voxels} voxels, {self.seg_seconds:.0f} s), '
             f'labels from {src}, '
             f'{self.outliers} far points left out, {self.duplicates} duplicate clouds, '

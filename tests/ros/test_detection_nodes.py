@@ -99,7 +99,8 @@ def test_a_segmentation_run_feeds_only_new_voxels_to_the_network(ros):
     node = SegmentationNode(context=ros.context, parameter_overrides=[
         Parameter('label_source', value='model'), Parameter('model_path', value='/nonexistent'),
         Parameter('segment_async', value=False), Parameter('segment_every', value=1),
-        Parameter('incremental.min_new_voxels', value=1)])
+        Parameter('incremental.min_new_voxels', value=1),
+        Parameter('publish_gap_ratio', value=0.0)])           # one map per cloud here
     try:
         rec = Recorder()
         node.segmenter = node.incremental.segmenter = rec
@@ -122,6 +123,36 @@ def test_a_segmentation_run_feeds_only_new_voxels_to_the_network(ros):
         smap = cv.image_to_semantic_map(sem, node.geometry, CATS)
         # every patch: 100 table voxels at 0.30 m seen in 3 frames, 1 per cell: < 5 per cell
         assert not smap.objects.any()
+    finally:
+        node.destroy_node()
+
+
+def test_clouds_queued_behind_a_slow_map_are_merged_into_the_next_one(ros):
+    """publish_gap_ratio: while the gap after a map runs, clouds are only merged; the map
+    that follows carries all of them and the newest stamp (no backlog of whole maps)."""
+    from rclpy.parameter import Parameter
+    from goal_ros import convert as cv
+    from goal_ros.nodes.segmentation_node import SegmentationNode
+    node = SegmentationNode(context=ros.context, parameter_overrides=[
+        Parameter('label_source', value='cloud'), Parameter('publish_gap_ratio', value=100.0)])
+    try:
+        g = (np.arange(10) + 0.5) * 0.05
+        xx, yy = np.meshgrid(g, g)
+        patch = np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)], 1)
+        node._cloud(cv.arrays_to_cloud(patch, 'odom', 10 ** 8), full=False)
+        assert cv.stamp_to_ns(node.last_outputs[0][1].header.stamp) == 10 ** 8  # at once
+        first = node.last_outputs
+        for k in range(1, 5):                       # arrive during the gap: merged only
+            node._cloud(cv.arrays_to_cloud(patch + [k, 0, 0], 'odom', (k + 1) * 10 ** 8),
+                        full=False)
+        assert node.last_outputs is first and node.deferred == 3 and len(node.store) == 500
+        node.next_publish_t = 0.0                   # the gap has passed
+        node._publish_pending()
+        cloud = node.last_outputs[0][1]
+        assert cv.stamp_to_ns(cloud.header.stamp) == 5 * 10 ** 8
+        assert cloud.width * cloud.height == 500    # all five patches in the one map
+        node._publish_pending()                     # nothing new: nothing published
+        assert node.last_outputs[0][1] is cloud
     finally:
         node.destroy_node()
 
