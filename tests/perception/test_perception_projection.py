@@ -96,3 +96,38 @@ def test_window_recentres_only_near_the_border():
     assert window_geometry((0.5, 0.5), 4.0, w1) is w1
     w2 = window_geometry((1.8, 0.0), 4.0, w1)
     assert w2 is not w1 and w2.origin_xy_m[0] == pytest.approx(-0.2)
+
+
+def test_sparse_category_counts_equal_a_dense_count_per_cell():
+    """The category channels = clip(count / saturation, 0, 1) where count >= the minimum,
+    counted here cell by cell with a dict on random labelled clouds."""
+    import numpy as np
+    from goal_core.maps import FIRST_CATEGORY_CHANNEL, MapGeometry
+    from goal_core.perception.config import ProjectionConfig
+    from goal_core.perception.projection import _category_channels, project_to_map
+    from goal_core.categories import get_category_set
+    cats = get_category_set()
+    rng = np.random.default_rng(3)
+    geo = MapGeometry(origin_xy_m=(0.0, 0.0), width=40, height=30, resolution_m=0.05)
+    cfg = ProjectionConfig()
+    for n in (0, 1, 500, 20_000):
+        pts = np.column_stack([rng.uniform(-0.2, 2.2, n), rng.uniform(-0.2, 1.7, n),
+                               rng.uniform(0.0, 1.5, n)])
+        lab = rng.integers(-1, 40, n)
+        conf = rng.uniform(0, 1, n)
+        got = project_to_map(pts, lab, conf, geo, cfg).semantic.data
+        want = np.zeros_like(got[FIRST_CATEGORY_CHANNEL:])
+        lut = _category_channels(cats)
+        counts = {}
+        for (x, y, z), l, c in zip(pts, lab, conf):
+            r, k = int(np.floor(y / 0.05)), int(np.floor(x / 0.05))
+            if not (0 <= r < 30 and 0 <= k < 40) or not (0 <= l < len(lut)):
+                continue
+            if lut[l] < 0 or c < cfg.confidence_threshold or not (
+                    cfg.category_min_height_m <= z <= cfg.category_max_height_m):
+                continue
+            counts[(lut[l], r, k)] = counts.get((lut[l], r, k), 0) + 1
+        for (ch, r, k), m in counts.items():
+            if m >= cfg.min_points_per_cell:
+                want[ch - FIRST_CATEGORY_CHANNEL, r, k] = min(m / cfg.count_saturation, 1.0)
+        np.testing.assert_allclose(got[FIRST_CATEGORY_CHANNEL:], want, atol=1e-6)
