@@ -265,9 +265,10 @@ class SegmentationNode(Node):
                                                     colors=colors, labels=labels)),
                 (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(smap), smap.geometry,
                                                 frame, header.stamp)),
-                (self.pub_sem, cv.semantic_map_to_image(smap, frame, header.stamp)),
-                (self.pub_pic, cv.array_to_image(semantic_map_picture(smap), 'rgb8', frame,
-                                                 header.stamp))]
+                (self.pub_sem, cv.semantic_map_to_image(smap, frame, header.stamp))]
+        if self.pub_pic.get_subscription_count() > 0:   # a picture for viewers only
+            outs.append((self.pub_pic, cv.array_to_image(semantic_map_picture(smap), 'rgb8',
+                                                         frame, header.stamp)))
         for pub, out in outs:
             pub.publish(out)
         self.last_outputs = outs

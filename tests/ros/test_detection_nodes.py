@@ -153,6 +153,16 @@ def test_clouds_queued_behind_a_slow_map_are_merged_into_the_next_one(ros):
         assert cloud.width * cloud.height == 500    # all five patches in the one map
         node._publish_pending()                     # nothing new: nothing published
         assert node.last_outputs[0][1] is cloud
+        assert len(node.last_outputs) == 3          # nobody views the picture: not built
+        from sensor_msgs.msg import Image
+        from goal_ros.nodes.common import LATCHED_QOS
+        ros.node.create_subscription(Image, 'goal/semantic_map/image', lambda m: None,
+                                     LATCHED_QOS)
+        assert wait_for(lambda: node.pub_pic.get_subscription_count() > 0, 30)
+        node._cloud(cv.arrays_to_cloud(patch, 'odom', 6 * 10 ** 8), full=False)
+        node.next_publish_t = 0.0
+        node._publish_pending()
+        assert len(node.last_outputs) == 4 and node.last_outputs[3][0] is node.pub_pic
     finally:
         node.destroy_node()
 
