@@ -47,16 +47,25 @@ def make_coupling(partial: torch.Tensor, full: torch.Tensor, prior: torch.Tensor
     gamma = observed_mask(partial, dilate_cells)
     unknown = 1.0 - gamma
     x1 = full + prior_lambda * unknown * prior
-    noise = torch.randn(partial.shape, generator=generator, dtype=partial.dtype).to(partial.device)
-    if kind == 'dependent':
-        x0 = gamma * partial + unknown * noise_std * noise
-        cond = None
-    elif kind == 'independent':
-        x0 = source_std * noise
-        cond = partial
-    else:
-        raise ValueError(f"coupling kind must be 'dependent' or 'independent', got {kind!r}")
+    noise = _noise(partial, generator)
+    x0, cond = _source(kind, gamma * partial + unknown * noise_std * noise, partial, noise,
+                       source_std)
     return CouplingBatch(x0, x1, gamma.expand_as(partial), cond)
+
+
+def _noise(like: torch.Tensor, generator: Optional[torch.Generator]) -> torch.Tensor:
+    return torch.randn(like.shape, generator=generator, dtype=like.dtype).to(like.device)
+
+
+def _source(kind: str, dependent_x0: torch.Tensor, partial: torch.Tensor, noise: torch.Tensor,
+            source_std: float):
+    """(X0, conditioning input) of a coupling kind: the dependent source given, no
+    conditioning; or independent noise, conditioned on the partial map."""
+    if kind == 'dependent':
+        return dependent_x0, None
+    if kind == 'independent':
+        return source_std * noise, partial
+    raise ValueError(f"coupling kind must be 'dependent' or 'independent', got {kind!r}")
 
 
 def sample_times(n: int, kind: str = 'uniform',
@@ -71,7 +80,7 @@ def sample_times(n: int, kind: str = 'uniform',
         u = torch.rand(n, generator=generator)
         at0 = torch.rand(n, generator=generator) < t0_mass
         return torch.where(at0, torch.zeros_like(u), u)
-    raise ValueError(f"time sampling must be 'uniform' or 'normal', got {kind!r}")
+    raise ValueError(f"time sampling must be 'uniform', 'normal' or 'zero_mass', got {kind!r}")
 
 
 def interpolate(x0: torch.Tensor, x1: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
@@ -95,13 +104,6 @@ def make_grid_coupling(partial: torch.Tensor, target: torch.Tensor, prior: torch
     unknown = 1.0 - seen_any
     move = 1.0 - frozen
     x1 = frozen * partial + move * (target + prior_lambda * unknown * prior)
-    noise = torch.randn(partial.shape, generator=generator, dtype=partial.dtype).to(partial.device)
-    if kind == 'dependent':
-        x0 = partial + unknown * noise_std * noise
-        cond = None
-    elif kind == 'independent':
-        x0 = source_std * noise
-        cond = partial
-    else:
-        raise ValueError(f"coupling kind must be 'dependent' or 'independent', got {kind!r}")
+    noise = _noise(partial, generator)
+    x0, cond = _source(kind, partial + unknown * noise_std * noise, partial, noise, source_std)
     return CouplingBatch(x0, x1, frozen.expand_as(partial), cond)

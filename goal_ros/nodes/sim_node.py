@@ -20,7 +20,8 @@ import time
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+from rclpy.qos import (DurabilityPolicy, QoSCompatibility, QoSProfile, ReliabilityPolicy,
+                       qos_check_compatible)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
@@ -168,7 +169,6 @@ class SimNode(Node):
         need = set(self.params.config.wait_for_nodes)
         if not need:
             return True
-        from rclpy.qos import QoSCompatibility, qos_check_compatible
         for pub in self.sensor_pubs:
             infos = self.get_subscriptions_info_by_topic(pub.topic_name)
             missing = need - {i.node_name for i in infos}
