@@ -86,6 +86,7 @@ class ObjectNavAgent:
         self.last_plan: Optional[PlanResult] = None
         self.semantic: Optional[SemanticMap] = None
         self._queue: deque = deque()
+        self._chasing_target = False
         self._prev: Optional[Tuple[Pose2D, str]] = None
         self.stats = AgentStats()
         self.fields = DistanceFieldCache(self.cfg.field_refresh_steps)
@@ -104,6 +105,7 @@ class ObjectNavAgent:
         self.stats.add_time('planning', time.perf_counter() - t0)
         self._track_motion(obs)
         semantic = self._update_map(obs)
+        self._mark_blind_zone(semantic, obs.pose)
         if self.stats.first_seen_step is None and self._target_mask(semantic).any():
             self.stats.first_seen_step = self.stats.steps
         t0 = time.perf_counter()
@@ -119,9 +121,6 @@ class ObjectNavAgent:
     def _track_motion(self, obs: Observation) -> None:
         cell = self._cell(obs.pose)
         self.visited |= _disk_at(self.geometry.shape, cell, self.cfg.planner.clear_radius_cells)
-        if self.cfg.blind_zone_m > 0:
-            self.assumed_free |= _wedge_at(self.geometry, obs.pose, self.cfg.blind_zone_m,
-                                           self.cfg.camera_hfov_deg)
         self.rule.record_position((obs.pose.x, obs.pose.y))
         if self._prev is None:
             return
@@ -146,6 +145,18 @@ class ObjectNavAgent:
         self.semantic = SemanticMap(update.semantic.data[:, r0:r1, c0:c1], self.geometry,
                                     update.semantic.categories)
         return self.semantic
+
+    def _mark_blind_zone(self, semantic: SemanticMap, pose: Pose2D) -> None:
+        """Assume the floor wedge in front of the camera free, up to the first mapped
+        obstacle on each ray: the wedge never reaches through a wall (a wedge that did
+        left free cells outside the house, i.e. frontiers that never go away)."""
+        if self.cfg.blind_zone_m <= 0:
+            return
+        thr = self.cfg.planner.obstacle_threshold
+        blocked = (semantic.data[OBSTACLE_CHANNEL] > thr) | (self._objmax[self._collision_view]
+                                                             > thr)
+        self.assumed_free |= _wedge_at(self.geometry, pose, self.cfg.blind_zone_m,
+                                       self.cfg.camera_hfov_deg, blocked)
 
     def _planning_grid(self, semantic: SemanticMap, pose: Pose2D) -> TraversibleMap:
         """``traversible_map`` of the window, from the cached category summary."""
@@ -174,9 +185,15 @@ class ObjectNavAgent:
         self._imagine_s = 0.0
         target = self._target_mask(semantic)
         if target.any():
+            if not self._chasing_target:
+                # Deadlock is judged per goal: time spent turning before the target came into
+                # view must not count, or a target seen during a look-around is forgotten.
+                self.rule.reset()
+                self._chasing_target = True
             plan = self._plan_to_target(grid, target, pose)
             if plan is not None:
                 return plan
+        self._chasing_target = False
         return self._plan_to_waypoint(semantic, grid, pose)
 
     def _plan_to_target(self, grid: TraversibleMap, target: np.ndarray,
@@ -186,7 +203,8 @@ class ObjectNavAgent:
         if plan.reachable and not self.rule.deadlocked():
             return self._face_before_stop(plan, target, pose)
         if plan.reachable and plan.distance_m <= self.cfg.stuck_stop_distance_m:
-            return _replace_action(plan, STOP)
+            # Stuck next to it (turning to face it counts as stuck too): face it, then stop.
+            return self._face_before_stop(_replace_action(plan, STOP), target, pose)
         logger.debug('target cells unreachable or stuck at: forgetting them')
         self.target_invalid |= dilate(target, self.cfg.forget_target_radius_cells)
         self.rule.reset()
@@ -256,6 +274,7 @@ class ObjectNavAgent:
                                                         prop.cell[1] + self._win[2])
         self.waypoint_age = 0
         self._wp_best, self._wp_stall = np.inf, 0
+        self.rule.reset()   # a deadlock is judged on the steps spent on this waypoint only
 
     def _context(self, semantic, grid, pose, lazy: bool = False) -> PolicyContext:
         cell = self._cell(pose)
@@ -377,22 +396,36 @@ def _disk_at(shape, cell, radius_cells: float) -> np.ndarray:
     return m
 
 
-def _wedge_at(geometry: MapGeometry, pose: Pose2D, radius_m: float, hfov_deg: float) -> np.ndarray:
-    """(H, W) bool cells within ``radius_m`` of ``pose`` inside the horizontal field of view."""
+def _wedge_at(geometry: MapGeometry, pose: Pose2D, radius_m: float, hfov_deg: float,
+              blocked: Optional[np.ndarray] = None) -> np.ndarray:
+    """(H, W) bool cells within ``radius_m`` of ``pose`` inside the horizontal field of view
+    that a ray from the pose reaches before any ``blocked`` cell ((H, W) bool, optional).
+
+    A ray stops one cell short of a blocked cell's 8-neighbourhood, so it cannot slip
+    diagonally through a one-cell wall; the blocked cells themselves are never returned."""
     m = np.zeros(geometry.shape, bool)
-    r0, c0 = (int(v) for v in geometry.world_to_cell(pose.x, pose.y))
-    k = int(np.ceil(radius_m / geometry.resolution_m))
-    rows = np.arange(max(r0 - k, 0), min(r0 + k + 1, geometry.height))
-    cols = np.arange(max(c0 - k, 0), min(c0 + k + 1, geometry.width))
-    if rows.size == 0 or cols.size == 0:
-        return m
-    rr, cc = np.meshgrid(rows, cols, indexing='ij')
-    x, y = geometry.cell_to_world(rr, cc)
-    dx, dy = x - pose.x, y - pose.y
-    ang = np.arctan2(dy, dx) - pose.yaw
-    ang = np.arctan2(np.sin(ang), np.cos(ang))
-    inside = (dx * dx + dy * dy <= radius_m * radius_m) & (np.abs(ang) <= np.radians(hfov_deg) / 2)
-    m[rr[inside], cc[inside]] = True
+    res = geometry.resolution_m
+    reach = radius_m / res                                   # cells
+    fov = np.radians(hfov_deg)
+    n_rays = max(2, int(np.ceil(fov * reach / 0.5)) + 1)     # <= half a cell apart at the rim
+    angles = pose.yaw + np.linspace(-fov / 2, fov / 2, n_rays)
+    dists = np.arange(0.0, radius_m, 0.5 * res)
+    xs = pose.x + np.cos(angles)[:, None] * dists[None]
+    ys = pose.y + np.sin(angles)[:, None] * dists[None]
+    rows, cols = geometry.world_to_cell(xs, ys)
+    inside = geometry.contains(rows, cols)
+    rows, cols = np.where(inside, rows, 0), np.where(inside, cols, 0)
+    if blocked is not None:
+        k = int(np.ceil(reach)) + 2
+        r0, c0 = (int(v) for v in geometry.world_to_cell(pose.x, pose.y))
+        lo_r, lo_c = max(r0 - k, 0), max(c0 - k, 0)
+        patch = np.asarray(blocked[lo_r:r0 + k + 1, lo_c:c0 + k + 1], bool)
+        stop = np.zeros(geometry.shape, bool)
+        stop[lo_r:lo_r + patch.shape[0], lo_c:lo_c + patch.shape[1]] = ndimage.binary_dilation(
+            patch, np.ones((3, 3), bool))
+        hit = stop[rows, cols] | ~inside
+        inside &= np.cumsum(hit, axis=1) == 0                # samples before the first stop
+    m[rows[inside], cols[inside]] = True
     return m
 
 

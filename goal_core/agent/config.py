@@ -98,6 +98,15 @@ class ExplorationConfig:
     area_segments: int = 5
 
 
+#: Bumped whenever the agent's behaviour changes with no change to its settings, so that
+#: benchmark records made by the older agent are rerun rather than tabulated beside new ones
+#: (``goal_core.eval.runner.config_key``). 2: the blind-zone wedge stops at mapped obstacles;
+#: 3: stuck next to the target, the agent turns to face it before it stops; 4: the deadlock
+#: rule restarts when the target comes into view (turns made before do not count); 5: ... and
+#: when a new waypoint is chosen (a waypoint was blacklisted for the steps spent on the last).
+AGENT_REVISION = 5
+
+
 @dataclass(frozen=True)
 class ObjectNavConfig:
     """Everything the ObjectNav agent needs besides its models.

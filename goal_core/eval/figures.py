@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, Optional, Sequence
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -72,8 +72,12 @@ def plot_trajectory(record: EpisodeRecord, truth: SemanticMap, path,
     res = geo.resolution_m
     win_origin = tuple(maps['origin_xy_m']) if maps is not None and 'origin_xy_m' in maps \
         else geo.origin_xy_m
-    full_origin = tuple(maps['full_origin_xy_m']) if maps is not None and \
-        'full_origin_xy_m' in maps else geo.origin_xy_m
+    if maps is not None and 'full_origin_xy_m' in maps:
+        full_origin = tuple(maps['full_origin_xy_m'])
+    elif record.map_origin_xy_m is not None:
+        full_origin = tuple(record.map_origin_xy_m)
+    else:   # an old record: where its waypoints lie is unknown
+        full_origin = None
     traj = np.asarray(record.trajectory) if record.trajectory else np.zeros((0, 2))
     for k, (ax, (title, data)) in enumerate(zip(axes[0], panels)):
         ox, oy = geo.origin_xy_m if k == 0 else win_origin
@@ -84,10 +88,9 @@ def plot_trajectory(record: EpisodeRecord, truth: SemanticMap, path,
             ax.plot(traj[:, 0], traj[:, 1], '-', color='tab:blue', lw=1.2)
             ax.plot(traj[0, 0], traj[0, 1], 'o', color='tab:green', ms=6)
             ax.plot(traj[-1, 0], traj[-1, 1], 'x', color='k', ms=8)
-        for _, row, col, _src in record.waypoints:
-            wx = full_origin[0] + (col + 0.5) * res
-            wy = full_origin[1] + (row + 0.5) * res
-            ax.plot(wx, wy, '+', color='tab:orange', ms=7)
+        wp = waypoint_xy_m(record, res, full_origin)
+        if len(wp):
+            ax.plot(wp[:, 0], wp[:, 1], '+', color='tab:orange', ms=7)
         ax.set_title(title)
         ax.set_axis_off()
     status = 'success' if record.success else 'failure'
@@ -96,6 +99,18 @@ def plot_trajectory(record: EpisodeRecord, truth: SemanticMap, path,
     fig.tight_layout()
     atomic_save_with(path, lambda p: fig.savefig(p, dpi=90), suffix='.png')
     plt.close(fig)
+
+
+def waypoint_xy_m(record: EpisodeRecord, resolution_m: float,
+                  origin_xy_m: Optional[Tuple[float, float]] = None) -> np.ndarray:
+    """(N, 2) world metres of the record's waypoints (cell centres of the agent's map whose
+    corner is ``origin_xy_m``, by default the record's own); empty when it is unknown."""
+    origin = origin_xy_m if origin_xy_m is not None else record.map_origin_xy_m
+    if origin is None or not record.waypoints:
+        return np.zeros((0, 2))
+    rc = np.asarray([[row, col] for _, row, col, _src in record.waypoints], np.float64)
+    return np.stack([origin[0] + (rc[:, 1] + 0.5) * resolution_m,
+                     origin[1] + (rc[:, 0] + 0.5) * resolution_m], axis=1)
 
 
 def load_maps(out_dir, episode_id: str) -> Optional[dict]:

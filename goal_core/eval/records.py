@@ -28,7 +28,8 @@ class EpisodeRecord:
         imaginations: imagination calls.
         timings_s: seconds per stage (render, mapping, segmentation, imagination, planning).
         trajectory: [[x, y], ...] metres, one per step (start first).
-        waypoints: [[step, row, col, source], ...] long-term goals as chosen.
+        waypoints: [[step, row, col, source], ...] long-term goals as chosen, as cells of
+            the agent's map (whose lower-left corner is ``map_origin_xy_m``).
         scene: the scene spec (a seed or a scene file).
         error: a message if the episode crashed (then success is False).
         first_seen_step: step at which the target first entered the agent's map (None:
@@ -38,6 +39,8 @@ class EpisodeRecord:
         episode_key: fingerprint of the scene spec and episode (``runner.episode_key``).
         config_key: fingerprint of the evaluation and agent settings the episode ran under
             (``runner.config_key``); None in records written before it existed.
+        map_origin_xy_m: [x, y] metres, world position of the agent map's cell (0, 0)
+            corner; None in records written before it existed.
         cpu_s / wall_s: process CPU seconds and wall seconds of the whole episode loop
             (CPU time is the load-independent speed figure on a shared machine).
     """
@@ -69,6 +72,7 @@ class EpisodeRecord:
     wall_s: Optional[float] = None
     episode_key: Optional[str] = None
     config_key: Optional[str] = None
+    map_origin_xy_m: Optional[List[float]] = None
 
     def to_dict(self) -> dict:
         d = asdict(self)

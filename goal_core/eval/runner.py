@@ -145,6 +145,7 @@ def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cf
         scene=world.spec, first_seen_step=agent.stats.first_seen_step,
         visible_at_stop=check.visible, euclidean_m=float(eu) if math.isfinite(eu) else None,
         visible_after_turn=episode.visible_after_turn,
+        map_origin_xy_m=[float(v) for v in geometry.origin_xy_m],
         cpu_s=round(time.process_time() - cpu0, 3), wall_s=round(time.perf_counter() - wall0, 3))
 
 
@@ -241,10 +242,13 @@ def episode_key(spec: str, episode: Episode) -> str:
 
 def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig) -> str:
     """A short fingerprint of the evaluation and agent settings (every field, policy
-    parameters and the mappers' detection rules included): a record made under other settings (say a retuned frontier
-    utility) is run again instead of being tabulated beside new ones."""
+    parameters, the mappers' detection rules and ``AGENT_REVISION`` included): a record
+    made under other settings (say a retuned frontier utility) or by an older agent is run
+    again instead of being tabulated beside new ones."""
+    from goal_core.agent.config import AGENT_REVISION
     from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
     doc = json.dumps({'eval': asdict(cfg), 'agent': asdict(agent_cfg),
+                      'agent_revision': AGENT_REVISION,
                       'detection': asdict(DetectionConfig()),      # the mappers' rules
                       'learned_detection': asdict(LEARNED_DETECTION)}, sort_keys=True,
                      default=str)

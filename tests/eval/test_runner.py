@@ -172,3 +172,85 @@ def test_a_record_made_under_other_settings_is_rerun(tmp_path):
     rec.config_key = None                      # written before the key existed: trusted
     save_record(tmp_path, rec)
     assert pending_jobs([job], tmp_path, new) == []
+
+
+def test_the_blind_zone_wedge_stops_at_a_wall():
+    """The floor wedge the agent assumes free must not reach through a mapped wall (it
+    used to, leaving free cells outside the house: frontiers that never went away)."""
+    world = two_rooms()
+    start = Pose2D(3.3, 0.35, 0.0)      # 0.7 m from the wall x = 4 m, facing it (door: y > 1.05)
+    ep = Episode('wall-0', -1, start, 'chair', world.distances.distance("chair", 3.3, 0.35))
+    agent = ObjectNavAgent(build_policy('frontier'), EvidenceMapper())
+    run_episode(world, ep, agent, EvalConfig(mode='gt2d', max_steps=1), 'frontier')
+    g = agent.full_geometry
+    rr, cc = np.nonzero(agent._full['assumed_free'])
+    x, y = g.cell_to_world(rr, cc)
+    assert rr.size > 100                                  # the floor in front is assumed free
+    assert x.max() < 4.0                                  # ... and nothing behind the wall
+    assert (x > 3.6).any()                                # it reaches close to the wall
+
+
+def test_a_new_agent_revision_reruns_old_records(monkeypatch):
+    from goal_core.agent import config as agent_config
+    from goal_core.agent.config import ObjectNavConfig
+    from goal_core.eval.runner import config_key
+    before = config_key(CFG, ObjectNavConfig())
+    monkeypatch.setattr(agent_config, 'AGENT_REVISION', agent_config.AGENT_REVISION + 1)
+    assert config_key(CFG, ObjectNavConfig()) != before
+
+
+@pytest.mark.parametrize('bearing_deg, expected', [(0.0, 'stop'), (80.0, 'turn_left'),
+                                                   (-80.0, 'turn_right')])
+def test_stuck_next_to_the_target_the_agent_faces_it_before_stopping(bearing_deg, expected):
+    """Stuck beside the target (turning in place to face it reads as a deadlock), the agent
+    must still turn toward it first: success needs the target in view from the stop pose."""
+    from goal_core.maps import MapGeometry
+    from goal_core.planning.planner import PlanResult
+    agent = ObjectNavAgent(build_policy('frontier'), EvidenceMapper())
+    geo = MapGeometry(80, 80, (-2.0, -2.0), 0.05)
+    agent.reset('chair', geo)
+    agent._set_window((0, 80, 0, 80))     # the whole map is the active window
+    pose = Pose2D(0.0, 0.0, 0.0)
+    target = np.zeros(agent.geometry.shape, bool)
+    tx, ty = np.cos(np.radians(bearing_deg)), np.sin(np.radians(bearing_deg))
+    target[tuple(int(v) for v in agent.geometry.world_to_cell(0.6 * tx, 0.6 * ty))] = True
+    agent.rule.deadlocked = lambda: True
+    agent._plan = lambda *a, **k: PlanResult('move_forward', None, None, 0.1, True, False)
+    plan = agent._plan_to_target(None, target, pose)
+    assert plan.action == expected and plan.stop == (expected == 'stop')
+
+
+def test_waypoints_are_placed_in_the_world_from_the_agent_maps_corner():
+    from goal_core.eval.figures import waypoint_xy_m
+    world = two_rooms()
+    ep = episode(world)
+    agent = ObjectNavAgent(build_policy('frontier'), EvidenceMapper())
+    rec = run_episode(world, ep, agent, EvalConfig(mode='gt2d', max_steps=20), 'frontier')
+    assert rec.waypoints and rec.map_origin_xy_m is not None
+    xy = waypoint_xy_m(rec, agent.full_geometry.resolution_m)
+    step, row, col, _ = rec.waypoints[0]
+    expect = agent.full_geometry.cell_to_world(row, col)
+    assert np.allclose(xy[0], expect)
+    assert (0.0 <= xy[:, 0]).all() and (xy[:, 0] <= 8.0).all()      # inside the house
+    assert (0.0 <= xy[:, 1]).all() and (xy[:, 1] <= 3.0).all()
+
+
+def test_a_target_seen_at_the_end_of_a_look_around_is_chased_not_forgotten():
+    """Fifteen turns in place read as a deadlock; when the target comes into view during
+    them the agent must go for it (the deadlock clock restarts), not forget it."""
+    from goal_core.maps import MapGeometry
+    from goal_core.planning.planner import PlanResult
+    agent = ObjectNavAgent(build_policy('frontier'), EvidenceMapper())
+    agent.reset('chair', MapGeometry(80, 80, (-2.0, -2.0), 0.05))
+    agent._set_window((0, 80, 0, 80))
+    for _ in range(agent.cfg.goal_update.deadlock_steps):
+        agent.rule.record_position((0.0, 0.0))          # turning on the spot
+    assert agent.rule.deadlocked()
+    target = np.zeros(agent.geometry.shape, bool)
+    target[tuple(int(v) for v in agent.geometry.world_to_cell(1.5, 0.0))] = True
+    chase = PlanResult('move_forward', None, None, 1.2, True, False)
+    agent._target_mask = lambda semantic: target
+    agent._plan = lambda *a, **k: chase
+    agent._plan_to_waypoint = lambda *a, **k: None
+    assert agent._plan_to_goal(None, None, Pose2D(0.0, 0.0, 0.0)) is chase
+    assert not agent.target_invalid.any()
