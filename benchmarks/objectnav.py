@@ -208,8 +208,8 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     return text + f'\n(written to {out})\n'
 
 
-SPEED_NOTE = ('\nThe machine is shared (load average 10-16 on 2 cores during these runs), so '
-              'wall-clock rates are several times lower than the code\'s own speed. '
+SPEED_NOTE = ('\nThe machine is shared (several benchmark processes on 2 cores, see the run\'s '
+              'notes for the load), so wall-clock rates are lower than the code\'s own speed. '
               'steps/s (CPU) = agent steps per process CPU second (one thread, the '
               'load-independent figure); stage columns = wall ms per step x the episode\'s '
               'CPU/wall ratio. Targets: >= 25 steps/s in gt2d, >= 12 in gt.\n')

@@ -7,6 +7,8 @@ commands (record, replay, demo) from ``goal_ros.cli_ros``, which imports rclpy l
 from __future__ import annotations
 
 import argparse
+import faulthandler
+import signal
 import sys
 from typing import List, Optional
 
@@ -37,6 +39,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         parser.print_help()
         return 2
     setup_logging(-1 if args.quiet else args.verbose)
+    if hasattr(signal, 'SIGUSR1'):   # `kill -USR1 PID` prints every thread's stack (hang reports)
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     return int(args.func(args) or 0)
 
 

@@ -56,12 +56,18 @@ class Interrupted(KeyboardInterrupt):
 
 @contextlib.contextmanager
 def interrupts_raise():
-    """Within the block, SIGTERM and SIGHUP raise ``Interrupted`` (a ``KeyboardInterrupt``)
-    in the main thread, like SIGINT does, so ``finally`` clauses run; restored after."""
+    """Within the block, SIGINT, SIGTERM and SIGHUP raise ``Interrupted`` (a
+    ``KeyboardInterrupt``) in the main thread, so ``finally`` clauses run; restored after.
+
+    SIGINT is set here too: a process started in the background by a non-interactive shell
+    inherits SIGINT *ignored*, and Python then never raises ``KeyboardInterrupt``, so a
+    launcher's or a test's Ctrl-C would be lost."""
     def handler(signum, frame):
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
         raise Interrupted(signal.Signals(signum).name)
     old = {}
-    for sig in (signal.SIGTERM, signal.SIGHUP):
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         try:
             old[sig] = signal.signal(sig, handler)
         except (ValueError, OSError):      # not the main thread

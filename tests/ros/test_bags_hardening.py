@@ -109,6 +109,17 @@ def _run(args, domain_id, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
 
 
+def _finish(p, timeout):
+    """``p.communicate(timeout)``; on a hang, the CLI's thread stacks (SIGUSR1) in the failure."""
+    try:
+        return p.communicate(timeout=timeout)[0]
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGUSR1)
+        time.sleep(2.0)
+        p.kill()
+        pytest.fail(f'no exit {timeout} s after the signal; stacks:\n{p.communicate()[0]}')
+
+
 def _children(pid):
     out = []
     for d in Path('/proc').iterdir():
@@ -145,20 +156,28 @@ def test_replay_error_stops_cleanly_and_leaves_a_readable_record_bag(tmp_path, d
     assert isinstance(bag_topics(out), dict)           # metadata.yaml written: readable
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_replay_record_survives_a_signal(tmp_path, domain_id, sig):
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize('sig, inherited', [(signal.SIGINT, 'default'), (signal.SIGTERM, 'default'),
+                                            (signal.SIGINT, 'ignored')])
+def test_replay_record_survives_a_signal(tmp_path, domain_id, sig, inherited):
+    """'ignored': as when a script starts it in the background (SIGINT inherited as ignored),
+    a launcher's Ctrl-C must still stop it cleanly."""
     from goal_ros.bags import bag_topics, read_messages
     bag = _write_bag(tmp_path / 'bag', n=20, step_ns=50_000_000)
     out = tmp_path / 'out'
+    kw = {'preexec_fn': _ignore_sigint} if inherited == 'ignored' else {}
     p = _run(['replay', str(bag), '--no-nodes', '--loop', '--record', str(out),
-              '--remap', '/chatter:=/action'], domain_id)
+              '--remap', '/chatter:=/action'], domain_id, **kw)
     try:
         assert wait_for(lambda: (out / 'metadata.yaml').exists() or
                         any(out.glob('*.mcap')) or p.poll() is not None, 60)
         time.sleep(3.0)                                 # playing (and recording) in a loop
         assert p.poll() is None, p.stdout.read()
         p.send_signal(sig)
-        text, _ = p.communicate(timeout=60)
+        text = _finish(p, 60)
     finally:
         if p.poll() is None:
             p.kill()
@@ -199,7 +218,7 @@ def test_interrupted_while_waiting_for_the_nodes(tmp_path, domain_id, command, s
         kids = _children(p.pid)
         assert p.poll() is None, p.stdout.read()
         p.send_signal(sig)
-        text, _ = p.communicate(timeout=90)
+        text = _finish(p, 90)
     finally:
         if p.poll() is None:
             p.kill()
