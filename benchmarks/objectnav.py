@@ -91,8 +91,9 @@ def main(argv=None) -> int:
                    help='per-episode records (resumable); the tables go to benchmarks/results/')
     p.add_argument('--results', type=Path, default=ROOT / 'benchmarks' / 'results',
                    help='folder of the markdown tables')
-    p.add_argument('--n-steps', type=int, default=16,
-                   help='Euler steps per imagination (CPU budget; the paper uses 96)')
+    p.add_argument('--n-steps', type=int, default=None,
+                   help="Euler steps per imagination (default: the imaginer's own, chosen on val "
+                        "and stated in its model card; the paper uses 96)")
     p.add_argument('--confidence-threshold', type=float, default=None,
                    help="imagination counts as confident when the chosen cell's probability is "
                         "at least this (default: the imaginer's calibrated threshold); tune on "
@@ -102,6 +103,8 @@ def main(argv=None) -> int:
     p.add_argument('--figures', type=int, default=2,
                    help='trajectory figures per policy (plus per-category SR) in the run folder')
     p.add_argument('--report-only', action='store_true', help='only tabulate finished episodes')
+    p.add_argument('--table-suffix', default='',
+                   help='appended to the table file name (e.g. a table of fewer policies)')
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format='%(levelname)s %(name)s: %(message)s')
 
@@ -178,7 +181,8 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
             f'{len(common)} of {n_set}, common to all policies (finished per policy: '
             f'{completion(run_dir, policies, episode_ids)}). Max {args.max_steps} steps; SPL '
             f'against the geodesic to the nearest view point; 95% bootstrap CIs; '
-            f'{args.n_steps} Euler steps per imagination; imagination confidence threshold '
+            f'{args.n_steps or STEPS_DEFAULT} Euler steps per imagination; imagination '
+            f'confidence threshold '
             f"{args.confidence_threshold} (None = the imaginer's calibrated threshold).\n")
     if skipped:
         head += f'\nSkipped (weights not shipped): {", ".join(skipped)}.\n'
@@ -201,12 +205,14 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
             text += f'\nFigures: {run_dir}/category_sr.png, {run_dir}/trajectories/\n'
         except Exception as exc:  # a figure is never worth losing the table
             logging.getLogger(__name__).warning('figures failed: %s', exc)
-    suffix = f'_{args.limit}' if args.limit else ''
+    suffix = (f'_{args.limit}' if args.limit else '') + args.table_suffix
     out = args.results / f'objectnav_{args.split}_{args.mode}{suffix}.md'
     atomic_write_text(out, text)
     atomic_write_text(run_dir / f'summary{suffix}.md', text)
     return text + f'\n(written to {out})\n'
 
+
+STEPS_DEFAULT = "the model card's"   # --n-steps not given: each imaginer's own default
 
 SPEED_NOTE = ('\nThe machine is shared (several benchmark processes on 2 cores, see the run\'s '
               'notes for the load), so wall-clock rates are lower than the code\'s own speed. '

@@ -3,8 +3,10 @@
 # per-episode records committed in benchmarks/results/objectnav_v4/. Finished episodes are
 # never re-run; the imagination policies use the weights shipped at commit PIN (SHA-256
 # prefixes in the tables), so a newer shipped model never mixes into this run.
-# Two background processes, one thread each, nice 19, splitting the seven policies by CPU
-# time per episode so the set of episodes every policy has finished grows evenly.
+# Two background processes, one thread each, nice 19: the four policies of the headline and
+# of the sanity check (random, frontier, goal, oracle: ~22 CPU-s per episode together) run
+# apart from the three ablations (~95 CPU-s per episode), so the first four reach many
+# episodes even when a session ends before the ablations do.
 # Tables at any time: add --report-only to either command.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +31,6 @@ start() {  # start LOG ARGS... unless the same arguments already run
   local log=$1; shift
   pgrep -f -- "$*\$" > /dev/null || nice -n 19 $B "$@" >> "$RUN/$log" 2>&1 < /dev/null &
 }
-start gt2d_a.log --mode gt2d --policies random,frontier,oracle,prior_only
-start gt2d_b.log --mode gt2d --policies goal,goal_no_llm,independent_coupling
+start gt2d_a.log --mode gt2d --policies random,frontier,goal,oracle
+start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
 echo "started; logs in $RUN/*.log"
