@@ -27,6 +27,8 @@ from typing import Callable, Dict, FrozenSet, List, Mapping, Optional, Sequence
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from goal_ros import interrupts
+
 # What `goal record` writes: the robot's sensors plus the episode's goal.
 SENSOR_TOPICS = {
     'rgb/image': 'sensor_msgs/msg/Image',
@@ -270,6 +272,7 @@ class BagPlayer:
         while time.monotonic() < deadline:
             if all(p.get_subscription_count() > 0 for p in pubs):
                 return True
+            interrupts.check()
             time.sleep(0.05)
         return False
 
@@ -292,8 +295,9 @@ class BagPlayer:
             for conn, t_ns, raw in self.reader.messages(connections=self.connections,
                                                         start=start):
                 delay = (t_ns - start) / 1e9 / self.options.rate - (time.monotonic() - t0_wall)
-                if delay > 0 and self.stopped.wait(delay):
+                if delay > 0 and interrupts.wait(self.stopped, delay):
                     break
+                interrupts.check()
                 if self.clock_pub is not None:
                     from rosgraph_msgs.msg import Clock
                     from goal_ros.convert import ns_to_stamp

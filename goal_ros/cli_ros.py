@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+from goal_ros import interrupts
 from goal_ros.lockstep import LockStepGate, subscribe_actions
 
 INTERRUPTED = 130       # exit status after SIGINT/SIGTERM (the shell's 128 + SIGINT)
@@ -146,7 +147,8 @@ def _run_episodes(pipe, args):
 
 def run_record(args) -> int:
     from goal_ros.bags import SENSOR_TOPICS, BagError
-    from goal_ros.runs import Pipeline, interrupts_raise
+    from goal_ros.interrupts import interrupts_raise
+    from goal_ros.runs import Pipeline
     out = Path(args.out)
     if out.exists():
         raise SystemExit(f'{out} exists; choose a new bag folder')
@@ -183,7 +185,8 @@ def _parse_remaps(items):
 
 def run_replay(args) -> int:
     from goal_ros.bags import OUTPUT_TOPICS, BagError, BagPlayer, PlayOptions
-    from goal_ros.runs import Pipeline, interrupts_raise
+    from goal_ros.interrupts import interrupts_raise
+    from goal_ros.runs import Pipeline
     bag = Path(args.bag)
     if not bag.exists():
         raise SystemExit(f'{bag}: no such bag')
@@ -261,12 +264,14 @@ def _wait_for_publishers(node, topics, timeout_s: float) -> None:
     while time.monotonic() < deadline:
         if all(node.count_publishers(t) > 0 for t in topics):
             return
+        interrupts.check()
         time.sleep(0.1)
 
 
 def run_demo(args) -> int:
     from goal_ros.bags import OUTPUT_TOPICS, SENSOR_TOPICS
-    from goal_ros.runs import Pipeline, interrupts_raise
+    from goal_ros.interrupts import interrupts_raise
+    from goal_ros.runs import Pipeline
     out = Path(args.out or f'runs/demo-{time.strftime("%Y%m%d-%H%M%S")}')
     out.mkdir(parents=True, exist_ok=True)
     topics = dict(SENSOR_TOPICS)

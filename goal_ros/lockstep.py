@@ -17,6 +17,8 @@ import logging
 import threading
 from typing import Callable, Dict, Optional
 
+from goal_ros import interrupts
+
 log = logging.getLogger(__name__)
 
 # a message type -> its stamp in ns, or None (no header); built once per type
@@ -63,7 +65,7 @@ class LockStepGate:
             return
         if self.frame_stamp is not None:         # a newer image: the previous one first
             self.frames += 1
-            if not self.acted.wait(self.timeout_s):
+            if not interrupts.wait(self.acted, self.timeout_s):
                 self.timeouts += 1
                 log.warning('lock-step replay: no action %.0f s after the frame at %d ns; '
                             'going on', self.timeout_s, self.frame_stamp)

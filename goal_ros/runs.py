@@ -2,12 +2,11 @@
 replay and the integration tests share this).
 
 rclpy installs no signal handlers here (``SignalHandlerOptions.NO``): the CLI turns SIGINT
-and SIGTERM into ``KeyboardInterrupt`` in the main thread (``interrupts_raise``) and always
+and SIGTERM into ``KeyboardInterrupt`` in the main thread (``goal_ros.interrupts``) and always
 calls ``Pipeline.finish``, which stops the nodes and closes the bag whatever failed first."""
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import re
 import signal
@@ -17,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
+from goal_ros import interrupts
 from goal_ros.launcher import PIPELINE, Launcher
 
 logger = logging.getLogger(__name__)
@@ -48,35 +48,6 @@ def sim_overrides(episodes: int, house: str, max_steps: int, width: int, height:
     if target:
         out.append(f'target:={target}')
     return out
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGTERM (or SIGHUP) received; handled like Ctrl-C."""
-
-
-@contextlib.contextmanager
-def interrupts_raise():
-    """Within the block, SIGINT, SIGTERM and SIGHUP raise ``Interrupted`` (a
-    ``KeyboardInterrupt``) in the main thread, so ``finally`` clauses run; restored after.
-
-    SIGINT is set here too: a process started in the background by a non-interactive shell
-    inherits SIGINT *ignored*, and Python then never raises ``KeyboardInterrupt``, so a
-    launcher's or a test's Ctrl-C would be lost."""
-    def handler(signum, frame):
-        if signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        raise Interrupted(signal.Signals(signum).name)
-    old = {}
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        try:
-            old[sig] = signal.signal(sig, handler)
-        except (ValueError, OSError):      # not the main thread
-            pass
-    try:
-        yield
-    finally:
-        for sig, h in old.items():
-            signal.signal(sig, h)
 
 
 class Pipeline:
@@ -134,6 +105,7 @@ class Pipeline:
                     return True
                 if not all(self.launcher.alive().values()):
                     return False
+                interrupts.check()
                 time.sleep(0.1)
             return False
         finally:
@@ -149,6 +121,7 @@ class Pipeline:
             if dead:
                 logger.error('node process(es) exited early: %s', ', '.join(dead))
                 return False
+            interrupts.check()
             time.sleep(0.2)
         return False
 
@@ -158,6 +131,7 @@ class Pipeline:
         import rclpy
         if self._finished is not None:
             return self._finished
+        interrupts.acknowledge()
         previous = {}
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             try:
