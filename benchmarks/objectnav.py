@@ -212,7 +212,7 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     return text + f'\n(written to {out})\n'
 
 
-STEPS_DEFAULT = "the model card's"   # --n-steps not given: each imaginer's own default
+STEPS_DEFAULT = "the model card's (16 where it names none)"   # --n-steps not given
 
 SPEED_NOTE = ('\nThe machine is shared (several benchmark processes on 2 cores, see the run\'s '
               'notes for the load), so wall-clock rates are lower than the code\'s own speed. '

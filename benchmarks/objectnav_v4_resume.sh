@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 RUN=runs/objectnav_v4
 REC=benchmarks/results/objectnav_v4
-PIN=fb71dac
+PIN=fb71dac   # the weights are unchanged since
 mkdir -p "$RUN"
 if [ -d "$REC" ]; then
   (cd "$REC" && find . -name '*.json') | while read -r f; do

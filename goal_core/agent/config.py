@@ -42,7 +42,11 @@ class PolicyConfig:
     """Waypoint-policy settings.
 
     Attributes:
-        n_steps: Euler steps per imagination (None = the imaginer's default).
+        n_steps: Euler steps per imagination (None = the imaginer's own: the count its model
+            card names, chosen on val, else ``uncarded_n_steps``).
+        uncarded_n_steps: Euler steps for a learned imaginer whose weights name no count
+            (the ablations; the sampler's own default, the paper's 96, is a CPU budget of
+            seconds per imagination).
         min_target_prob: the imagined target probability of the chosen cell must exceed this.
         confidence_threshold: None = trust the imaginer's ``confident`` flag; a number =
             ignore the flag and call the imagination confident when the chosen cell's
@@ -53,6 +57,7 @@ class PolicyConfig:
     """
 
     n_steps: Optional[int] = None
+    uncarded_n_steps: int = 16
     min_target_prob: float = 0.0
     confidence_threshold: Optional[float] = None
     frontier_min_distance_m: float = 1.5

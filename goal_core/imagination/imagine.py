@@ -106,8 +106,10 @@ class Imaginer:
                 cfg.waypoint_threshold = float(w.meta['waypoint_threshold'])
             if 'n_steps' in w.meta:                           # the fewest that lose nothing (val)
                 cfg.n_steps = int(w.meta['n_steps'])
-        return cls(model, cfg, kind, src_std, name=w.meta.get('name', str(path)),
-                   crop_mode=crop_mode, crop_m=crop_m)
+        out = cls(model, cfg, kind, src_std, name=w.meta.get('name', str(path)),
+                  crop_mode=crop_mode, crop_m=crop_m)
+        out.card_n_steps = int(w.meta['n_steps']) if 'n_steps' in w.meta else None
+        return out
 
     def _velocity(self, cond):
         def fn(x, t):

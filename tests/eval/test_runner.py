@@ -254,3 +254,16 @@ def test_a_target_seen_at_the_end_of_a_look_around_is_chased_not_forgotten():
     agent._plan_to_waypoint = lambda *a, **k: None
     assert agent._plan_to_goal(None, None, Pose2D(0.0, 0.0, 0.0)) is chase
     assert not agent.target_invalid.any()
+
+
+def test_euler_steps_come_from_the_setting_then_the_model_card_then_the_fallback():
+    from goal_core.agent.config import PolicyConfig
+
+    class Learned:
+        def __init__(self, card):
+            self.card_n_steps = card
+
+    assert ImaginationPolicy(Learned(1), 'goal', PolicyConfig()).n_steps() == 1
+    assert ImaginationPolicy(Learned(None), 'goal_no_llm', PolicyConfig()).n_steps() == 16
+    assert ImaginationPolicy(Learned(1), 'goal', PolicyConfig(n_steps=8)).n_steps() == 8
+    assert ImaginationPolicy(PointingImaginer((0, 0)), 'x', PolicyConfig()).n_steps() is None

@@ -86,9 +86,19 @@ class ImaginationPolicy:
         key = (ctx.target, data.shape, float(data.sum()), int(np.count_nonzero(data)))
         if self._memo is not None and self._memo[0] == key:
             return self._memo[1], False
-        result = self.imaginer.imagine(ctx.semantic, ctx.target, n_steps=self.cfg.n_steps)
+        result = self.imaginer.imagine(ctx.semantic, ctx.target, n_steps=self.n_steps())
         self._memo = (key, result)
         return result, True
+
+    def n_steps(self) -> Optional[int]:
+        """Euler steps per imagination: the configured count, else the model card's, else
+        ``cfg.uncarded_n_steps`` for a learned imaginer that names none (None: the
+        imaginer has no steps to choose, e.g. the prior or the oracle)."""
+        if self.cfg.n_steps is not None:
+            return self.cfg.n_steps
+        if not hasattr(self.imaginer, 'card_n_steps'):
+            return None
+        return self.imaginer.card_n_steps or self.cfg.uncarded_n_steps
 
     def threshold(self) -> float:
         """Probability the chosen cell needs: the configured one, else the imaginer's."""
