@@ -142,6 +142,7 @@ planner_node:
       invalid_radius_m: 0.75
       replace_when_observed: false
     policy:
+      uncarded_n_steps: 16
       min_target_prob: 0.0
       frontier_min_distance_m: 1.5
       frontier_min_cluster_cells: 10

@@ -147,8 +147,9 @@ class ImaginationNodeConfig:
             window (GOAL: 1.4); 0 keeps the model's setting.
         max_map_age_s: refuse a semantic map older than this (0 = any age).
         wait_for_map_s: a call that comes before the first semantic map (and its
-            OccupancyGrid) waits up to this long for them (the caller may have discovered
-            segmentation_node sooner than this node did).
+            OccupancyGrid) or before the goal category waits up to this long for them (the
+            caller may have discovered segmentation_node, or heard the goal, sooner than
+            this node did).
     """
 
     fixed_frame: str = ''

@@ -144,20 +144,25 @@ class ImaginationNode(Node):
                                f'for {self.categories.name}')
         self.semantic = (cv.stamp_to_ns(msg.header.stamp), msg, time.monotonic())
 
-    def _wait_for_first_map(self) -> None:
-        """Holds a call that came before the first semantic map and its grid (this runs in
-        its own callback group: the other executor thread keeps taking the topics)."""
+    def _inputs_ready(self) -> bool:
+        sem = self.semantic
+        return bool(self.goal) and sem is not None and sem[0] in self.geometries
+
+    def _wait_for_inputs(self) -> None:
+        """Holds a call that came before the first semantic map and its grid, or before the
+        goal category (the caller may have heard the simulator's goal sooner than this node
+        did). This runs in its own callback group: the other executor thread keeps taking
+        the topics."""
         deadline = time.monotonic() + self.params.config.wait_for_map_s
         while time.monotonic() < deadline and self.context.ok():
-            sem = self.semantic
-            if sem is not None and sem[0] in self.geometries:
+            if self._inputs_ready():
                 return
             time.sleep(0.05)
 
     def on_imagine(self, request, response):
         self.calls += 1
-        if self.semantic is None or self.semantic[0] not in self.geometries:
-            self._wait_for_first_map()
+        if not self._inputs_ready():
+            self._wait_for_inputs()
         try:
             response.map = self._imagine()
         except CannotServe as exc:

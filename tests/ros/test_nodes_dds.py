@@ -3,6 +3,7 @@
 import array
 import json
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -99,6 +100,37 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     assert vals.min() >= 0 and vals.max() <= 100
     assert 'not served: no goal category' in proc.log()
     assert proc.popen.poll() is None
+
+
+def test_a_call_before_the_goal_category_waits_for_it(ros, launcher):
+    """The planner can hear the simulator's goal before imagination_node does: a call made
+    in that gap is held (``wait_for_map_s``) and served once the goal arrives, not answered
+    empty (which made a live run and its replay choose different waypoints)."""
+    import threading
+    from nav_msgs.msg import OccupancyGrid
+    from nav_msgs.srv import GetMap
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+    from goal_ros.nodes.common import LATCHED_QOS
+    proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'"])
+    client = ros.node.create_client(GetMap, 'goal/imagine')
+    assert client.wait_for_service(timeout_sec=60)
+    pub_sem = ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
+    pub_map = ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
+    pub_goal = ros.node.create_publisher(String, 'goal_category', LATCHED_QOS)
+    sem, grid, geo = _semantic_inputs()
+    pub_sem.publish(sem)
+    pub_map.publish(grid)
+    assert wait_for(lambda: pub_map.get_subscription_count() > 0, 20)
+    time.sleep(1.0)                                  # the maps are in; the goal is not
+    timer = threading.Timer(1.0, lambda: pub_goal.publish(String(data='chair')))
+    timer.start()
+    try:
+        answer = _call(ros, client)
+    finally:
+        timer.cancel()
+    assert (answer.info.width, answer.info.height) == (geo.width, geo.height), proc.log()[-2000:]
+    assert 'not served' not in proc.log()
 
 
 def _bad_messages():
