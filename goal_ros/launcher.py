@@ -51,8 +51,14 @@ def params_file() -> str:
     return str(find_asset('config/goal_ros.yaml'))
 
 
+# Signals the launcher defers while it forks a node (see ``Launcher.start``).
+_DEFERRED = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+
+
 def _die_with_parent() -> None:
-    """Linux: the child gets SIGTERM when the launching process dies (no orphans)."""
+    """Linux: the child gets SIGTERM when the launching process dies (no orphans); it
+    also takes back the signals the parent deferred around the fork."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _DEFERRED)
     try:
         import ctypes
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
@@ -95,8 +101,15 @@ class Launcher:
         args += list(extra)
         log_path = self.log_dir / f'{name}.log'
         fh = open(log_path, 'ab')
-        popen = subprocess.Popen(args, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
-                                 start_new_session=True, preexec_fn=_die_with_parent)
+        # A signal that lands during the fork would run its handler inside an at-fork
+        # callback, where Python drops (and prints) the handler's exception: defer it to
+        # just after the fork, where it raises normally.
+        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+        try:
+            popen = subprocess.Popen(args, stdout=fh, stderr=subprocess.STDOUT, env=self.env,
+                                     start_new_session=True, preexec_fn=_die_with_parent)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
         fh.close()
         proc = NodeProcess(name, popen, log_path)
         self.procs.append(proc)
