@@ -68,20 +68,26 @@ def _call(ros, client, timeout_s=30.0):
     return fut.result().map
 
 
-def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
+def _imagination_inputs(ros):
+    """Latched publishers of imagination_node's inputs: semantic_map, map, goal_category."""
     from nav_msgs.msg import OccupancyGrid
-    from nav_msgs.srv import GetMap
     from sensor_msgs.msg import Image
     from std_msgs.msg import String
     from goal_ros.nodes.common import LATCHED_QOS
+    return (ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS),
+            ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS),
+            ros.node.create_publisher(String, 'goal_category', LATCHED_QOS))
+
+
+def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
+    from nav_msgs.srv import GetMap
+    from std_msgs.msg import String
     proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'"])
     client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=60)
     empty = _call(ros, client)                      # no map, no goal: empty, node stays up
     assert empty.info.width == 0 and empty.header.frame_id == 'map'
-    pub_sem = ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
-    pub_map = ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
-    pub_goal = ros.node.create_publisher(String, 'goal_category', LATCHED_QOS)
+    pub_sem, pub_map, pub_goal = _imagination_inputs(ros)
     sem, grid, geo = _semantic_inputs()
     pub_sem.publish(sem)
     pub_map.publish(grid)
@@ -107,17 +113,12 @@ def test_a_call_before_the_goal_category_waits_for_it(ros, launcher):
     in that gap is held (``wait_for_map_s``) and served once the goal arrives, not answered
     empty (which made a live run and its replay choose different waypoints)."""
     import threading
-    from nav_msgs.msg import OccupancyGrid
     from nav_msgs.srv import GetMap
-    from sensor_msgs.msg import Image
     from std_msgs.msg import String
-    from goal_ros.nodes.common import LATCHED_QOS
     proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'"])
     client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=60)
-    pub_sem = ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
-    pub_map = ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
-    pub_goal = ros.node.create_publisher(String, 'goal_category', LATCHED_QOS)
+    pub_sem, pub_map, pub_goal = _imagination_inputs(ros)
     sem, grid, geo = _semantic_inputs()
     pub_sem.publish(sem)
     pub_map.publish(grid)
