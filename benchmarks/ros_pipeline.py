@@ -104,6 +104,8 @@ def main(argv=None) -> int:
     ap.add_argument('--imagine-every', type=float, default=5.0)
     ap.add_argument('--euler-steps', type=int, default=0, help='imagination n_steps (0 = model)')
     ap.add_argument('--out', default='runs/bench-ros')
+    ap.add_argument('--set', action='append', default=[], metavar='NODE:PARAM:=VALUE',
+                    help='a parameter override, e.g. segmentation_node:semantic_encoding:=32FC')
     args = ap.parse_args(argv)
 
     import rclpy
@@ -118,6 +120,12 @@ def main(argv=None) -> int:
     lx = Launcher(Path(args.out) / 'logs', domain)
     overrides = {'imagination_node': [f'n_steps:={args.euler_steps}'],
                  'planner_node': ['lockstep:=false', 'control_period_s:=0.1']}
+    for item in args.set:
+        node_name, sep, assignment = item.partition(':')
+        if not sep or ':=' not in assignment or node_name not in PIPELINE:
+            raise SystemExit(f'--set {item!r}: expected NODE:PARAM:=VALUE with NODE one of '
+                             f'{list(PIPELINE)}')
+        overrides.setdefault(node_name, []).append(assignment)
     for name in PIPELINE:
         lx.start(name, overrides.get(name, []))
     rclpy.init(domain_id=domain, args=[])

@@ -54,6 +54,7 @@ segmentation_node:
     max_passes: 1
     publish_gap_ratio: 0.0
     torch_threads: 1
+    semantic_encoding: 8UC
     map_margin_m: 3.0
     min_map_size_m: 8.0
     max_map_size_m: 200.0

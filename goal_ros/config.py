@@ -101,6 +101,9 @@ class SegmentationNodeConfig:
             p50 frame -> action fell from 1.20 to 0.74 s but p90 rose from 1.72 to 3.21 s,
             benchmarks/results/ros_pipeline.md).
         torch_threads: CPU threads for the network (0 = torch's default).
+        semantic_encoding: '8UC' (the default: one byte per channel, value = byte / 255, a
+            quarter of the float map's size; readers pay per byte received) or '32FC'
+            (float32); the encoding is ``<kind><channels>``, e.g. ``8UC23``.
         map_margin_m: published maps cover the cloud's extent plus this margin.
         min_map_size_m: published maps are at least this wide and tall.
         max_map_size_m: published maps are at most this wide and tall: points outside a
@@ -123,6 +126,7 @@ class SegmentationNodeConfig:
     max_passes: int = 1
     publish_gap_ratio: float = 0.0
     torch_threads: int = 1
+    semantic_encoding: str = '8UC'
     map_margin_m: float = 3.0
     min_map_size_m: float = 8.0
     max_map_size_m: float = 200.0

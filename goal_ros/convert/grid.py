@@ -1,9 +1,11 @@
-"""numpy <-> nav_msgs/OccupancyGrid and the semantic map <-> ``32FC<C>`` Image.
+"""numpy <-> nav_msgs/OccupancyGrid and the semantic map <-> ``8UC<C>`` / ``32FC<C>`` Image.
 
 Both follow ``goal_core.maps``: row 0 = lowest y, ``index = row * width + col``,
 ``info.origin`` = bottom-left corner of cell (0, 0) (yaw 0), ``frame_id`` = map. The
 semantic Image keeps that row order (row 0 is *not* the top of a picture) and stores
-channel ``c`` of cell ``(r, col)`` at ``data[(r * W + col) * C + c]`` (float32).
+channel ``c`` of cell ``(r, col)`` at ``data[(r * W + col) * C + c]``: a float32 value
+(``32FC<C>``, lossless) or a byte ``b`` meaning ``b / 255`` (``8UC<C>``, a quarter of the
+size, within 1/510 of the float).
 """
 
 from __future__ import annotations
@@ -105,33 +107,69 @@ def semantic_to_occupancy(smap: SemanticMap, threshold: float = 0.5) -> np.ndarr
 
 _ROWS_PER_BLOCK = 16
 
+#: the semantic map encodings (``<kind><channels>``): 8-bit (value = byte / 255) or float32
+SEMANTIC_KINDS = ('8UC', '32FC')
 
-def _moveaxis_copy(a: np.ndarray, source: int, destination: int, row_axis: int) -> np.ndarray:
-    """``np.ascontiguousarray(np.moveaxis(a, source, destination))`` float32, copied a block
-    of rows at a time (the channel transposition of a whole map thrashes the cache: 5x
-    slower). ``row_axis`` is the rows' axis of the output."""
+
+def _moveaxis_copy(a: np.ndarray, source: int, destination: int, row_axis: int,
+                   dtype=np.float32, block=None) -> np.ndarray:
+    """``np.ascontiguousarray(np.moveaxis(a, source, destination))`` as ``dtype``, copied a
+    block of rows at a time (the channel transposition of a whole map thrashes the cache: 5x
+    slower), each block passed through ``block`` (a function of the block) if given.
+    ``row_axis`` is the rows' axis of the output."""
     view = np.moveaxis(np.asarray(a), source, destination)
-    out = np.empty(view.shape, np.float32)
+    out = np.empty(view.shape, dtype)
     n = view.shape[row_axis]
     index = [slice(None)] * view.ndim
     for r0 in range(0, n, _ROWS_PER_BLOCK):
         index[row_axis] = slice(r0, r0 + _ROWS_PER_BLOCK)
-        out[tuple(index)] = view[tuple(index)]
+        part = view[tuple(index)]
+        out[tuple(index)] = part if block is None else block(part)
     return out
 
 
-def semantic_map_to_image(smap: SemanticMap, frame_id: str = 'map', stamp=None) -> Image:
-    """SemanticMap (C, H, W) -> ``32FC<C>`` Image (H rows in OccupancyGrid order, W, C)."""
-    hwc = _moveaxis_copy(smap.data, 0, -1, 0)
-    return array_to_image(hwc, f'32FC{smap.data.shape[0]}', frame_id, stamp)
+def _to_byte(v: np.ndarray) -> np.ndarray:
+    """[0, 1] values -> uint8 ``round(v * 255)`` (NaN -> 0, outside [0, 1] clipped)."""
+    return np.rint(np.clip(np.nan_to_num(v, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def semantic_encoding(kind: str, categories: CategorySet) -> str:
+    """The Image encoding of a semantic map over ``categories``: ``kind`` ('8UC' or '32FC')
+    + the channel count (``2 + len(categories)``)."""
+    if kind not in SEMANTIC_KINDS:
+        raise GridError(f'semantic map encoding kind must be one of {SEMANTIC_KINDS}, '
+                        f'got {kind!r}')
+    return f'{kind}{FIRST_CATEGORY_CHANNEL + len(categories)}'
+
+
+def check_semantic_encoding(encoding: str, categories: CategorySet) -> None:
+    """``GridError`` unless ``encoding`` is a semantic map encoding of ``categories``."""
+    allowed = [semantic_encoding(k, categories) for k in SEMANTIC_KINDS]
+    if encoding not in allowed:
+        raise GridError(f'semantic_map encoding {encoding!r}, expected '
+                        f'{" or ".join(allowed)} for {categories.name}')
+
+
+def semantic_map_to_image(smap: SemanticMap, frame_id: str = 'map', stamp=None,
+                          kind: str = '32FC') -> Image:
+    """SemanticMap (C, H, W) -> ``<kind><C>`` Image (H rows in OccupancyGrid order, W, C):
+    '32FC' float32 (lossless), '8UC' bytes ``round(v * 255)`` (values clipped to [0, 1])."""
+    encoding = semantic_encoding(kind, smap.categories)
+    if kind == '8UC':
+        hwc = _moveaxis_copy(smap.data, 0, -1, 0, np.uint8, _to_byte)
+    else:
+        hwc = _moveaxis_copy(smap.data, 0, -1, 0)
+    return array_to_image(hwc, encoding, frame_id, stamp)
 
 
 def image_to_semantic_map(msg: Image, geometry: MapGeometry,
                           categories: CategorySet) -> SemanticMap:
-    """``32FC<C>`` Image + its geometry -> SemanticMap; channel count and size are checked."""
+    """``8UC<C>`` or ``32FC<C>`` Image + its geometry -> SemanticMap (float32 values in
+    [0, 1] for 8UC); channel count and size are checked."""
     c = FIRST_CATEGORY_CHANNEL + len(categories)
     try:
-        hwc = image_to_array(msg, (f'32FC{c}',))
+        hwc = image_to_array(msg, tuple(semantic_encoding(k, categories)
+                                        for k in SEMANTIC_KINDS))
     except ImageError as exc:
         raise GridError(f'semantic map: {exc} ({c} channels for {categories.name})') from None
     if hwc.ndim == 2:
@@ -139,7 +177,11 @@ def image_to_semantic_map(msg: Image, geometry: MapGeometry,
     if hwc.shape[:2] != geometry.shape:
         raise GridError(f'semantic map is {hwc.shape[0]}x{hwc.shape[1]}, its geometry '
                         f'{geometry.height}x{geometry.width}')
-    data = _moveaxis_copy(hwc, -1, 0, 1)
-    if not np.isfinite(data).all():
-        raise GridError('semantic map contains NaN or inf')
+    if hwc.dtype == np.uint8:
+        scale = np.float32(1.0 / 255.0)
+        data = _moveaxis_copy(hwc, -1, 0, 1, block=lambda b: b * scale)
+    else:
+        data = _moveaxis_copy(hwc, -1, 0, 1)
+        if not np.isfinite(data).all():
+            raise GridError('semantic map contains NaN or inf')
     return SemanticMap(data, geometry, categories)

@@ -2,7 +2,7 @@
 
 (Topic names below are under ``goal/``.)
 
-Keeps the latest ``semantic_map`` (Image ``32FC<C>``) with its geometry from ``map``
+Keeps the latest ``semantic_map`` (Image ``8UC<C>`` or ``32FC<C>``) with its geometry from ``map``
 (OccupancyGrid of the same stamp) and the target from ``goal_category`` (std_msgs/String,
 latched or volatile) or the ``goal_category`` parameter (an unknown category is refused). ``imagine`` returns the target's imagined
 probability as an OccupancyGrid (0-100) in the map's geometry and stamp, publishes the
@@ -138,10 +138,7 @@ class ImaginationNode(Node):
         if msg.width * msg.height > MAX_IMAGINE_CELLS:
             raise cv.GridError(f'semantic_map of {msg.width}x{msg.height} cells is larger than '
                                f'{MAX_IMAGINE_CELLS} cells')
-        n = 2 + len(self.categories)
-        if msg.encoding != f'32FC{n}':
-            raise cv.GridError(f'semantic_map encoding {msg.encoding!r}, expected 32FC{n} '
-                               f'for {self.categories.name}')
+        cv.check_semantic_encoding(msg.encoding, self.categories)
         self.semantic = (cv.stamp_to_ns(msg.header.stamp), msg, time.monotonic())
 
     def _inputs_ready(self) -> bool:

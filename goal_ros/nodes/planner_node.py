@@ -201,10 +201,7 @@ class PlannerNode(ImagineClientMixin, Node):
     def on_semantic(self, msg) -> None:
         msg = cv.as_image(msg)
         self._check_frame(msg.header.frame_id, 'semantic_map')
-        n = 2 + len(self.categories)
-        if msg.encoding != f'32FC{n}':
-            raise cv.GridError(f'semantic_map encoding {msg.encoding!r}, expected 32FC{n} '
-                               f'for {self.categories.name}')
+        cv.check_semantic_encoding(msg.encoding, self.categories)
         self._pair(self.sync.add('semantic', msg))
 
     def _pair(self, pair) -> None:

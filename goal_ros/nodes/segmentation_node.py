@@ -8,7 +8,8 @@ costs what the new part of the cloud costs, ``IncrementalSegmenter``), projects 
 (``project_to_map``), keeps only the object cells that pass the detection rule of
 ``goal eval --mode learned`` (``detection``: confidence, height band, voxels per cell,
 sightings) and publishes, all with the cloud's stamp: ``labeled_cloud`` (PointCloud2 + ``label`` UINT32),
-``semantic_map`` (Image ``32FC<C>``, OccupancyGrid row order, latched), ``map``
+``semantic_map`` (Image ``8UC<C>``, or ``32FC<C>`` with ``semantic_encoding``,
+OccupancyGrid row order, latched), ``map``
 (OccupancyGrid free/obstacle/unknown, latched; it is the geometry of ``semantic_map``) and
 ``semantic_map/image`` (rgb8, north up), in the cloud's frame. Segmentation runs in its own
 callback group.
@@ -55,6 +56,9 @@ class SegmentationNode(Node):
         self.declare_parameter('channel_names', list(channel_names(self.categories)),
                                _read_only('semantic_map channel order (derived from '
                                           'category_set)'))
+        if cfg.semantic_encoding not in cv.SEMANTIC_KINDS:
+            raise SystemExit(f'semantic_encoding must be one of {cv.SEMANTIC_KINDS}, '
+                             f'got {cfg.semantic_encoding!r}')
         if cfg.label_source not in ('model', 'cloud', 'auto'):
             raise SystemExit(f'label_source must be model, cloud or auto, '
                              f'got {cfg.label_source!r}')
@@ -84,7 +88,7 @@ class SegmentationNode(Node):
         self.last_seen = {}           # topic -> stamp of the last cloud applied
         self.watch = StampWatch()
         self.recent_updates = deque(maxlen=64)
-        self.last_outputs = []
+        self.last_outputs = {}          # output name -> the message last published
         self.outliers = 0
         self.duplicates = 0
         self.clouds_since_pass = cfg.segment_every      # the first cloud gets a pass
@@ -113,7 +117,7 @@ class SegmentationNode(Node):
             self.incremental = core.incremental_segmenter(self.segmenter,
                                                           self.params.config.incremental)
         self.geometry = None
-        self.last_outputs = []
+        self.last_outputs = {}
         self.last_stamp = -1
         self.last_seen = {}
         self.recent_updates.clear()
@@ -261,17 +265,21 @@ class SegmentationNode(Node):
 
     def _publish(self, header, cloud, colors, labels, smap) -> None:
         frame = header.frame_id
-        outs = [(self.pub_cloud, cv.arrays_to_cloud(cloud.points, frame, header.stamp,
-                                                    colors=colors, labels=labels)),
-                (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(smap), smap.geometry,
-                                                frame, header.stamp)),
-                (self.pub_sem, cv.semantic_map_to_image(smap, frame, header.stamp))]
-        if self.pub_pic.get_subscription_count() > 0:   # a picture for viewers only
-            outs.append((self.pub_pic, cv.array_to_image(semantic_map_picture(smap), 'rgb8',
-                                                         frame, header.stamp)))
-        for pub, out in outs:
+        outs = {'map': (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(smap),
+                                                       smap.geometry, frame, header.stamp)),
+                'semantic_map': (self.pub_sem, cv.semantic_map_to_image(
+                    smap, frame, header.stamp, self.params.config.semantic_encoding))}
+        # The whole labelled cloud and the picture are for viewers and recorders: built
+        # only while someone listens (the cloud is O(voxels) per map).
+        if self.pub_cloud.get_subscription_count() > 0:
+            outs['labeled_cloud'] = (self.pub_cloud, cv.arrays_to_cloud(
+                cloud.points, frame, header.stamp, colors=colors, labels=labels))
+        if self.pub_pic.get_subscription_count() > 0:
+            outs['picture'] = (self.pub_pic, cv.array_to_image(semantic_map_picture(smap),
+                                                               'rgb8', frame, header.stamp))
+        for pub, out in outs.values():
             pub.publish(out)
-        self.last_outputs = outs
+        self.last_outputs = {name: out for name, (_, out) in outs.items()}
         n_cat = int((smap.objects.max(axis=0) > 0.5).sum()) if smap.objects.size else 0
         self.get_logger().info(
             f'cloud {self.clouds}: {len(cloud.points)} points -> {smap.geometry.width}x'

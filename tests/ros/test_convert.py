@@ -259,6 +259,35 @@ def test_semantic_map_image_round_trip_and_layout():
     np.testing.assert_array_equal(back.data, sm.data)
 
 
+def test_semantic_map_8bit_round_trip_within_half_a_step():
+    cats = get_category_set('hm3d6')
+    geo = MapGeometry(37, 5, (0.5, -0.5), 0.05)        # more rows than one copy block
+    data = RNG.random((8, 37, 5)).astype(np.float32)
+    data[0, 0, 0], data[1, 0, 0], data[2, 0, 0] = 0.0, 1.0, 1.7     # 1.7: clipped to 1
+    sm = SemanticMap(data, geo, cats)
+    msg = cv.semantic_map_to_image(sm, 'odom', 3, kind='8UC')
+    assert msg.encoding == '8UC8' and msg.step == 5 * 8 and len(msg.data) == 37 * 5 * 8
+    flat = np.frombuffer(bytes(msg.data), np.uint8)
+    r, c, ch = 20, 1, 5
+    assert flat[(r * 5 + c) * 8 + ch] == round(float(data[ch, r, c]) * 255)
+    back = cv.image_to_semantic_map(msg, geo, cats)
+    assert back.data.dtype == np.float32
+    err = np.abs(back.data - np.clip(data, 0, 1))
+    assert err.max() <= 0.5 / 255 + 1e-6
+    assert back.data[0, 0, 0] == 0.0 and back.data[1, 0, 0] == 1.0 and back.data[2, 0, 0] == 1.0
+    with pytest.raises(cv.GridError, match="kind must be one of"):
+        cv.semantic_map_to_image(sm, kind='16UC')
+
+
+def test_semantic_encoding_check_names_both_encodings():
+    cats = get_category_set('mp3d21')
+    cv.check_semantic_encoding('8UC23', cats)
+    cv.check_semantic_encoding('32FC23', cats)
+    for bad in ('32FC5', '8UC8', '16UC23', 'rgb8'):
+        with pytest.raises(cv.GridError, match="expected 8UC23 or 32FC23 for mp3d21"):
+            cv.check_semantic_encoding(bad, cats)
+
+
 def test_semantic_map_wrong_channels_or_size():
     cats = get_category_set('hm3d6')
     sm = SemanticMap.empty(MapGeometry(3, 5), cats)

@@ -119,7 +119,7 @@ def test_a_segmentation_run_feeds_only_new_voxels_to_the_network(ros):
             assert np.abs(rec.calls[-1][:, 0] - 3.0 * k).max() < 0.5
         assert node.segmented_voxels == total and node.segmentations == 6
         assert node.last_outputs, 'no map published'
-        sem = node.last_outputs[2][1]
+        sem = node.last_outputs['semantic_map']
         smap = cv.image_to_semantic_map(sem, node.geometry, CATS)
         # every patch: 100 table voxels at 0.30 m seen in 3 frames, 1 per cell: < 5 per cell
         assert not smap.objects.any()
@@ -140,7 +140,7 @@ def test_clouds_queued_behind_a_slow_map_are_merged_into_the_next_one(ros):
         xx, yy = np.meshgrid(g, g)
         patch = np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)], 1)
         node._cloud(cv.arrays_to_cloud(patch, 'odom', 10 ** 8), full=False)
-        assert cv.stamp_to_ns(node.last_outputs[0][1].header.stamp) == 10 ** 8  # at once
+        assert cv.stamp_to_ns(node.last_outputs['map'].header.stamp) == 10 ** 8  # at once
         first = node.last_outputs
         for k in range(1, 5):                       # arrive during the gap: merged only
             node._cloud(cv.arrays_to_cloud(patch + [k, 0, 0], 'odom', (k + 1) * 10 ** 8),
@@ -148,21 +148,29 @@ def test_clouds_queued_behind_a_slow_map_are_merged_into_the_next_one(ros):
         assert node.last_outputs is first and node.deferred == 3 and len(node.store) == 500
         node.next_publish_t = 0.0                   # the gap has passed
         node._publish_pending()
-        cloud = node.last_outputs[0][1]
-        assert cv.stamp_to_ns(cloud.header.stamp) == 5 * 10 ** 8
-        assert cloud.width * cloud.height == 500    # all five patches in the one map
+        grid = node.last_outputs['map']
+        assert cv.stamp_to_ns(grid.header.stamp) == 5 * 10 ** 8
+        values = cv.grid_to_arrays(grid).values
+        assert (values != -1).sum() == 500          # all five patches in the one map
         node._publish_pending()                     # nothing new: nothing published
-        assert node.last_outputs[0][1] is cloud
-        assert len(node.last_outputs) == 3          # nobody views the picture: not built
-        from sensor_msgs.msg import Image
-        from goal_ros.nodes.common import LATCHED_QOS
+        assert node.last_outputs['map'] is grid
+        # nobody views the picture or the labelled cloud: neither is built
+        assert set(node.last_outputs) == {'map', 'semantic_map'}
+        assert node.last_outputs['semantic_map'].encoding == '8UC23'    # the default
+        from sensor_msgs.msg import Image, PointCloud2
+        from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
         ros.node.create_subscription(Image, 'goal/semantic_map/image', lambda m: None,
                                      LATCHED_QOS)
-        assert wait_for(lambda: node.pub_pic.get_subscription_count() > 0, 30)
+        ros.node.create_subscription(PointCloud2, 'goal/labeled_cloud', lambda m: None,
+                                     CAMERA_PUB_QOS)
+        assert wait_for(lambda: node.pub_pic.get_subscription_count() > 0
+                        and node.pub_cloud.get_subscription_count() > 0, 30)
         node._cloud(cv.arrays_to_cloud(patch, 'odom', 6 * 10 ** 8), full=False)
         node.next_publish_t = 0.0
         node._publish_pending()
-        assert len(node.last_outputs) == 4 and node.last_outputs[3][0] is node.pub_pic
+        assert set(node.last_outputs) == {'map', 'semantic_map', 'labeled_cloud', 'picture'}
+        cloud = node.last_outputs['labeled_cloud']
+        assert cloud.width * cloud.height == 500 and 'label' in [f.name for f in cloud.fields]
     finally:
         node.destroy_node()
 
