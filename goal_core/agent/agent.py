@@ -281,13 +281,8 @@ class ObjectNavAgent:
         if lazy:
             dist = np.zeros(grid.traversible.shape)
         else:
-            start = np.zeros(grid.traversible.shape, bool)
-            start[cell] = True
-            dist = coarse_geodesic_distance(grid.traversible, start, self.geometry.resolution_m)
-            # Cells in the inflation band (frontiers along walls, objects) take the distance
-            # of the traversible cells next to them.
-            k = 2 * int(np.ceil(self.cfg.planner.goal_radius_m / self.geometry.resolution_m)) + 1
-            dist = ndimage.minimum_filter(dist, size=k, mode='constant', cval=np.inf)
+            dist = ranking_distance(grid.traversible, grid.occupied, cell,
+                                    self.geometry.resolution_m, self.cfg.planner.goal_radius_m)
         seen_free = self.visited | self.assumed_free
         free = ((semantic.data[FREE_CHANNEL] > self.cfg.planner.obstacle_threshold)
                 | seen_free) & ~grid.occupied
@@ -383,6 +378,41 @@ class ObjectNavAgent:
         r, c = self.geometry.world_to_cell(pose.x, pose.y)
         return (int(np.clip(r, 0, self.geometry.height - 1)),
                 int(np.clip(c, 0, self.geometry.width - 1)))
+
+
+def ranking_distance(traversible: np.ndarray, occupied: np.ndarray, cell,
+                     resolution_m: float, reach_m: float) -> np.ndarray:
+    """(H, W) geodesic metres from ``cell`` over ``traversible`` that never pass a mapped
+    obstacle, for ranking candidate waypoints; cells within ``reach_m`` of that space (the
+    inflation band along walls and objects, where frontiers and targets lie) take the
+    distance of the free space on their own side of the obstacle; inf elsewhere.
+
+    The visited disks that keep the planner free to move punch through the inflation band,
+    and the 2x-coarse FMM would then bridge a one-cell wall (a cell just behind it looked
+    0.3 m away). Obstacles grown by a cell cannot be bridged."""
+    reach = np.asarray(traversible, bool) & ~dilate(occupied, 1.5)
+    reach[cell] = True
+    start = np.zeros(reach.shape, bool)
+    start[cell] = True
+    dist = coarse_geodesic_distance(reach, start, resolution_m)
+    return spread_distance(dist, occupied, int(np.ceil(reach_m / resolution_m)), resolution_m)
+
+
+def spread_distance(dist_m: np.ndarray, occupied: np.ndarray, steps: int,
+                    resolution_m: float) -> np.ndarray:
+    """(H, W) ``dist_m`` spread ``steps`` cells into its infinite cells through 4-neighbours
+    (+ one cell side each), never into or through ``occupied`` cells: the inflation band
+    next to a wall gets the distance of the free space on its own side of the wall."""
+    out = np.asarray(dist_m, np.float64).copy()
+    open_ = ~np.asarray(occupied, bool)
+    for _ in range(max(0, steps)):
+        nb = np.full_like(out, np.inf)
+        nb[1:] = np.minimum(nb[1:], out[:-1])
+        nb[:-1] = np.minimum(nb[:-1], out[1:])
+        nb[:, 1:] = np.minimum(nb[:, 1:], out[:, :-1])
+        nb[:, :-1] = np.minimum(nb[:, :-1], out[:, 1:])
+        out = np.where(open_, np.minimum(out, nb + resolution_m), out)
+    return out
 
 
 def _disk_at(shape, cell, radius_cells: float) -> np.ndarray:

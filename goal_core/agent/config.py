@@ -108,8 +108,10 @@ class ExplorationConfig:
 #: (``goal_core.eval.runner.config_key``). 2: the blind-zone wedge stops at mapped obstacles;
 #: 3: stuck next to the target, the agent turns to face it before it stops; 4: the deadlock
 #: rule restarts when the target comes into view (turns made before do not count); 5: ... and
-#: when a new waypoint is chosen (a waypoint was blacklisted for the steps spent on the last).
-AGENT_REVISION = 5
+#: when a new waypoint is chosen (a waypoint was blacklisted for the steps spent on the last);
+#: 6: the distances candidate waypoints are ranked by never cross a mapped wall
+#: (``agent.ranking_distance``; the coarse FMM bridged one-cell walls).
+AGENT_REVISION = 6
 
 
 @dataclass(frozen=True)
