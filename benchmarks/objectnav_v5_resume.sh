@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Start or resume the issue-11 ObjectNav test run of agent revision 6 (protocol:
+# docs/benchmark.md) from the per-episode records committed in benchmarks/results/objectnav_v5/.
+# Finished episodes are never re-run; the imagination policies use the weights shipped at
+# commit PIN (SHA-256 prefixes in the tables), so a newer shipped model never mixes into this run.
+# Background processes, one thread each, nice 19: the four policies of the headline and of
+# the sanity check run as two processes (random + frontier, ~12 CPU-s per episode; goal +
+# oracle, ~17 CPU-s per episode); ABLATIONS=1 adds the three ablations (~95 CPU-s per
+# episode) as a third.
+# Tables at any time: add --report-only to either command.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUN=runs/objectnav_v5
+REC=benchmarks/results/objectnav_v5
+PIN=fb71dac   # the weights are unchanged since
+mkdir -p "$RUN"
+if [ -d "$REC" ]; then
+  (cd "$REC" && find . -name '*.json') | while read -r f; do
+    [ -e "$RUN/$f" ] || { mkdir -p "$(dirname "$RUN/$f")"; cp "$REC/$f" "$RUN/$f"; }
+  done
+fi
+for mode in test_gt2d; do
+  mkdir -p "$RUN/$mode/weights"
+  for w in imagination_goal imagination_goal_no_llm imagination_independent; do
+    [ -e "$RUN/$mode/weights/$w.pt" ] || git show "$PIN:models/$w.pt" > "$RUN/$mode/weights/$w.pt"
+  done
+done
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+B=".venv/bin/python benchmarks/objectnav.py --split test --out $RUN --figures 0 --workers 1 --episodes 300 --chunk 2"
+start() {  # start LOG ARGS... unless the same arguments already run
+  local log=$1; shift
+  pgrep -f -- "$*\$" > /dev/null || nice -n 19 $B "$@" >> "$RUN/$log" 2>&1 < /dev/null &
+}
+start gt2d_a.log --mode gt2d --policies random,frontier
+start gt2d_g.log --mode gt2d --policies goal,oracle
+[ "${ABLATIONS:-0}" = 1 ] && start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
+echo "started; logs in $RUN/*.log"
