@@ -7,7 +7,8 @@
 # the sanity check run as two processes (random + frontier, ~12 CPU-s per episode; goal +
 # oracle, ~17 CPU-s per episode); ABLATIONS=1 adds the three ablations (~95 CPU-s per
 # episode) as a third.
-# Tables at any time: add --report-only to either command.
+# Each process writes the tables of its own policies to $RUN/tables; the committed tables
+# come from one --report-only command over all of them (docs/benchmark.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUN=runs/objectnav_v5
@@ -26,7 +27,7 @@ for mode in test_gt2d; do
   done
 done
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
-B=".venv/bin/python benchmarks/objectnav.py --split test --out $RUN --figures 0 --workers 1 --episodes 300 --chunk 2"
+B=".venv/bin/python benchmarks/objectnav.py --split test --out $RUN --results $RUN/tables --figures 0 --workers 1 --episodes 300 --chunk 2"
 start() {  # start LOG ARGS... unless the same arguments already run
   local log=$1; shift
   pgrep -f -- "$*\$" > /dev/null || nice -n 19 $B "$@" >> "$RUN/$log" 2>&1 < /dev/null &
