@@ -167,8 +167,8 @@ class Imaginer:
                                      n_steps or self.cfg.n_steps)
         back = resize(out.float().cpu().numpy(), win.side)
         maps = [paste(data, b, win, ~observed) for b in back]
-        mean = maps[0].astype(np.float32) if len(maps) == 1 else \
-            np.mean(maps, axis=0).astype(np.float32)
+        mean = maps[0].astype(np.float32, copy=False) if len(maps) == 1 else \
+            np.mean(maps, axis=0).astype(np.float32, copy=False)
         prob = np.clip(mean[ch], 0.0, 1.0).astype(np.float32)
         wp, ok = _waypoint(prob, self.cfg.waypoint_threshold)
         return ImaginationResult(SemanticMap(mean, partial.geometry, partial.categories), prob,

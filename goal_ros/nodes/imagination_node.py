@@ -232,7 +232,8 @@ class ImaginationNode(Node):
     def _publish_imagined(self) -> None:
         with self._imagined_lock:
             pending, self._imagined = self._imagined, None
-        if pending is not None:
+        # A whole float map per call (21 MB for 18 x 32 m): built only while someone listens.
+        if pending is not None and self.pub_imagined.get_subscription_count() > 0:
             self.pub_imagined.publish(cv.semantic_map_to_image(*pending))
 
     def close(self) -> None:

@@ -48,7 +48,7 @@ def test_episode_reaches_stop(ros, launcher):
     assert set(codes.values()) == {0}, {p.name: p.log()[-1500:] for p in launcher.procs}
 
 
-def _semantic_inputs(stamp_ns=5, frame='map'):
+def _semantic_inputs(stamp_ns=5, frame='map', kind='32FC'):
     from goal_core.categories import get_category_set
     from goal_core.maps import MapGeometry, SemanticMap
     from goal_ros import convert as cv
@@ -57,8 +57,13 @@ def _semantic_inputs(stamp_ns=5, frame='map'):
     sm.data[0, 10:30, 10:30] = 1.0
     sm.data[1, 10:30, 30] = 1.0
     sm.data[sm.categories.channel('bed'), 12:16, 12:16] = 1.0
-    return (cv.semantic_map_to_image(sm, frame, stamp_ns),
+    return (cv.semantic_map_to_image(sm, frame, stamp_ns, kind),
             cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, frame, stamp_ns), geo)
+
+
+def sem_categories():
+    from goal_core.categories import get_category_set
+    return get_category_set()
 
 
 def _call(ros, client, timeout_s=30.0):
@@ -87,8 +92,13 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     assert client.wait_for_service(timeout_sec=60)
     empty = _call(ros, client)                      # no map, no goal: empty, node stays up
     assert empty.info.width == 0 and empty.header.frame_id == 'map'
+    from sensor_msgs.msg import Image
+    from goal_ros import convert as cv
+    from goal_ros.nodes.common import LATCHED_QOS
+    imagined = []
+    ros.node.create_subscription(Image, 'goal/imagined_map', imagined.append, LATCHED_QOS)
     pub_sem, pub_map, pub_goal = _imagination_inputs(ros)
-    sem, grid, geo = _semantic_inputs()
+    sem, grid, geo = _semantic_inputs(kind='8UC')    # segmentation_node's default encoding
     pub_sem.publish(sem)
     pub_map.publish(grid)
     pub_goal.publish(String(data='chair'))
@@ -105,6 +115,11 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     vals = np.asarray(answer.data, np.int8)
     assert vals.min() >= 0 and vals.max() <= 100
     assert 'not served: no goal category' in proc.log()
+    # the whole imagined map goes to whoever listens, float32, in the map's geometry
+    assert wait_for(lambda: imagined, 20)
+    full = cv.image_to_semantic_map(imagined[-1], geo, sem_categories())
+    assert imagined[-1].encoding == '32FC23' and imagined[-1].header.stamp.nanosec == 5
+    assert full.data[0, 10:30, 10:30].min() > 0.99          # observed cells kept
     assert proc.popen.poll() is None
 
 
