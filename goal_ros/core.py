@@ -129,6 +129,12 @@ def wall_mask(semantic, cfg) -> np.ndarray:
     return core_wall_mask(semantic, cfg)
 
 
+def walls_from(obstacle, objects_max, cfg) -> np.ndarray:
+    """``wall_mask`` from the (H, W) obstacle channel and the objects' (H, W) maximum."""
+    from goal_core.planning.traversible import walls_from as core_walls_from
+    return core_walls_from(obstacle, objects_max, cfg)
+
+
 def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls):
     """``PlanResult``; a degenerate field (scikit-fmm finds no goal boundary) plans again
     without the FMM crop, then turns in place. ``walls``: (H, W) bool cells goal regions

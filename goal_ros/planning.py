@@ -131,7 +131,9 @@ class MapView:
     map (a timer ticking faster than maps arrive) reuses the grids, masks and walls.
 
     ``values``/``geometry`` come from the OccupancyGrid; ``convert_semantic()`` (called
-    once per goal) gives the SemanticMap; ``grids`` and ``frontier`` keep their last
+    once per goal) gives the semantic map (anything with ``category(name)`` -> (H, W), e.g.
+    ``SemanticMap`` or ``convert.SemanticImage``) that ``wall_mask_of`` turns into the
+    (H, W) bool walls; ``grids`` and ``frontier`` keep their last
     answers keyed by everything they depend on.
     """
 

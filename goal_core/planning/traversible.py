@@ -88,9 +88,18 @@ def traversible_map(semantic: SemanticMap, cfg: PlannerConfig = PlannerConfig(),
 def wall_mask(semantic: SemanticMap, cfg: PlannerConfig = PlannerConfig()) -> np.ndarray:
     """(H, W) bool obstacle cells not covered by any object category (walls, clutter)."""
     data = semantic.data
-    walls = data[OBSTACLE_CHANNEL] > cfg.obstacle_threshold
-    if data.shape[0] > FIRST_CATEGORY_CHANNEL:
-        walls &= ~(data[FIRST_CATEGORY_CHANNEL:].max(axis=0) > cfg.obstacle_threshold)
+    objects = (data[FIRST_CATEGORY_CHANNEL:].max(axis=0)
+               if data.shape[0] > FIRST_CATEGORY_CHANNEL else None)
+    return walls_from(data[OBSTACLE_CHANNEL], objects, cfg)
+
+
+def walls_from(obstacle: np.ndarray, objects_max: Optional[np.ndarray],
+               cfg: PlannerConfig = PlannerConfig()) -> np.ndarray:
+    """``wall_mask`` from the (H, W) obstacle channel and the (H, W) maximum over the
+    category channels (None: no categories)."""
+    walls = np.asarray(obstacle) > cfg.obstacle_threshold
+    if objects_max is not None:
+        walls &= ~(np.asarray(objects_max) > cfg.obstacle_threshold)
     return walls
 
 

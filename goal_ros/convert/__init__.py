@@ -7,7 +7,7 @@ names the field and what was expected.
 
 from goal_ros.convert.errors import (CameraInfoError, ConversionError, FrameError, GridError,
                                      ImageError, PointCloudError, PoseError, check_frame)
-from goal_ros.convert.grid import (SEMANTIC_KINDS, GridArrays, array_to_grid,
+from goal_ros.convert.grid import (SEMANTIC_KINDS, GridArrays, SemanticImage, array_to_grid,
                                    check_semantic_encoding, geometry_to_info, grid_to_arrays,
                                    image_to_semantic_map, info_to_geometry,
                                    probability_to_grid_values, semantic_encoding,

@@ -129,8 +129,13 @@ def _moveaxis_copy(a: np.ndarray, source: int, destination: int, row_axis: int,
 
 
 def _to_byte(v: np.ndarray) -> np.ndarray:
-    """[0, 1] values -> uint8 ``round(v * 255)`` (NaN -> 0, outside [0, 1] clipped)."""
-    return np.rint(np.clip(np.nan_to_num(v, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
+    """[0, 1] values -> uint8 ``floor(v * 255 + 0.5)`` (NaN -> 0, outside [0, 1] clipped),
+    in place on one float32 buffer."""
+    b = np.multiply(v, np.float32(255.0), dtype=np.float32)
+    np.fmax(b, 0.0, out=b)                       # fmax drops NaN: NaN -> 0
+    np.minimum(b, 255.0, out=b)
+    b += 0.5
+    return b.astype(np.uint8)
 
 
 def semantic_encoding(kind: str, categories: CategorySet) -> str:
@@ -155,33 +160,72 @@ def semantic_map_to_image(smap: SemanticMap, frame_id: str = 'map', stamp=None,
     """SemanticMap (C, H, W) -> ``<kind><C>`` Image (H rows in OccupancyGrid order, W, C):
     '32FC' float32 (lossless), '8UC' bytes ``round(v * 255)`` (values clipped to [0, 1])."""
     encoding = semantic_encoding(kind, smap.categories)
-    if kind == '8UC':
-        hwc = _moveaxis_copy(smap.data, 0, -1, 0, np.uint8, _to_byte)
+    if kind == '8UC':      # quantised channel-first (one pass), then a quarter of the bytes moved
+        hwc = _moveaxis_copy(_to_byte(smap.data), 0, -1, 0, np.uint8)
     else:
         hwc = _moveaxis_copy(smap.data, 0, -1, 0)
     return array_to_image(hwc, encoding, frame_id, stamp)
+
+
+class SemanticImage:
+    """Channel reads from an ``8UC<C>`` or ``32FC<C>`` semantic map Image without converting
+    the whole map (the planner reads the obstacle channel, the objects' maximum and one
+    category: 3 of 23 channels). Encoding, channel count and size are checked on creation
+    (``GridError``); a float channel with NaN or inf raises when it is read."""
+
+    def __init__(self, msg: Image, geometry: MapGeometry, categories: CategorySet):
+        c = FIRST_CATEGORY_CHANNEL + len(categories)
+        try:
+            hwc = image_to_array(msg, tuple(semantic_encoding(k, categories)
+                                            for k in SEMANTIC_KINDS))
+        except ImageError as exc:
+            raise GridError(f'semantic map: {exc} ({c} channels for {categories.name})') \
+                from None
+        if hwc.ndim == 2:
+            hwc = hwc[:, :, None]
+        if hwc.shape[:2] != geometry.shape:
+            raise GridError(f'semantic map is {hwc.shape[0]}x{hwc.shape[1]}, its geometry '
+                            f'{geometry.height}x{geometry.width}')
+        self.hwc = hwc                  # (H, W, C) view of the message's bytes
+        self.geometry, self.categories = geometry, categories
+        self.quantised = hwc.dtype == np.uint8
+
+    def _values(self, a: np.ndarray) -> np.ndarray:
+        if self.quantised:
+            return np.multiply(a, np.float32(1.0 / 255.0), dtype=np.float32)
+        out = np.ascontiguousarray(a, dtype=np.float32)
+        if not np.isfinite(out).all():
+            raise GridError('semantic map contains NaN or inf')
+        return out
+
+    def channel(self, c: int) -> np.ndarray:
+        """(H, W) float32 values of channel ``c``."""
+        return self._values(self.hwc[:, :, c])
+
+    def category(self, name: str) -> np.ndarray:
+        """(H, W) float32 values of category ``name``."""
+        return self.channel(self.categories.channel(name))
+
+    def objects_max(self) -> np.ndarray:
+        """(H, W) float32 maximum over the category channels (zeros without categories)."""
+        if self.hwc.shape[2] <= FIRST_CATEGORY_CHANNEL:
+            return np.zeros(self.geometry.shape, np.float32)
+        return self._values(self.hwc[:, :, FIRST_CATEGORY_CHANNEL:].max(axis=2))
+
+    def semantic_map(self) -> SemanticMap:
+        """The whole map as a SemanticMap (float32 (C, H, W))."""
+        if self.quantised:
+            scale = np.float32(1.0 / 255.0)
+            data = _moveaxis_copy(self.hwc, -1, 0, 1, block=lambda b: b * scale)
+        else:
+            data = _moveaxis_copy(self.hwc, -1, 0, 1)
+            if not np.isfinite(data).all():
+                raise GridError('semantic map contains NaN or inf')
+        return SemanticMap(data, self.geometry, self.categories)
 
 
 def image_to_semantic_map(msg: Image, geometry: MapGeometry,
                           categories: CategorySet) -> SemanticMap:
     """``8UC<C>`` or ``32FC<C>`` Image + its geometry -> SemanticMap (float32 values in
     [0, 1] for 8UC); channel count and size are checked."""
-    c = FIRST_CATEGORY_CHANNEL + len(categories)
-    try:
-        hwc = image_to_array(msg, tuple(semantic_encoding(k, categories)
-                                        for k in SEMANTIC_KINDS))
-    except ImageError as exc:
-        raise GridError(f'semantic map: {exc} ({c} channels for {categories.name})') from None
-    if hwc.ndim == 2:
-        hwc = hwc[:, :, None]
-    if hwc.shape[:2] != geometry.shape:
-        raise GridError(f'semantic map is {hwc.shape[0]}x{hwc.shape[1]}, its geometry '
-                        f'{geometry.height}x{geometry.width}')
-    if hwc.dtype == np.uint8:
-        scale = np.float32(1.0 / 255.0)
-        data = _moveaxis_copy(hwc, -1, 0, 1, block=lambda b: b * scale)
-    else:
-        data = _moveaxis_copy(hwc, -1, 0, 1)
-        if not np.isfinite(data).all():
-            raise GridError('semantic map contains NaN or inf')
-    return SemanticMap(data, geometry, categories)
+    return SemanticImage(msg, geometry, categories).semantic_map()

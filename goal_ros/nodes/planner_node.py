@@ -29,6 +29,7 @@ from std_msgs.msg import String
 
 from goal_core.categories import get_category_set
 from goal_core.geometry import Pose2D
+from goal_core.maps import OBSTACLE_CHANNEL
 from goal_core.planning.field_cache import FieldMemo
 from goal_core.timesync import PoseBuffer, StampWatch
 from goal_ros import convert as cv
@@ -294,10 +295,12 @@ class PlannerNode(ImagineClientMixin, Node):
         if self.view is None or self.view[0] is not grid or self.view[1] is not sem:
             arrays = cv.grid_to_arrays(grid)
             cfg = self.params.config
+            # channel reads, not a whole-map conversion (3 of the 23 channels are used)
             self.view = (grid, sem, pl.MapView(
                 arrays.values, arrays.geometry,
-                lambda: cv.image_to_semantic_map(sem, arrays.geometry, self.categories),
-                lambda smap: core.wall_mask(smap, cfg.planner)))
+                lambda: cv.SemanticImage(sem, arrays.geometry, self.categories),
+                lambda s: core.walls_from(s.channel(OBSTACLE_CHANNEL), s.objects_max(),
+                                          cfg.planner)))
         return self.view[2]
 
     def _decide(self, stamp, grid, sem, pose, allow_imagine: bool = True) -> None:

@@ -89,6 +89,36 @@ def test_map_view_gives_the_direct_grids_masks_and_frontier():
     assert len(calls) == 2                                           # a new goal converts again
 
 
+@pytest.mark.parametrize('kind', ['8UC', '32FC'])
+def test_map_view_on_channel_reads_gives_the_whole_map_answers(kind):
+    """planner_node reads 3 channels of the Image (SemanticImage) instead of converting the
+    map: the same walls and targets as the whole-map conversion."""
+    from goal_core.maps import OBSTACLE_CHANNEL
+    cats, geo, sem, values, _ = semantic_pair()
+    msg = cv.semantic_map_to_image(sem, 'odom', kind=kind)
+    cfg = PlannerConfig()
+    full = cv.image_to_semantic_map(msg, geo, cats)
+    view = pl.MapView(values, geo, lambda: cv.SemanticImage(msg, geo, cats),
+                      lambda s: core.walls_from(s.channel(OBSTACLE_CHANNEL), s.objects_max(), cfg))
+    assert np.array_equal(view.walls('bed', 0.5), core.wall_mask(full, cfg))
+    assert view.walls('bed', 0.5).sum() > 0 and not view.walls('bed', 0.5)[20:24, 20:24].any()
+    assert np.array_equal(view.target('bed', 0.5), sem.category('bed') > 0.5)
+    assert view.target('bed', 0.5).sum() == 12
+    img = cv.SemanticImage(msg, geo, cats)
+    np.testing.assert_allclose(img.category('bed'), sem.category('bed'), atol=0.5 / 255)
+    np.testing.assert_allclose(img.objects_max(), sem.data[2:].max(axis=0), atol=0.5 / 255)
+
+
+def test_semantic_image_refuses_bad_maps_on_reading():
+    cats, geo, sem, _, _ = semantic_pair()
+    with pytest.raises(cv.GridError, match='geometry'):
+        cv.SemanticImage(cv.semantic_map_to_image(sem, 'odom'), MapGeometry(41, 50), cats)
+    sem.data[cats.channel('bed'), 0, 0] = np.nan
+    img = cv.SemanticImage(cv.semantic_map_to_image(sem, 'odom'), geo, cats)
+    with pytest.raises(cv.GridError, match='NaN'):
+        img.category('bed')
+
+
 def test_field_path_descends_the_action_field_to_the_region():
     cats, geo, sem, values, msg = semantic_pair()
     cfg = PlannerConfig()
