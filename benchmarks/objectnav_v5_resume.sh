@@ -6,7 +6,8 @@
 # Background processes, one thread each, nice 19: the four policies of the headline and of
 # the sanity check run as two processes (random + frontier, ~12 CPU-s per episode; goal +
 # oracle, ~17 CPU-s per episode); ABLATIONS=1 adds the three ablations (~95 CPU-s per
-# episode) as a third.
+# episode) as a third, GT=1 the four headline policies in gt mode (rendered RGB-D, the
+# first 150 episodes of the same set) as a fourth.
 # Each process writes the tables of its own policies to $RUN/tables; the committed tables
 # come from one --report-only command over all of them (docs/benchmark.md).
 set -euo pipefail
@@ -20,7 +21,7 @@ if [ -d "$REC" ]; then
     [ -e "$RUN/$f" ] || { mkdir -p "$(dirname "$RUN/$f")"; cp "$REC/$f" "$RUN/$f"; }
   done
 fi
-for mode in test_gt2d; do
+for mode in test_gt2d test_gt; do
   mkdir -p "$RUN/$mode/weights"
   for w in imagination_goal imagination_goal_no_llm imagination_independent; do
     [ -e "$RUN/$mode/weights/$w.pt" ] || git show "$PIN:models/$w.pt" > "$RUN/$mode/weights/$w.pt"
@@ -35,4 +36,5 @@ start() {  # start LOG ARGS... unless the same arguments already run
 start gt2d_a.log --mode gt2d --policies random,frontier
 start gt2d_g.log --mode gt2d --policies goal,oracle
 [ "${ABLATIONS:-0}" = 1 ] && start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
+[ "${GT:-0}" = 1 ] && start gt.log --limit 150 --mode gt --policies random,frontier,goal,oracle
 echo "started; logs in $RUN/*.log"
