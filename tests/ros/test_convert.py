@@ -264,6 +264,7 @@ def test_semantic_map_8bit_round_trip_within_half_a_step():
     geo = MapGeometry(37, 5, (0.5, -0.5), 0.05)        # more rows than one copy block
     data = RNG.random((8, 37, 5)).astype(np.float32)
     data[0, 0, 0], data[1, 0, 0], data[2, 0, 0] = 0.0, 1.0, 1.7     # 1.7: clipped to 1
+    data[3, 0, 0], data[4, 0, 0] = -0.2, np.nan                       # clipped, NaN -> 0
     sm = SemanticMap(data, geo, cats)
     msg = cv.semantic_map_to_image(sm, 'odom', 3, kind='8UC')
     assert msg.encoding == '8UC8' and msg.step == 5 * 8 and len(msg.data) == 37 * 5 * 8
@@ -272,9 +273,9 @@ def test_semantic_map_8bit_round_trip_within_half_a_step():
     assert flat[(r * 5 + c) * 8 + ch] == round(float(data[ch, r, c]) * 255)
     back = cv.image_to_semantic_map(msg, geo, cats)
     assert back.data.dtype == np.float32
-    err = np.abs(back.data - np.clip(data, 0, 1))
+    err = np.abs(back.data - np.clip(np.nan_to_num(data), 0, 1))
     assert err.max() <= 0.5 / 255 + 1e-6
-    assert back.data[0, 0, 0] == 0.0 and back.data[1, 0, 0] == 1.0 and back.data[2, 0, 0] == 1.0
+    assert list(back.data[:5, 0, 0]) == [0.0, 1.0, 1.0, 0.0, 0.0]
     with pytest.raises(cv.GridError, match="kind must be one of"):
         cv.semantic_map_to_image(sm, kind='16UC')
 
