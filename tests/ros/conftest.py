@@ -29,6 +29,34 @@ def wait_for(predicate, timeout_s: float = 30.0, period_s: float = 0.05) -> bool
     return bool(predicate())
 
 
+class Spinner:
+    """Spins ``executor`` in a thread until ``stop()``.
+
+    ``stop()`` ends the loop, waits for the callbacks already handed to a
+    MultiThreadedExecutor's worker threads, then shuts the executor down. rclpy's own
+    ``Executor.shutdown`` (Jazzy) does not wait for them: it destroys the guard condition
+    their handlers trigger, and a handler still running raised ``InvalidHandle`` in the
+    spin thread ("cannot use Destroyable") at the end of a test."""
+
+    def __init__(self, executor):
+        self.executor = executor
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True, name='spin')
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set() and self.executor.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.thread.join(timeout=10)
+        workers = getattr(self.executor, '_executor', None)   # MultiThreadedExecutor's pool
+        if workers is not None:
+            workers.shutdown(wait=True)
+        self.executor.shutdown()
+
+
 class RosHarness:
     """rclpy context + node + executor spinning in a thread, for one domain."""
 
@@ -42,13 +70,11 @@ class RosHarness:
         self.node = rclpy.create_node('test_harness', context=self.context)
         self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.executor)
 
     def close(self) -> None:
         import rclpy
-        self.executor.shutdown()
-        self.thread.join(timeout=10)
+        self.spinner.stop()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

@@ -35,7 +35,7 @@ def test_bad_messages_do_not_stop_the_observer(ros, tmp_path):
         actions.publish(String(data='move_forward'))
         assert wait_for(lambda: len(obs.results) == 1 and obs.actions['move_forward'] == 1, 20)
         assert obs.results[0]['target'] == 'bed'
-        assert ros.thread.is_alive()
+        assert ros.spinner.thread.is_alive()
         assert obs.errors['Observer._on_result'] == 3, obs.errors
         assert obs.errors['_RerunLog._on_rgb'] >= 1, obs.errors
     finally:

@@ -6,7 +6,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import wait_for
+from conftest import Spinner, wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(240)]
 
@@ -71,7 +71,6 @@ def test_parameter_service_answers_while_every_tick_is_slow(ros):
     """A tick that takes longer than its 20 ms period keeps its callback group busy all the
     time. rclpy offers a ready timer before a ready service, so a parameter service sharing
     that group was starved and set_parameters never answered (seen in CI under load)."""
-    import threading
     import time as _time
     from rclpy.executors import MultiThreadedExecutor
     from goal_ros.nodes.planner_node import PlannerNode
@@ -83,8 +82,7 @@ def test_parameter_service_answers_while_every_tick_is_slow(ros):
     node = SlowTicks(context=ros.context)
     executor = MultiThreadedExecutor(num_threads=2, context=ros.context)
     executor.add_node(node)
-    spin = threading.Thread(target=executor.spin, daemon=True)
-    spin.start()
+    spinner = Spinner(executor)
     try:
         _time.sleep(0.5)                                  # the tick is running back to back
         t0 = _time.monotonic()
@@ -92,8 +90,7 @@ def test_parameter_service_answers_while_every_tick_is_slow(ros):
         assert _time.monotonic() - t0 < 10
         assert node.goal == 'chair'
     finally:
-        executor.shutdown()
-        spin.join(timeout=10)
+        spinner.stop()
         node.destroy_node()
 
 
