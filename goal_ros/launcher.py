@@ -5,6 +5,7 @@ Used by ``goal demo``/``record``/``replay`` and the multi-process tests.
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import signal
@@ -16,6 +17,8 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 from goal_core.assets import find_asset
+
+logger = logging.getLogger(__name__)
 
 PIPELINE = ('mapping_node', 'segmentation_node', 'imagination_node', 'planner_node')
 
@@ -119,7 +122,9 @@ class Launcher:
         return {p.name: p.popen.poll() is None for p in self.procs}
 
     def stop(self, sig: int = signal.SIGINT, timeout_s: float = 15.0) -> Dict[str, int]:
-        """Signal every process, wait, escalate to SIGKILL; returns exit codes."""
+        """Signal every process, wait, escalate to SIGKILL; returns exit codes. A process
+        still running at the deadline is first sent SIGUSR1, so the node (``spin_node``
+        registers faulthandler on it) writes every thread's stack to its log."""
         for p in self.procs:
             if p.popen.poll() is None:
                 p.popen.send_signal(sig)
@@ -129,6 +134,12 @@ class Launcher:
             try:
                 codes[p.name] = p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                p.popen.kill()
-                codes[p.name] = p.popen.wait()
+                logger.warning('%s still running %.0f s after signal %d: stacks in %s, then '
+                               'SIGKILL', p.name, timeout_s, sig, p.log_path)
+                p.popen.send_signal(signal.SIGUSR1)
+                try:
+                    codes[p.name] = p.popen.wait(timeout=1.0)
+                except subprocess.TimeoutExpired:
+                    p.popen.kill()
+                    codes[p.name] = p.popen.wait()
         return codes

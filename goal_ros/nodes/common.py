@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import faulthandler
 import functools
 import os
+import signal
 import sys
 import traceback
 from collections import OrderedDict
@@ -242,6 +244,8 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
                                  SingleThreadedExecutor)
     use_shipped_dds_profile()
     tune_allocator()
+    # `kill -USR1 <pid>` (and Launcher.stop before a SIGKILL): every thread's stack to stderr
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     try:

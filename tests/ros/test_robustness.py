@@ -142,3 +142,14 @@ def test_rviz_default_qos_sees_every_output(ros, launcher):
                         ros.node.resolve_topic_name(t))
                     if info.qos_profile.reliability != ReliabilityPolicy.RELIABLE]
     assert not incompatible, incompatible
+
+
+def test_a_node_that_does_not_stop_leaves_its_stacks_in_its_log(launcher):
+    """Launcher.stop on a process still running at the deadline: SIGUSR1 first (spin_node
+    registers faulthandler), so a hang at shutdown is diagnosable, then SIGKILL."""
+    proc = launcher.start('imagination_node', ['prior_only:=true'])
+    assert wait_for(lambda: 'imaginer:' in proc.log(), 60), proc.log()[-2000:]
+    codes = launcher.stop(sig=0, timeout_s=1.0)        # signal 0: a node that ignores the stop
+    assert codes == {'imagination_node': -9}
+    log = proc.log()
+    assert 'most recent call first' in log and 'spin_node' in log, log[-3000:]

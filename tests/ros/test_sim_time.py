@@ -28,4 +28,6 @@ def test_episode_runs_on_sim_time(ros, launcher):
     assert wait_for(lambda: results, 200), {p.name: p.log()[-1500:] for p in launcher.procs}
     assert results[0]['steps'] >= 1
     assert 'sim_node is the /clock source' in sim.log()
-    assert set(launcher.stop(signal.SIGINT).values()) == {0}
+    codes = launcher.stop(signal.SIGINT)
+    assert set(codes.values()) == {0}, {p.name: p.log()[-3000:] for p in launcher.procs
+                                        if codes[p.name] != 0}
