@@ -1,9 +1,12 @@
 """Helpers for the ROS tests: unique domains, an in-process test node, waiting on predicates."""
 
+import fcntl
 import itertools
 import os
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -11,13 +14,32 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 _COUNTER = itertools.count()
 
 
-def unique_domain_id() -> int:
-    """Distinct per test and per pytest process: 1..100, or a 50-wide band from
-    ``GOAL_TEST_DOMAIN_BAND`` (0 or 1) so two suites can run side by side."""
-    band = os.environ.get('GOAL_TEST_DOMAIN_BAND')
-    if band is not None:
-        return 1 + 50 * int(band) + (os.getpid() * 7 + next(_COUNTER)) % 50
-    return 1 + (os.getpid() * 7 + next(_COUNTER)) % 100
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'goal_ros_test_domains'
+
+
+class DomainClaim:
+    """A ROS domain id (1..100) that no other process on this machine holds while this
+    claim lives: each id is an ``flock`` on a file in ``DOMAIN_LOCKS``, tried from a
+    pid-based start. Two suites run side by side never share a domain (they did, mod 100
+    of their pids, and one suite's simulator drove the other's nodes)."""
+
+    def __init__(self):
+        DOMAIN_LOCKS.mkdir(exist_ok=True)
+        start = (os.getpid() * 7 + next(_COUNTER)) % 100
+        for k in range(100):
+            domain = 1 + (start + k) % 100
+            fh = open(DOMAIN_LOCKS / f'{domain}.lock', 'w')
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                continue
+            self.domain_id, self._fh = domain, fh
+            return
+        raise RuntimeError(f'all 100 test ROS domains are held ({DOMAIN_LOCKS})')
+
+    def release(self) -> None:
+        self._fh.close()             # closing the file drops the lock
 
 
 def wait_for(predicate, timeout_s: float = 30.0, period_s: float = 0.05) -> bool:
@@ -81,7 +103,9 @@ class RosHarness:
 
 @pytest.fixture
 def domain_id():
-    return unique_domain_id()
+    claim = DomainClaim()
+    yield claim.domain_id
+    claim.release()
 
 
 @pytest.fixture

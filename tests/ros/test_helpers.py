@@ -1,6 +1,7 @@
 """Node helpers without DDS: stamp sync, error reporting, label memory, planning masks."""
 
 import logging
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -115,3 +116,31 @@ def test_planner_stops_beside_a_target_across_other_furniture():
     assert g.walls[:, 21].all()
     assert not core.plan_step(g.traversible, goal, pose, geo, cfg, True, g.known,
                               g.goal_walls).stop
+
+
+def test_domain_claims_are_exclusive_across_processes():
+    """Two suites side by side never share a domain: a claimed id is skipped by another
+    process starting from the same id, and freed on release."""
+    import subprocess
+    import sys
+    from conftest import DomainClaim
+    here = str(Path(__file__).resolve().parent)
+    a, b = DomainClaim(), DomainClaim()
+    try:
+        assert a.domain_id != b.domain_id
+        # the other process claims every id it can get (other suites may hold a few)
+        code = ('import sys; sys.path.insert(0, %r); import conftest\n'
+                'ids, held = set(), []\n'
+                'while True:\n'
+                '    try: held.append(conftest.DomainClaim())\n'
+                '    except RuntimeError: break\n'
+                '    ids.add(held[-1].domain_id)\n'
+                'print(%d in ids, %d in ids, len(ids) >= 90)' % (here, a.domain_id, b.domain_id))
+        out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                             timeout=60)
+        assert out.stdout.split() == ['False', 'False', 'True'], out.stdout + out.stderr
+    finally:
+        a.release()
+        b.release()
+    again = DomainClaim()
+    again.release()
