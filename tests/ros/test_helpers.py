@@ -15,6 +15,8 @@ from goal_ros import planning as pl
 from goal_ros.nodes.common import InputErrors, StampSync
 from goal_ros.viz import semantic_map_picture
 
+from conftest import DomainClaim   # at import: other folders' conftest.py take the name later
+
 
 class _Msg:
     def __init__(self, ns):
@@ -123,7 +125,6 @@ def test_domain_claims_are_exclusive_across_processes():
     process starting from the same id, and freed on release."""
     import subprocess
     import sys
-    from conftest import DomainClaim
     here = str(Path(__file__).resolve().parent)
     a, b = DomainClaim(), DomainClaim()
     try:
