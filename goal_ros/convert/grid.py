@@ -109,6 +109,7 @@ _ROWS_PER_BLOCK = 16
 
 #: the semantic map encodings (``<kind><channels>``): 8-bit (value = byte / 255) or float32
 SEMANTIC_KINDS = ('8UC', '32FC')
+_BYTE_MAX = np.float32(255.0)               # an 8UC byte b stands for b / _BYTE_MAX
 
 
 def _moveaxis_copy(a: np.ndarray, source: int, destination: int, row_axis: int,
@@ -131,9 +132,9 @@ def _moveaxis_copy(a: np.ndarray, source: int, destination: int, row_axis: int,
 def _to_byte(v: np.ndarray) -> np.ndarray:
     """[0, 1] values -> uint8 ``floor(v * 255 + 0.5)`` (NaN -> 0, outside [0, 1] clipped),
     in place on one float32 buffer."""
-    b = np.multiply(v, np.float32(255.0), dtype=np.float32)
+    b = np.multiply(v, _BYTE_MAX, dtype=np.float32)
     np.fmax(b, 0.0, out=b)                       # fmax drops NaN: NaN -> 0
-    np.minimum(b, 255.0, out=b)
+    np.minimum(b, _BYTE_MAX, out=b)
     b += 0.5
     return b.astype(np.uint8)
 
@@ -192,7 +193,7 @@ class SemanticImage:
 
     def _values(self, a: np.ndarray) -> np.ndarray:
         if self.quantised:
-            return np.multiply(a, np.float32(1.0 / 255.0), dtype=np.float32)
+            return np.divide(a, _BYTE_MAX, dtype=np.float32)
         out = np.ascontiguousarray(a, dtype=np.float32)
         if not np.isfinite(out).all():
             raise GridError('semantic map contains NaN or inf')
@@ -215,8 +216,8 @@ class SemanticImage:
     def semantic_map(self) -> SemanticMap:
         """The whole map as a SemanticMap (float32 (C, H, W))."""
         if self.quantised:
-            scale = np.float32(1.0 / 255.0)
-            data = _moveaxis_copy(self.hwc, -1, 0, 1, block=lambda b: b * scale)
+            data = _moveaxis_copy(self.hwc, -1, 0, 1,
+                                  block=lambda b: np.divide(b, _BYTE_MAX, dtype=np.float32))
         else:
             data = _moveaxis_copy(self.hwc, -1, 0, 1)
             if not np.isfinite(data).all():

@@ -199,8 +199,6 @@ class SegmentationNode(Node):
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)
-        colors = cloud.colors if cloud.colors is not None else \
-            np.full((len(cloud.points), 3), 128, np.uint8)
         if self.use_cloud_labels and cloud.labels is not None:
             labels, conf = cloud.labels, np.ones(len(cloud.labels), np.float32)
         elif self.use_cloud_labels and self.segmenter is None:
@@ -219,7 +217,7 @@ class SegmentationNode(Node):
                             self.categories).semantic
         core.confirm_objects(smap, cloud.points, labels, conf, snap.sightings[keep],
                              cfg.detection)
-        self._publish(header, cloud, colors, labels, smap)
+        self._publish(header, cloud, labels, smap)
 
     def _inside_cap(self, pts) -> np.ndarray:
         """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median."""
@@ -263,7 +261,7 @@ class SegmentationNode(Node):
         self.worker = threading.Thread(target=work, daemon=True, name='segmentation')
         self.worker.start()
 
-    def _publish(self, header, cloud, colors, labels, smap) -> None:
+    def _publish(self, header, cloud, labels, smap) -> None:
         frame = header.frame_id
         outs = {'map': (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(smap),
                                                        smap.geometry, frame, header.stamp)),
@@ -272,6 +270,8 @@ class SegmentationNode(Node):
         # The whole labelled cloud and the picture are for viewers and recorders: built
         # only while someone listens (the cloud is O(voxels) per map).
         if self.pub_cloud.get_subscription_count() > 0:
+            colors = cloud.colors if cloud.colors is not None else \
+                np.full((len(cloud.points), 3), 128, np.uint8)
             outs['labeled_cloud'] = (self.pub_cloud, cv.arrays_to_cloud(
                 cloud.points, frame, header.stamp, colors=colors, labels=labels))
         if self.pub_pic.get_subscription_count() > 0:
