@@ -61,11 +61,6 @@ def _semantic_inputs(stamp_ns=5, frame='map', kind='32FC'):
             cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, frame, stamp_ns), geo)
 
 
-def sem_categories():
-    from goal_core.categories import get_category_set
-    return get_category_set()
-
-
 def _call(ros, client, timeout_s=30.0):
     from nav_msgs.srv import GetMap
     fut = client.call_async(GetMap.Request())
@@ -117,7 +112,8 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     assert 'not served: no goal category' in proc.log()
     # the whole imagined map goes to whoever listens, float32, in the map's geometry
     assert wait_for(lambda: imagined, 20)
-    full = cv.image_to_semantic_map(imagined[-1], geo, sem_categories())
+    from goal_core.categories import get_category_set
+    full = cv.image_to_semantic_map(imagined[-1], geo, get_category_set())
     assert imagined[-1].encoding == '32FC23' and imagined[-1].header.stamp.nanosec == 5
     assert full.data[0, 10:30, 10:30].min() > 0.99          # observed cells kept
     assert proc.popen.poll() is None
