@@ -1,7 +1,9 @@
 """The receiving side of an incremental cloud: voxels keyed by their 5 cm cell, replaced by a
 full cloud, updated by the new/changed voxels of each frame (``goal/cloud/updates``).
 
-Pure numpy, no ROS types. A voxel's mean position lies inside its cell, so the key of a
+An update costs O(voxels in the message): rows are appended and found through a hash index
+(``goal_core.perception.voxel_map.KeyIndex``), never re-sorted; a whole cloud rebuilds the
+store (O(cloud)). Pure numpy, no ROS types. A voxel's mean position lies inside its cell, so the key of a
 published point is the key of its voxel on the mapper's side.
 
 Sightings (the detection rule's "observed in k frames", ``goal_core.agent.detection``): a
@@ -18,6 +20,8 @@ from typing import Optional
 
 import numpy as np
 
+from goal_core.perception.voxel_map import KeyIndex
+
 _OFFSET = 1 << 20
 
 
@@ -29,7 +33,7 @@ def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
 
 @dataclass
 class CloudSnapshot:
-    """The store's content (sorted by key).
+    """The store's content (copies, in the store's row order).
 
     Attributes:
         points: (N, 3) float32 metres.
@@ -65,15 +69,38 @@ class CloudStore:
         self.clear()
 
     def clear(self) -> None:
-        self.keys = np.zeros(0, np.int64)
-        self.points = np.zeros((0, 3), np.float32)
-        self.colors = np.zeros((0, 3), np.uint8)
-        self.labels: Optional[np.ndarray] = None
-        self.sightings = np.zeros(0, np.uint16)      # frames each voxel was sighted in
-        self.sighted_ns = np.zeros(0, np.int64)      # stamp of its latest sighting
+        self._n = 0
+        self._index = KeyIndex(1024)
+        self._keys = np.zeros(0, np.int64)
+        self._points = np.zeros((0, 3), np.float32)
+        self._colors = np.zeros((0, 3), np.uint8)
+        self._labels: Optional[np.ndarray] = None
+        self._sightings = np.zeros(0, np.uint16)    # frames each voxel was sighted in
+        self._sighted_ns = np.zeros(0, np.int64)    # stamp of its latest sighting
 
     def __len__(self) -> int:
-        return len(self.keys)
+        return self._n
+
+    # Views of the stored rows (valid until the next update).
+    @property
+    def keys(self) -> np.ndarray:
+        return self._keys[:self._n]
+
+    @property
+    def points(self) -> np.ndarray:
+        return self._points[:self._n]
+
+    @property
+    def colors(self) -> np.ndarray:
+        return self._colors[:self._n]
+
+    @property
+    def labels(self) -> Optional[np.ndarray]:
+        return None if self._labels is None else self._labels[:self._n]
+
+    @property
+    def sightings(self) -> np.ndarray:
+        return self._sightings[:self._n]
 
     @staticmethod
     def _defaults(n, colors, labels):
@@ -92,6 +119,22 @@ class CloudStore:
         """New or changed voxels: each replaces the stored voxel of its cell."""
         return self._apply(points, colors, labels, stamp_ns, sighted, replace=False)
 
+    def _reserve(self, n_total: int) -> None:
+        cap = len(self._keys)
+        if n_total <= cap:
+            return
+        cap = max(n_total, 2 * cap, 1024)
+
+        def grow(a, fill=0):
+            out = np.full((cap,) + a.shape[1:], fill, a.dtype)
+            out[:self._n] = a[:self._n]
+            return out
+        self._keys, self._points, self._colors = (grow(self._keys), grow(self._points),
+                                                  grow(self._colors))
+        self._sightings, self._sighted_ns = grow(self._sightings), grow(self._sighted_ns)
+        if self._labels is not None:
+            self._labels = grow(self._labels, -1)
+
     def _apply(self, points, colors, labels, stamp_ns, sighted, replace) -> Changes:
         if sighted not in SIGHTED:
             raise ValueError(f'sighted must be one of {SIGHTED}, got {sighted!r}')
@@ -103,39 +146,46 @@ class CloudStore:
         pts, colors = pts[idx], colors[idx]
         labels = None if labels is None else labels[idx]
         if replace and labels is None:
-            self.labels = None              # a whole cloud without labels: none any more
-        if labels is not None and self.labels is None:
-            self.labels = np.full(len(self.keys), -1, np.int64)
-        if labels is None and self.labels is not None:
+            self._labels = None             # a whole cloud without labels: none any more
+        if labels is not None and self._labels is None:
+            self._labels = np.full(len(self._keys), -1, np.int64)
+        if labels is None and self._labels is not None:
             labels = np.full(len(pts), -1, np.int64)
-        pos = np.minimum(np.searchsorted(self.keys, keys), max(len(self.keys) - 1, 0))
-        hit = (self.keys[pos] == keys) if len(self.keys) else np.zeros(len(keys), bool)
-        old = pos[hit]
+        rows = self._index.lookup(keys)
+        hit = rows >= 0
+        old = rows[hit]
         changed = ~hit
-        changed[hit] = ((self.points[old] != pts[hit]).any(axis=1)
-                        | (self.colors[old] != colors[hit]).any(axis=1))
+        changed[hit] = ((self._points[old] != pts[hit]).any(axis=1)
+                        | (self._colors[old] != colors[hit]).any(axis=1))
         sightings = np.zeros(len(keys), np.int64)
         sighted_ns = np.full(len(keys), np.iinfo(np.int64).min)
-        sightings[hit] = self.sightings[old]
-        sighted_ns[hit] = self.sighted_ns[old]
+        sightings[hit] = self._sightings[old]
+        sighted_ns[hit] = self._sighted_ns[old]
         sight = (np.ones(len(keys), bool) if sighted == 'all' else changed.copy()
                  if sighted == 'changed' else np.zeros(len(keys), bool))
         sight &= sighted_ns < int(stamp_ns)
         sightings[sight] += 1
         sighted_ns[sight] = int(stamp_ns)
-        keep = (np.zeros(len(self.keys), bool) if replace
-                else ~np.isin(self.keys, keys, assume_unique=True))
-        all_keys = np.concatenate([self.keys[keep], keys])
-        order = np.argsort(all_keys, kind='stable')
-        self.keys = all_keys[order]
-        self.points = np.concatenate([self.points[keep], pts])[order]
-        self.colors = np.concatenate([self.colors[keep], colors])[order]
-        self.sightings = np.concatenate([self.sightings[keep], np.minimum(
-            sightings, 2 ** 16 - 1).astype(np.uint16)])[order]
-        self.sighted_ns = np.concatenate([self.sighted_ns[keep], sighted_ns])[order]
-        if self.labels is not None:
-            self.labels = np.concatenate([self.labels[keep], labels])[order]
+        sightings = np.minimum(sightings, 2 ** 16 - 1).astype(np.uint16)
+        if replace:                         # the message is the whole store now
+            self._n = 0
+            self._index.clear()
+            rows = np.full(len(keys), -1, np.int64)
+        new = rows < 0
+        rows[new] = np.arange(self._n, self._n + int(new.sum()))
+        self._reserve(self._n + int(new.sum()))
+        self._index.insert_absent(keys[new], rows[new])
+        self._n += int(new.sum())
+        self._keys[rows] = keys
+        self._points[rows] = pts
+        self._colors[rows] = colors
+        self._sightings[rows] = sightings
+        self._sighted_ns[rows] = sighted_ns
+        if self._labels is not None:
+            self._labels[rows] = labels
         return Changes(pts[changed], colors[changed], int(sight.sum()))
 
     def snapshot(self) -> CloudSnapshot:
-        return CloudSnapshot(self.points, self.colors, self.labels, self.sightings)
+        labels = self.labels
+        return CloudSnapshot(self.points.copy(), self.colors.copy(),
+                             None if labels is None else labels.copy(), self.sightings.copy())

@@ -67,6 +67,12 @@ def project(points, labels, confidence, geometry, cfg, categories):
     return project_to_map(points, labels, confidence, geometry, cfg, categories)
 
 
+def live_projection(cfg, categories):
+    """A map kept up to date as cloud rows change (``LiveProjection``: O(rows changed))."""
+    from goal_core.perception.projection import LiveProjection
+    return LiveProjection(cfg, categories)
+
+
 def incremental_segmenter(segmenter, cfg):
     """Bounded-cost labels for a stream of cloud updates (``IncrementalSegmenter``)."""
     from goal_core.perception.incremental import IncrementalSegmenter

@@ -201,9 +201,12 @@ def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: n
     empty = np.zeros(0, np.int64)
     if n == 0:
         return VoxelDetections(shape, empty, empty)
+    # Only voxels of an object category can count (most of a cloud is floor and walls).
+    sel = np.flatnonzero((category >= 0) & (category < n_categories))
+    pts, category = pts[sel], category[sel]
+    confidence, sightings = confidence[sel], sightings[sel]
     rows, cols = geometry.world_to_cell(pts[:, 0], pts[:, 1])
-    labelled = (geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
-                & (category >= 0) & (category < n_categories))
+    labelled = geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
     flat = (category * H + rows) * W + cols
     ok = (labelled & in_height_band(pts[:, 2], cfg) & (confidence >= cfg.min_confidence)
           & (sightings >= cfg.min_sightings))

@@ -59,6 +59,51 @@ def category_index(labels: np.ndarray, categories: CategorySet = None) -> np.nda
     return np.where(ok, lut[np.clip(lab, 0, NUM_CATEGORIES - 1)], -1)
 
 
+@dataclass
+class _Contributions:
+    """What each point adds to a map (the rules of the module docstring), for points inside
+    the grid: ``cell`` (M,) flat cell index, ``obstacle`` / ``floor`` (M,) bool, ``cat_key``
+    (M,) flat index ``channel * H * W + cell`` of the category count it adds to (-1: none)."""
+
+    cell: np.ndarray
+    obstacle: np.ndarray
+    floor: np.ndarray
+    cat_key: np.ndarray
+
+
+def _contributions(points, labels, confidence, geometry: MapGeometry, cfg: ProjectionConfig,
+                   lut: np.ndarray) -> _Contributions:
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(points)
+    labels = np.full(n, IGNORE_LABEL, np.int64) if labels is None else np.asarray(labels, np.int64)
+    confidence = np.ones(n) if confidence is None else np.asarray(confidence, np.float64)
+    if labels.shape != (n,) or confidence.shape != (n,):
+        raise ValueError(f'labels {labels.shape} and confidence {confidence.shape} must be ({n},)')
+    H, W = geometry.shape
+    row, col = geometry.world_to_cell(points[:, 0], points[:, 1])
+    inside = geometry.contains(row, col) & np.isfinite(points).all(axis=1)
+    cell = (row * W + col)[inside]
+    z, lab, conf = points[inside, 2], labels[inside], confidence[inside]
+    in_obs = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
+    is_floor = (z >= cfg.floor_min_height_m) & (z <= cfg.floor_max_height_m)
+    if cfg.floor_requires_label:
+        is_floor = is_floor & ((lab == IGNORE_LABEL) | (lab == FLOOR_LABEL) | (lab == OTHER_LABEL))
+    if cfg.floor_label_counts_as_free:
+        slack = cfg.floor_label_slack_m
+        is_floor |= (lab == FLOOR_LABEL) & (z >= cfg.floor_min_height_m - slack) & (
+            z <= cfg.floor_max_height_m + slack)
+    is_cat = ((lab >= 0) & (lab < NUM_CATEGORIES) & (conf >= cfg.confidence_threshold)
+              & (z >= cfg.category_min_height_m) & (z <= cfg.category_max_height_m))
+    ch = np.where(is_cat, lut[np.clip(lab, 0, NUM_CATEGORIES - 1)], -1)
+    cat_key = np.where(ch >= 0, ch * (H * W) + cell, -1)
+    return _Contributions(cell, in_obs, is_floor, cat_key)
+
+
+def _category_value(counts: np.ndarray, cfg: ProjectionConfig) -> np.ndarray:
+    return np.where(counts >= cfg.min_points_per_cell,
+                    np.minimum(counts / cfg.count_saturation, 1.0), 0.0)
+
+
 def project_to_map(points: np.ndarray, labels: Optional[np.ndarray],
                    confidence: Optional[np.ndarray], geometry: MapGeometry,
                    cfg: ProjectionConfig = ProjectionConfig(),
@@ -66,47 +111,115 @@ def project_to_map(points: np.ndarray, labels: Optional[np.ndarray],
     """Project (N,3) map-frame points with (N,) labels (segmentation ids, -1 none) and (N,)
     confidences onto ``geometry``. ``labels=None`` projects geometry only (free/obstacle)."""
     cats = categories or get_category_set()
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    n = len(points)
-    labels = np.full(n, IGNORE_LABEL, np.int64) if labels is None else np.asarray(labels, np.int64)
-    confidence = np.ones(n) if confidence is None else np.asarray(confidence, np.float64)
-    if labels.shape != (n,) or confidence.shape != (n,):
-        raise ValueError(f'labels {labels.shape} and confidence {confidence.shape} must be ({n},)')
+    c = _contributions(points, labels, confidence, geometry, cfg, _category_channels(cats))
     out = SemanticMap.empty(geometry, cats)
     H, W = geometry.shape
-    row, col = geometry.world_to_cell(points[:, 0], points[:, 1])
-    inside = geometry.contains(row, col) & np.isfinite(points).all(axis=1)
-    cell = (row * W + col)[inside]
-    z, lab, conf = points[inside, 2], labels[inside], confidence[inside]
-
-    count = np.bincount(cell, minlength=H * W).reshape(H, W).astype(np.int32)
-    explored = count > 0
-    in_obs = (z >= cfg.obstacle_min_height_m) & (z <= cfg.obstacle_max_height_m)
-    obstacle = np.bincount(cell[in_obs], minlength=H * W).reshape(H, W) > 0
-    in_floor_band = (z >= cfg.floor_min_height_m) & (z <= cfg.floor_max_height_m)
-    is_floor = in_floor_band
-    if cfg.floor_requires_label:
-        is_floor = is_floor & ((lab == IGNORE_LABEL) | (lab == FLOOR_LABEL) | (lab == OTHER_LABEL))
-    if cfg.floor_label_counts_as_free:
-        slack = cfg.floor_label_slack_m
-        is_floor |= (lab == FLOOR_LABEL) & (z >= cfg.floor_min_height_m - slack) & (
-            z <= cfg.floor_max_height_m + slack)
-    floor = np.bincount(cell[is_floor], minlength=H * W).reshape(H, W) > 0
+    count = np.bincount(c.cell, minlength=H * W).reshape(H, W).astype(np.int32)
+    obstacle = np.bincount(c.cell[c.obstacle], minlength=H * W).reshape(H, W) > 0
+    floor = np.bincount(c.cell[c.floor], minlength=H * W).reshape(H, W) > 0
     out.data[OBSTACLE_CHANNEL] = obstacle
     out.data[FREE_CHANNEL] = floor & ~obstacle
-
-    lut = _category_channels(cats)
-    is_cat = ((lab >= 0) & (lab < NUM_CATEGORIES) & (conf >= cfg.confidence_threshold)
-              & (z >= cfg.category_min_height_m) & (z <= cfg.category_max_height_m))
-    ch = np.where(is_cat, lut[np.clip(lab, 0, NUM_CATEGORIES - 1)], -1)
-    sel = ch >= 0
+    sel = c.cat_key >= 0
     if sel.any():
         # Counts of the occupied (channel, cell) pairs only: a dense count over every
         # channel and cell (and its float copies) cost ~80 ms per map on a 30 m cloud.
-        keys, counts = np.unique(ch[sel] * (H * W) + cell[sel], return_counts=True)
-        keep = counts >= cfg.min_points_per_cell
-        np.put(out.data, keys[keep], np.minimum(counts[keep] / cfg.count_saturation, 1.0))
-    return ProjectedMap(out, explored, count)
+        keys, counts = np.unique(c.cat_key[sel], return_counts=True)
+        np.put(out.data, keys, _category_value(counts, cfg))
+    return ProjectedMap(out, count > 0, count)
+
+
+class LiveProjection:
+    """``project_to_map`` of a cloud whose rows change a few at a time, kept up to date in
+    O(rows changed) instead of O(cloud) per map.
+
+    ``sync(points, labels, confidence, geometry)`` takes the whole cloud (row ``i`` must be
+    the same voxel as at the previous call, new voxels appended at the end; the position,
+    label or confidence of any row may change) and returns the map, equal to
+    ``project_to_map`` of the same arguments. Rows are compared with the last call's (an
+    O(N) vectorised comparison); only the differing and new rows are taken out and put back.
+    A new geometry, fewer rows than before or ``reset()`` rebuild it from scratch.
+    Per-cell counts are int32 (the point, obstacle and floor counts (H, W) and the category
+    counts (C, H, W)). The returned map is the live one: copy it before changing it.
+    """
+
+    def __init__(self, cfg: ProjectionConfig = ProjectionConfig(), categories: CategorySet = None):
+        self.cfg = cfg
+        self.categories = categories or get_category_set()
+        self._lut = _category_channels(self.categories)
+        self.rebuilds = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self.geometry: Optional[MapGeometry] = None
+        self._n = 0
+        self._points = np.zeros((0, 3), np.float32)
+        self._conf = np.zeros(0, np.float32)
+
+    def _rebuild(self, geometry: MapGeometry) -> None:
+        self.geometry = geometry
+        self.map = SemanticMap.empty(geometry, self.categories)
+        H, W = geometry.shape
+        self._count = np.zeros(H * W, np.int32)
+        self._obstacle = np.zeros(H * W, np.int32)
+        self._floor = np.zeros(H * W, np.int32)
+        self._cat = np.zeros(self.map.data.size, np.int32)
+        self._labels = np.zeros(0, np.int64)
+        self._n = 0
+        self.rebuilds += 1
+
+    def sync(self, points: np.ndarray, labels: Optional[np.ndarray],
+             confidence: Optional[np.ndarray], geometry: MapGeometry) -> ProjectedMap:
+        # Own copies (kept for the next comparison), in the caller's float precision: a
+        # float32 cloud is compared as float32, and only changed rows are converted.
+        points = np.array(points, np.result_type(np.asarray(points).dtype, np.float32))
+        points = points.reshape(-1, 3)
+        n = len(points)
+        labels = (np.full(n, IGNORE_LABEL, np.int64) if labels is None
+                  else np.array(labels, np.int64).reshape(-1))
+        conf = (np.ones(n, np.float32) if confidence is None
+                else np.array(confidence, np.result_type(np.asarray(confidence).dtype,
+                                                         np.float32)).reshape(-1))
+        if labels.shape != (n,) or conf.shape != (n,):
+            raise ValueError(f'labels {labels.shape} and confidence {conf.shape} must be ({n},)')
+        if (self.geometry != geometry or n < self._n or points.dtype != self._points.dtype
+                or conf.dtype != self._conf.dtype):
+            self._rebuild(geometry)
+            self._points = np.zeros((0, 3), points.dtype)
+            self._conf = np.zeros(0, conf.dtype)
+        m = self._n
+        old_p, old_l, old_c = self._points, self._labels, self._conf
+        ne = old_p != points[:m]
+        differ = ne[:, 0] | ne[:, 1] | ne[:, 2] | (old_l != labels[:m]) | (old_c != conf[:m])
+        rows = np.flatnonzero(differ)
+        if rows.size:
+            self._apply(old_p[rows], old_l[rows], old_c[rows], -1)
+        rows = np.concatenate([rows, np.arange(m, n)])
+        self._apply(points[rows], labels[rows], conf[rows], +1)
+        self._points, self._labels, self._conf = points, labels, conf
+        self._n = n
+        H, W = geometry.shape
+        count = self._count.reshape(H, W)
+        return ProjectedMap(self.map, count > 0, count)
+
+    def _apply(self, points, labels, conf, sign: int) -> None:
+        if not len(points):
+            return
+        c = _contributions(points, labels, conf, self.geometry, self.cfg, self._lut)
+        for counts, sel in ((self._count, None), (self._obstacle, c.obstacle),
+                            (self._floor, c.floor)):
+            cells = c.cell if sel is None else c.cell[sel]
+            u, k = np.unique(cells, return_counts=True)
+            counts[u] += sign * k.astype(np.int32)
+        touched = np.unique(c.cell)
+        data = self.map.data.reshape(self.map.data.shape[0], -1)
+        obstacle = self._obstacle[touched] > 0
+        data[OBSTACLE_CHANNEL, touched] = obstacle
+        data[FREE_CHANNEL, touched] = (self._floor[touched] > 0) & ~obstacle
+        keys = c.cat_key[c.cat_key >= 0]
+        if keys.size:
+            u, k = np.unique(keys, return_counts=True)
+            self._cat[u] += sign * k.astype(np.int32)
+            self.map.data.reshape(-1)[u] = _category_value(self._cat[u], self.cfg)
 
 
 def _snap_down(v: float, res: float) -> float:

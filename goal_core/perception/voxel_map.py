@@ -67,6 +67,93 @@ class MergeStats:
     n_evicted: int
 
 
+class KeyIndex:
+    """Open-addressing hash index from int64 keys (>= 0, e.g. ``pack_keys``) to int64 rows.
+
+    Linear probing with Fibonacci hashing, probed for a whole batch of keys at a time, so a
+    lookup or an insertion costs O(keys in the batch), not O(keys stored). The table holds
+    ``capacity`` keys at a load of at most 1/2 and doubles (one O(n) rehash) when an
+    insertion would pass that.
+    """
+
+    def __init__(self, capacity: int = 1024):
+        self._alloc(max(4, int(np.ceil(np.log2(2 * max(1, int(capacity)) + 1)))))
+
+    def _alloc(self, bits: int) -> None:
+        self._bits = bits
+        self._shift = np.uint64(64 - bits)
+        self._mask = (1 << bits) - 1
+        self._keys = np.full(1 << bits, _EMPTY, dtype=np.int64)
+        self._rows = np.zeros(1 << bits, dtype=np.int32)     # rows < 2^31
+        self.size = 0
+
+    @property
+    def capacity(self) -> int:
+        """Keys the table holds before it grows (half its slots)."""
+        return (1 << self._bits) // 2
+
+    def _slots(self, keys: np.ndarray) -> np.ndarray:
+        with np.errstate(over='ignore'):
+            return ((keys.astype(np.uint64) * _GOLDEN) >> self._shift).astype(np.int64)
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        """(N,) int64 rows of (N,) ``keys``, -1 where absent."""
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        rows = np.full(len(keys), -1, dtype=np.int64)
+        slots = self._slots(keys)
+        pending = np.arange(len(keys))
+        while pending.size:
+            s = slots[pending]
+            tk = self._keys[s]
+            hit = tk == keys[pending]
+            rows[pending[hit]] = self._rows[s[hit]]
+            probe = ~hit & (tk != _EMPTY)
+            pending = pending[probe]
+            slots[pending] = (s[probe] + 1) & self._mask
+        return rows
+
+    def insert_absent(self, keys: np.ndarray, rows: np.ndarray) -> None:
+        """Insert distinct ``keys`` known to be absent, pointing at ``rows``."""
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        if self.size + len(keys) > self.capacity:
+            self._grow(self.size + len(keys))
+        self._place(keys, rows)
+        self.size += len(keys)
+
+    def _place(self, keys: np.ndarray, rows: np.ndarray) -> None:
+        slots = self._slots(keys)
+        pending = np.arange(len(keys))
+        while pending.size:
+            s = slots[pending]
+            free = self._keys[s] == _EMPTY
+            claim_idx = pending[free]
+            uniq, first = np.unique(s[free], return_index=True)
+            winners = claim_idx[first]
+            self._keys[uniq] = keys[winners]
+            self._rows[uniq] = rows[winners]
+            done = np.zeros(len(keys), dtype=bool)
+            done[winners] = True
+            occupied = ~free
+            slots[pending[occupied]] = (s[occupied] + 1) & self._mask
+            pending = pending[~done[pending]]
+
+    def _grow(self, n_keys: int) -> None:
+        used = self._keys != _EMPTY
+        keys, rows = self._keys[used], self._rows[used]
+        bits = self._bits
+        while (1 << bits) // 2 < n_keys:
+            bits += 1
+        self._alloc(bits)
+        self._place(keys, rows)
+        self.size = len(keys)
+
+    def clear(self) -> None:
+        """Forget every key (the table keeps its size)."""
+        self._keys[:] = _EMPTY
+        self.size = 0
+
+
 class VoxelHashMap:
     """Voxel storage with a fixed-capacity hash index; see the module docstring."""
 
@@ -78,11 +165,7 @@ class VoxelHashMap:
         self.mean_window = int(mean_window)
         self.n_label_classes = int(n_label_classes)
         self.n_prob_classes = int(n_prob_classes)
-        bits = max(4, int(np.ceil(np.log2(2 * self.max_voxels + 1))))
-        self._shift = np.uint64(64 - bits)
-        self._table_mask = (1 << bits) - 1
-        self._table_keys = np.full(1 << bits, _EMPTY, dtype=np.int64)
-        self._table_rows = np.zeros(1 << bits, dtype=np.int32)
+        self._index = KeyIndex(self.max_voxels)
         self.n = 0
         self._alloc(min(self.max_voxels, 4096))
 
@@ -114,47 +197,17 @@ class VoxelHashMap:
             self._alloc(min(self.max_voxels, max(n_total, 2 * len(self.keys))))
 
     # ------------------------------------------------------------------- hashing
-    def _slots(self, keys: np.ndarray) -> np.ndarray:
-        with np.errstate(over='ignore'):
-            return ((keys.astype(np.uint64) * _GOLDEN) >> self._shift).astype(np.int64)
-
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         """Rows of ``keys`` (int64), -1 where absent."""
-        keys = np.asarray(keys, dtype=np.int64)
-        rows = np.full(len(keys), -1, dtype=np.int64)
-        slots = self._slots(keys)
-        pending = np.arange(len(keys))
-        while pending.size:
-            s = slots[pending]
-            tk = self._table_keys[s]
-            hit = tk == keys[pending]
-            rows[pending[hit]] = self._table_rows[s[hit]]
-            probe = ~hit & (tk != _EMPTY)
-            pending = pending[probe]
-            slots[pending] = (s[probe] + 1) & self._table_mask
-        return rows
+        return self._index.lookup(keys)
 
     def _insert_absent(self, keys: np.ndarray, rows: np.ndarray) -> None:
         """Insert distinct keys known to be absent, pointing at ``rows``."""
-        slots = self._slots(keys)
-        pending = np.arange(len(keys))
-        while pending.size:
-            s = slots[pending]
-            free = self._table_keys[s] == _EMPTY
-            claim_idx = pending[free]
-            uniq, first = np.unique(s[free], return_index=True)
-            winners = claim_idx[first]
-            self._table_keys[uniq] = keys[winners]
-            self._table_rows[uniq] = rows[winners]
-            done = np.zeros(len(keys), dtype=bool)
-            done[winners] = True
-            occupied = ~free
-            slots[pending[occupied]] = (s[occupied] + 1) & self._table_mask
-            pending = pending[~done[pending]]
+        self._index.insert_absent(keys, rows)
 
     def _rebuild_table(self) -> None:
-        self._table_keys[:] = _EMPTY
-        self._insert_absent(self.keys[:self.n], np.arange(self.n, dtype=np.int32))
+        self._index.clear()
+        self._index.insert_absent(self.keys[:self.n], np.arange(self.n, dtype=np.int64))
 
     # ------------------------------------------------------------------ eviction
     def _evict(self, n_needed: int) -> int:
@@ -267,6 +320,6 @@ class VoxelHashMap:
         return out
 
     def clear(self) -> None:
-        self._table_keys[:] = _EMPTY
+        self._index.clear()
         self.n = 0
         self._alloc(min(self.max_voxels, 4096))

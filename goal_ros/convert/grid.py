@@ -161,8 +161,8 @@ def semantic_map_to_image(smap: SemanticMap, frame_id: str = 'map', stamp=None,
     """SemanticMap (C, H, W) -> ``<kind><C>`` Image (H rows in OccupancyGrid order, W, C):
     '32FC' float32 (lossless), '8UC' bytes ``round(v * 255)`` (values clipped to [0, 1])."""
     encoding = semantic_encoding(kind, smap.categories)
-    if kind == '8UC':      # quantised channel-first (one pass), then a quarter of the bytes moved
-        hwc = _moveaxis_copy(_to_byte(smap.data), 0, -1, 0, np.uint8)
+    if kind == '8UC':      # quantised a block of rows at a time, while the block is in cache
+        hwc = _moveaxis_copy(smap.data, 0, -1, 0, np.uint8, block=_to_byte)
     else:
         hwc = _moveaxis_copy(smap.data, 0, -1, 0)
     return array_to_image(hwc, encoding, frame_id, stamp)

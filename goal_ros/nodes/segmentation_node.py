@@ -102,6 +102,7 @@ class SegmentationNode(Node):
         self.pub_map = self.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
         self.pub_pic = self.create_publisher(Image, 'goal/semantic_map/image', LATCHED_QOS)
         self.store = CloudStore(0.05)
+        self.live = core.live_projection(cfg.projection, self.categories)
         self.reset()
         self.cloud_subs = [
             AdaptiveSubscription(self, PointCloud2, 'goal/cloud', self.on_cloud,
@@ -122,6 +123,7 @@ class SegmentationNode(Node):
         self.last_seen = {}
         self.recent_updates.clear()
         self.store.clear()
+        self.live.reset()
         self.pending_header = None
         self.next_publish_t = 0.0
 
@@ -213,8 +215,11 @@ class SegmentationNode(Node):
             labels, conf = self.incremental.lookup(cloud.points)
         self.geometry = core.map_geometry_for(cloud.points, self.geometry, cfg.map_margin_m,
                                               cfg.min_map_size_m)
-        smap = core.project(cloud.points, labels, conf, self.geometry, cfg.projection,
-                            self.categories).semantic
+        if self.live.cfg != cfg.projection:         # a new projection parameter
+            self.live = core.live_projection(cfg.projection, self.categories)
+        # The map of the whole cloud, updated where rows changed; the detection rule below
+        # edits a copy (a cell it drops now may be confirmed by later sightings).
+        smap = self.live.sync(cloud.points, labels, conf, self.geometry).semantic.copy()
         core.confirm_objects(smap, cloud.points, labels, conf, snap.sightings[keep],
                              cfg.detection)
         self._publish(header, cloud, labels, smap)
