@@ -1,0 +1,26 @@
+"""KeyIndex: the growable hash index under the voxel map and the ROS cloud store."""
+
+import numpy as np
+
+from goal_core.perception.voxel_map import KeyIndex
+
+
+def test_key_index_grows_and_finds_every_key():
+    rng = np.random.default_rng(0)
+    keys = np.unique(rng.integers(0, 2 ** 62, 20_000))
+    rng.shuffle(keys)
+    index = KeyIndex(16)
+    start = index.capacity
+    for part in np.array_split(np.arange(len(keys)), 7):     # batches, as frames arrive
+        index.insert_absent(keys[part], part + 1000)
+    assert index.capacity >= len(keys) > start and index.size == len(keys)
+    np.testing.assert_array_equal(index.lookup(keys), np.arange(len(keys)) + 1000)
+    absent = np.setdiff1d(rng.integers(0, 2 ** 62, 500), keys)
+    assert (index.lookup(absent) == -1).all()
+    # colliding keys (same slot after hashing) probe to distinct slots
+    same = np.arange(5, dtype=np.int64) << 60
+    small = KeyIndex(4)
+    small.insert_absent(same, np.arange(5))
+    np.testing.assert_array_equal(small.lookup(same[::-1]), np.arange(5)[::-1])
+    index.clear()
+    assert index.size == 0 and (index.lookup(keys[:10]) == -1).all()
