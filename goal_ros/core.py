@@ -56,6 +56,12 @@ def load_segmenter(model_path: str = '') -> Loaded:
     return Loaded(seg, f'segmentation model {model_path or "(shipped default)"}')
 
 
+def xy_extent(points):
+    """((2,) min, (2,) max) of the finite points' x, y, or ``None`` (``projection.xy_extent``)."""
+    from goal_core.perception.projection import xy_extent as core_extent
+    return core_extent(points)
+
+
 def map_geometry_for(points: np.ndarray, previous, margin_m: float, min_size_m: float):
     from goal_core.perception.projection import map_geometry_for as core_geometry
     return core_geometry(points, previous, margin_m=margin_m, min_size_m=min_size_m)

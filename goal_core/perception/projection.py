@@ -226,17 +226,34 @@ def _snap_down(v: float, res: float) -> float:
     return math.floor(v / res) * res
 
 
+def xy_extent(points: np.ndarray):
+    """((2,) min, (2,) max) float64 of the x, y of the finite rows of (N, 3) ``points``, or
+    ``None`` when there are none. One pass in the points' own precision when every value is
+    finite (the usual case), the filtered copy only otherwise."""
+    xy = np.asarray(points).reshape(-1, 3)[:, :2]
+    if not len(xy):
+        return None
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    if np.isfinite(lo).all() and np.isfinite(hi).all():
+        z = np.asarray(points).reshape(-1, 3)[:, 2]
+        if np.isfinite(z.min()) and np.isfinite(z.max()):   # NaN anywhere shows in min/max
+            return lo.astype(np.float64), hi.astype(np.float64)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if not len(pts):
+        return None
+    return pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+
+
 def map_geometry_for(points: np.ndarray, previous: Optional[MapGeometry] = None,
                      margin_m: float = 1.0, resolution_m: float = CELL_SIZE_M,
                      min_size_m: float = 4.0) -> MapGeometry:
     """A grid covering the xy extent of ``points`` plus ``margin_m``, never smaller than
     ``previous`` (it grows, keeping the same cell lattice so old cells keep their place)."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    pts = pts[np.isfinite(pts).all(axis=1)]
     res = previous.resolution_m if previous is not None else resolution_m
-    if len(pts):
-        lo = pts[:, :2].min(axis=0) - margin_m
-        hi = pts[:, :2].max(axis=0) + margin_m
+    extent = xy_extent(points)
+    if extent is not None:
+        lo, hi = extent[0] - margin_m, extent[1] + margin_m
     else:
         lo = hi = np.zeros(2)
     if previous is not None:

@@ -21,6 +21,7 @@ import sys
 import threading
 import time
 from collections import deque
+from typing import Optional
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
@@ -196,8 +197,13 @@ class SegmentationNode(Node):
         cfg = self.params.config
         snap = self.store.snapshot()
         keep = self._inside_cap(snap.points)
-        cloud = cv.CloudArrays(snap.points[keep], snap.colors[keep],
-                               None if snap.labels is None else snap.labels[keep])
+        if keep is None:                    # the usual case: every point is inside the cap
+            cloud = cv.CloudArrays(snap.points, snap.colors, snap.labels)
+            sightings = snap.sightings
+        else:
+            cloud = cv.CloudArrays(snap.points[keep], snap.colors[keep],
+                                   None if snap.labels is None else snap.labels[keep])
+            sightings = snap.sightings[keep]
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)
@@ -220,19 +226,17 @@ class SegmentationNode(Node):
         # The map of the whole cloud, updated where rows changed; the detection rule below
         # edits a copy (a cell it drops now may be confirmed by later sightings).
         smap = self.live.sync(cloud.points, labels, conf, self.geometry).semantic.copy()
-        core.confirm_objects(smap, cloud.points, labels, conf, snap.sightings[keep],
-                             cfg.detection)
+        core.confirm_objects(smap, cloud.points, labels, conf, sightings, cfg.detection)
         self._publish(header, cloud, labels, smap)
 
-    def _inside_cap(self, pts) -> np.ndarray:
-        """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median."""
+    def _inside_cap(self, pts) -> Optional[np.ndarray]:
+        """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median;
+        ``None`` when that is every point."""
         cap = self.params.config.max_map_size_m
-        keep = np.ones(len(pts), bool)
-        if not len(pts):
-            return keep
-        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
-        if (hi - lo).max() <= cap:
-            return keep
+        extent = core.xy_extent(pts)
+        if extent is None or (extent[1] - extent[0]).max() <= cap:
+            return None
+        lo, hi = extent
         centre = np.median(pts[:, :2], axis=0)
         keep = (np.abs(pts[:, :2] - centre) <= cap / 2).all(axis=1)
         self.outliers += int((~keep).sum())

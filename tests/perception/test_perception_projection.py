@@ -131,3 +131,14 @@ def test_sparse_category_counts_equal_a_dense_count_per_cell():
             if m >= cfg.min_points_per_cell:
                 want[ch - FIRST_CATEGORY_CHANNEL, r, k] = min(m / cfg.count_saturation, 1.0)
         np.testing.assert_allclose(got[FIRST_CATEGORY_CHANNEL:], want, atol=1e-6)
+
+
+def test_xy_extent_skips_rows_with_any_non_finite_value():
+    from goal_core.perception.projection import xy_extent
+    pts = np.array([[0.0, 1.0, 0.2], [2.0, -1.0, 0.1], [9.0, 9.0, np.nan], [np.inf, 0.0, 0.0]],
+                   np.float32)
+    lo, hi = xy_extent(pts)
+    assert lo.tolist() == [0.0, -1.0] and hi.tolist() == [2.0, 1.0]
+    lo, hi = xy_extent(pts[:2])                       # the one-pass path gives the same
+    assert lo.tolist() == [0.0, -1.0] and hi.tolist() == [2.0, 1.0] and lo.dtype == np.float64
+    assert xy_extent(pts[2:3]) is None and xy_extent(np.zeros((0, 3))) is None
