@@ -141,17 +141,30 @@ class CloudStore:
         pts = np.asarray(points, np.float32).reshape(-1, 3)
         colors, labels = self._defaults(len(pts), colors, labels)
         keys = voxel_keys(pts, self.voxel_m)
-        keys, first = np.unique(keys[::-1], return_index=True)    # last copy of a key wins
-        idx = len(pts) - 1 - first
-        pts, colors = pts[idx], colors[idx]
-        labels = None if labels is None else labels[idx]
+        rows, rebuild = None, False
+        if replace:
+            # The usual whole cloud holds every stored voxel once, plus new ones: merged in
+            # place, O(cloud) without a sort. Anything else rebuilds the store.
+            rows = self._index.lookup(keys)
+            if not self._holds_store_once(keys, rows):
+                rows, rebuild = None, True
+                _, first = np.unique(keys[::-1], return_index=True)   # last copy wins,
+                idx = np.sort(len(pts) - 1 - first)                   # in message order
+                keys, pts, colors = keys[idx], pts[idx], colors[idx]
+                labels = None if labels is None else labels[idx]
+        else:
+            keys, first = np.unique(keys[::-1], return_index=True)    # last copy of a key wins
+            idx = len(pts) - 1 - first
+            pts, colors = pts[idx], colors[idx]
+            labels = None if labels is None else labels[idx]
         if replace and labels is None:
             self._labels = None             # a whole cloud without labels: none any more
         if labels is not None and self._labels is None:
             self._labels = np.full(len(self._keys), -1, np.int64)
         if labels is None and self._labels is not None:
             labels = np.full(len(pts), -1, np.int64)
-        rows = self._index.lookup(keys)
+        if rows is None:
+            rows = self._index.lookup(keys)
         hit = rows >= 0
         old = rows[hit]
         changed = ~hit
@@ -167,11 +180,12 @@ class CloudStore:
         sightings[sight] += 1
         sighted_ns[sight] = int(stamp_ns)
         sightings = np.minimum(sightings, 2 ** 16 - 1).astype(np.uint16)
-        if replace:                         # the message is the whole store now
+        if rebuild:                         # stored voxels the cloud lacks are dropped
             self._n = 0
             self._index.clear()
+            hit[:] = False
             rows = np.full(len(keys), -1, np.int64)
-        new = rows < 0
+        new = ~hit
         rows[new] = np.arange(self._n, self._n + int(new.sum()))
         self._reserve(self._n + int(new.sum()))
         self._index.insert_absent(keys[new], rows[new])
@@ -184,6 +198,17 @@ class CloudStore:
         if self._labels is not None:
             self._labels[rows] = labels
         return Changes(pts[changed], colors[changed], int(sight.sum()))
+
+    def _holds_store_once(self, keys: np.ndarray, rows: np.ndarray) -> bool:
+        """Whether a whole cloud (``keys``, their stored ``rows`` or -1) names every stored
+        voxel exactly once and its new voxels once each (then it can be merged in place)."""
+        hit = rows >= 0
+        if int(hit.sum()) != self._n:
+            return False
+        if self._n and np.bincount(rows[hit], minlength=self._n).max() > 1:
+            return False
+        fresh = keys[~hit]
+        return len(np.unique(fresh)) == len(fresh)
 
     def snapshot(self) -> CloudSnapshot:
         labels = self.labels

@@ -122,21 +122,20 @@ class KeyIndex:
         self.size += len(keys)
 
     def _place(self, keys: np.ndarray, rows: np.ndarray) -> None:
+        # Every pending key writes itself into its slot if that slot is empty; reading the
+        # slots back tells who got each one (one writer per slot survives), the others
+        # probe the next slot. No sort per round: O(pending) each.
         slots = self._slots(keys)
         pending = np.arange(len(keys))
         while pending.size:
             s = slots[pending]
             free = self._keys[s] == _EMPTY
-            claim_idx = pending[free]
-            uniq, first = np.unique(s[free], return_index=True)
-            winners = claim_idx[first]
-            self._keys[uniq] = keys[winners]
-            self._rows[uniq] = rows[winners]
-            done = np.zeros(len(keys), dtype=bool)
-            done[winners] = True
-            occupied = ~free
-            slots[pending[occupied]] = (s[occupied] + 1) & self._mask
-            pending = pending[~done[pending]]
+            self._keys[s[free]] = keys[pending[free]]
+            won = free & (self._keys[s] == keys[pending])
+            self._rows[s[won]] = rows[pending[won]]
+            lost = ~won
+            pending = pending[lost]
+            slots[pending] = (s[lost] + 1) & self._mask
 
     def _grow(self, n_keys: int) -> None:
         used = self._keys != _EMPTY

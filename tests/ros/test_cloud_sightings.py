@@ -54,3 +54,21 @@ def test_an_update_replayed_after_an_older_whole_cloud_is_not_counted_twice():
 def test_bad_sighting_mode_is_refused():
     with pytest.raises(ValueError, match='sighted'):
         CloudStore().update(pts(0.0), sighted='sometimes')
+
+
+def test_a_whole_cloud_is_merged_in_place_or_rebuilt_with_the_same_result():
+    """A whole cloud naming every stored voxel once is merged in place (rows kept); one with
+    a repeated cell, or without a stored voxel, rebuilds the store: last copy wins."""
+    s = CloudStore(0.05)
+    s.update(pts(0.02, 1.02), stamp_ns=10)
+    rows_before = s.keys.copy()
+    ch = s.replace(pts(1.02, 0.02, 2.02), stamp_ns=20)      # another order, one new voxel
+    assert s.keys[:2].tolist() == rows_before.tolist() and len(s) == 3
+    assert len(ch.points) == 1 and sightings(s, 2.02) == 1 and sightings(s, 0.02) == 1
+    dup = pts(0.02, 1.02, 2.02, 0.03)                         # 0.03 repeats 0.02's cell
+    s.replace(dup, stamp_ns=30)
+    cell = np.flatnonzero(s.points[:, 0] < 0.05)
+    assert len(s) == 3 and s.points[cell, 0].tolist() == [np.float32(0.03)]
+    assert s.sightings[cell].tolist() == [2]                  # sighted at 10 and (moved) 30
+    s.replace(pts(2.02), stamp_ns=40)                         # the others vanished
+    assert len(s) == 1 and sightings(s, 2.02) == 1
