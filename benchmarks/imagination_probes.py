@@ -7,9 +7,15 @@
 * draw agreement: two imaginations of the same map with different source noise: the
   correlation of their category channels and how often their per-category argmax
   agrees (1.0 = the noise does not matter).
+* ranking (``--ranking``, metric-crop files): where the AUROC of the target channel is
+  lost. The AUROC over (a) the unknown pixels of the model's window (house and outside
+  alike, on the model grid), (b) the unobserved cells of the true house inside the window
+  and (c) all unobserved cells of the house (the quality metric; cells outside the window
+  score 0 and tie), with the share of target cells that lie inside the window.
 
     .venv/bin/python benchmarks/imagination_probes.py --data data/imagination/val40 \\
         --model models/imagination_goal.pt --max-samples 64
+    .venv/bin/python benchmarks/imagination_probes.py --data data/imagination/val40_v3 --ranking
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ def main(argv=None) -> int:
     ap.add_argument('--max-samples', type=int, default=64)
     ap.add_argument('--threads', type=int, default=1)
     ap.add_argument('--n-steps', type=int, default=8, help='Euler steps of the two draws')
+    ap.add_argument('--ranking', action='store_true',
+                    help='only the AUROC breakdown (window pixels / house in window / house)')
     args = ap.parse_args(argv)
     import torch
     torch.set_num_threads(args.threads)
@@ -45,6 +53,8 @@ def main(argv=None) -> int:
     ds = open_dataset(args.data)
     if ds.manifest.get('split') != 'val':
         raise SystemExit(f'{args.data}: probes run on VAL seeds only')
+    if args.ranking:
+        return ranking_table(ds, args.model or ['models/imagination_goal.pt'], args.max_samples)
     print('| model | t=0 object MSE (unknown) | zeros | ratio | draw corr | argmax agree |')
     print('|---|---|---|---|---|---|')
     for path in args.model or ['models/imagination_goal.pt']:
@@ -100,6 +110,91 @@ def main(argv=None) -> int:
                                             for k in range(a_.shape[0])])))
         print(f'| {path} | {np.mean(se_m):.5f} | {np.mean(se_z):.5f} | '
               f'{np.mean(se_m) / np.mean(se_z):.3f} | {np.mean(corr):.2f} | {np.mean(agree):.2f} |')
+    return 0
+
+
+def ranking_breakdown(imaginer, ds, max_samples: int) -> dict:
+    """Mean AUROCs of ``imaginer``'s target channel over three cell sets (module docstring)
+    and the share of target cells inside its window, over the (map, category) pairs whose
+    category is in the house but unobserved."""
+    from goal_core.imagination.crop import extract, metric_window, resize
+    from goal_core.imagination.data import grid_side_cells
+    from goal_core.imagination.evaluate import auroc
+    from goal_core.maps import FIRST_CATEGORY_CHANNEL as K0, SemanticMap
+    cats = ds.categories
+    rows = {'pixels': [], 'house_in_window': [], 'house': [], 'targets_in_window': []}
+    for i in range(min(max_samples, len(ds))):
+        pair = ds[i]
+        observed = pair.partial.any(axis=0)
+        if not observed.any():
+            continue
+        targets = [k for k in range(len(cats)) if pair.full[K0 + k].any()
+                   and not pair.partial[K0 + k].any()]
+        if not targets:
+            continue
+        res = pair.geometry.resolution_m
+        side = grid_side_cells(imaginer.crop_m, res, imaginer.size)
+        win = metric_window(observed, side)
+        inside = extract(np.ones((1,) + observed.shape, bool), win)[0]
+        in_window = np.zeros_like(observed)
+        r0, c0 = max(win.top, 0), max(win.left, 0)
+        in_window[r0:win.top + side, c0:win.left + side] = True
+        house = pair.full.any(axis=0) & ~observed
+        sm = SemanticMap(pair.partial.astype(np.float32), pair.geometry, cats)
+        per_target = not hasattr(imaginer, 'model')
+        out = None if per_target else imaginer.imagine(sm, cats.names[targets[0]]).imagined.data
+        unknown_px = ~resize(extract(observed[None], win), imaginer.size)[0] \
+            & resize(inside[None], imaginer.size)[0]
+        for k in targets:
+            ch = K0 + k
+            prob = (imaginer.imagine(sm, cats.names[k]).target_prob if per_target
+                    else np.clip(out[ch], 0.0, 1.0))
+            label = pair.full[ch]
+            # on the model grid: one value per pixel (the maximum over its bin)
+            prob_px = resize(extract(prob[None], win), imaginer.size)[0]
+            label_px = resize(extract(label[None], win), imaginer.size)[0]
+            rows['pixels'].append(auroc(prob_px[unknown_px], label_px[unknown_px]))
+            sel = house & in_window
+            rows['house_in_window'].append(auroc(prob[sel], label[sel]))
+            rows['house'].append(auroc(prob[house], label[house]))
+            rows['targets_in_window'].append(label[sel].sum() / max(1, label[house].sum()))
+    return {k: float(np.nanmean(v)) if v else float('nan') for k, v in rows.items()} | \
+        {'pairs': len(rows['house'])}
+
+
+class FarFromSeen:
+    """A yardstick scorer: an unobserved cell scores ``1 - exp(-d / 3 m)``, d = metres to
+    the nearest observed free cell (farther from what was seen = likelier)."""
+
+    def __init__(self, crop_m: float, size: int):
+        self.crop_m, self.size = crop_m, size
+
+    def imagine(self, partial, target):
+        from types import SimpleNamespace
+        from scipy import ndimage
+        from goal_core.maps import FREE_CHANNEL
+        free = partial.data[FREE_CHANNEL] > 0
+        d = ndimage.distance_transform_edt(~free) * partial.geometry.resolution_m
+        prob = (1.0 - np.exp(-d / 3.0)) * ~(partial.data.max(axis=0) > 0)
+        return SimpleNamespace(target_prob=prob.astype(np.float32))
+
+
+def ranking_table(ds, paths, max_samples: int) -> int:
+    from goal_core.imagination.imagine import Imaginer, PriorOnlyImaginer
+    print('| method | pairs | AUROC window pixels | AUROC house in window | AUROC house '
+          '(metric) | targets in window |')
+    print('|---|---|---|---|---|---|')
+    methods = [(p, Imaginer.from_checkpoint(p)) for p in paths]
+    if methods:
+        prior = PriorOnlyImaginer()
+        prior.crop_m, prior.size = methods[0][1].crop_m, methods[0][1].size
+        methods.append(('prior field (lambda x p_LLM)', prior))
+        methods.append(('far from observed free space (yardstick)',
+                        FarFromSeen(prior.crop_m, prior.size)))
+    for name, im in methods:
+        r = ranking_breakdown(im, ds, max_samples)
+        print(f"| {name} | {r['pairs']} | {r['pixels']:.3f} | {r['house_in_window']:.3f} | "
+              f"{r['house']:.3f} | {r['targets_in_window']:.3f} |")
     return 0
 
 
