@@ -138,8 +138,8 @@ class LiveProjection:
     ``project_to_map`` of the same arguments. Rows are compared with the last call's (an
     O(N) vectorised comparison); only the differing and new rows are taken out and put back.
     A new geometry, fewer rows than before or ``reset()`` rebuild it from scratch.
-    Per-cell counts are int32 (the point, obstacle and floor counts (H, W) and the category
-    counts (C, H, W)). The returned map is the live one: copy it before changing it.
+    Per-cell counts (points, obstacle and floor points (H, W); category points (C, H, W)) are
+    uint16, widened to int32 if one ever overflows. The returned map is the live one: copy it before changing it.
     """
 
     def __init__(self, cfg: ProjectionConfig = ProjectionConfig(), categories: CategorySet = None):
@@ -159,10 +159,10 @@ class LiveProjection:
         self.geometry = geometry
         self.map = SemanticMap.empty(geometry, self.categories)
         H, W = geometry.shape
-        self._count = np.zeros(H * W, np.int32)
-        self._obstacle = np.zeros(H * W, np.int32)
-        self._floor = np.zeros(H * W, np.int32)
-        self._cat = np.zeros(self.map.data.size, np.int32)
+        self._count = np.zeros(H * W, np.uint16)
+        self._obstacle = np.zeros(H * W, np.uint16)
+        self._floor = np.zeros(H * W, np.uint16)
+        self._cat = np.zeros(self.map.data.size, np.uint16)
         self._labels = np.zeros(0, np.int64)
         self._n = 0
         self.rebuilds += 1
@@ -199,17 +199,16 @@ class LiveProjection:
         self._n = n
         H, W = geometry.shape
         count = self._count.reshape(H, W)
-        return ProjectedMap(self.map, count > 0, count)
+        return ProjectedMap(self.map, count > 0, count.astype(np.int32))
 
     def _apply(self, points, labels, conf, sign: int) -> None:
         if not len(points):
             return
         c = _contributions(points, labels, conf, self.geometry, self.cfg, self._lut)
-        for counts, sel in ((self._count, None), (self._obstacle, c.obstacle),
-                            (self._floor, c.floor)):
+        for name, sel in (('_count', None), ('_obstacle', c.obstacle), ('_floor', c.floor)):
             cells = c.cell if sel is None else c.cell[sel]
             u, k = np.unique(cells, return_counts=True)
-            counts[u] += sign * k.astype(np.int32)
+            self._add(name, u, sign * k)
         touched = np.unique(c.cell)
         data = self.map.data.reshape(self.map.data.shape[0], -1)
         obstacle = self._obstacle[touched] > 0
@@ -218,8 +217,20 @@ class LiveProjection:
         keys = c.cat_key[c.cat_key >= 0]
         if keys.size:
             u, k = np.unique(keys, return_counts=True)
-            self._cat[u] += sign * k.astype(np.int32)
-            self.map.data.reshape(-1)[u] = _category_value(self._cat[u], self.cfg)
+            self.map.data.reshape(-1)[u] = _category_value(self._add('_cat', u, sign * k),
+                                                           self.cfg)
+
+    def _add(self, name: str, index: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """counts[index] += delta for the count array ``name``; the counts start as uint16
+        (half the memory) and widen to int32 the first time one would overflow. Returns the
+        new counts at ``index`` (int64)."""
+        counts = getattr(self, name)
+        new = counts[index].astype(np.int64) + delta
+        if new.size and new.max() > np.iinfo(counts.dtype).max:
+            counts = counts.astype(np.int32)
+            setattr(self, name, counts)
+        counts[index] = new
+        return new
 
 
 def _snap_down(v: float, res: float) -> float:

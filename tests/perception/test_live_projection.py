@@ -75,3 +75,18 @@ def test_new_geometry_or_fewer_rows_rebuild():
     assert_same(live, pts, lab, conf, bigger)
     assert_same(live, pts[:100], lab[:100], conf[:100], bigger)   # a reset upstream
     assert live.rebuilds == 3
+
+
+def test_counts_widen_past_uint16():
+    """Counts start as uint16: 70,000 points of one category in one cell still count right,
+    and taking them out again empties the cell."""
+    live = LiveProjection(ProjectionConfig(min_points_per_cell=66_000))
+    n = 70_000
+    pts = np.tile([[0.01, 0.01, 0.5]], (n, 1))
+    lab = np.full(n, 3)
+    out = live.sync(pts, lab, np.ones(n), GEOM)
+    r, c = GEOM.world_to_cell(0.01, 0.01)
+    assert out.point_count[r, c] == n and out.semantic.data[2 + 3, r, c] == 1.0
+    lab2 = lab.copy()
+    lab2[:10_000] = IGNORE_LABEL                              # 60,000 left: below 66,000
+    assert live.sync(pts, lab2, np.ones(n), GEOM).semantic.data[2 + 3, r, c] == 0.0
