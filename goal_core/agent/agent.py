@@ -120,7 +120,7 @@ class ObjectNavAgent:
     # ------------------------------------------------------------- internals
     def _track_motion(self, obs: Observation) -> None:
         cell = self._cell(obs.pose)
-        self.visited |= _disk_at(self.geometry.shape, cell, self.cfg.planner.clear_radius_cells)
+        self.visited |= _disk_at(self.geometry.shape, cell, self.cfg.planner.visited_radius_cells)
         self.rule.record_position((obs.pose.x, obs.pose.y))
         if self._prev is None:
             return

@@ -110,8 +110,10 @@ class ExplorationConfig:
 #: rule restarts when the target comes into view (turns made before do not count); 5: ... and
 #: when a new waypoint is chosen (a waypoint was blacklisted for the steps spent on the last);
 #: 6: the distances candidate waypoints are ranked by never cross a mapped wall
-#: (``agent.ranking_distance``; the coarse FMM bridged one-cell walls).
-AGENT_REVISION = 6
+#: (``agent.ranking_distance``; the coarse FMM bridged one-cell walls); 7: a recorded
+#: collision blocks its cells even on the agent's trail, and the trail is one cell wide
+#: (``PlannerConfig.visited_radius_cells``).
+AGENT_REVISION = 7
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,9 @@ class PlannerConfig:
         goal_radius_m: a single-cell waypoint is dilated by this (SemExp: 10 cells).
         step_cells: the short-term goal lies this many cells along the descending field.
         clear_radius_cells: cells around the agent always count as traversible.
+        visited_radius_cells: the agent's trail (cells its centre passed) is kept
+            traversible with this radius; a wider trail reopened the inflation band at
+            wall ends and the cells of a collision just behind the agent.
         crop_margin_cells: the FMM runs on the bounding box of known cells, agent and goal
             plus this margin (a speed-up; 0 disables cropping).
         turn_threshold_deg: turn when the short-term goal is more than this off the heading
@@ -48,6 +51,7 @@ class PlannerConfig:
     goal_radius_m: float = 0.3
     step_cells: int = 5
     clear_radius_cells: int = 4
+    visited_radius_cells: int = 1
     crop_margin_cells: int = 40
     turn_threshold_deg: float = 15.0
     stop_distance_m: float = 0.8

@@ -75,7 +75,8 @@ def traversible_map(semantic: SemanticMap, cfg: PlannerConfig = PlannerConfig(),
     Obstacles (and objects, if ``cfg.objects_are_obstacles``) are dilated by the agent
     radius; unknown cells are free or blocked per ``cfg.unknown_is_free``; cells in
     ``collision_mask`` are blocked; ``visited_mask`` cells and a small disk around
-    ``agent_cell`` are forced free (the agent was physically there).
+    ``agent_cell`` are forced free (the agent was physically there); the trail does not
+    reopen a recorded collision, the agent's own disk does.
     """
     occupied, known = occupancy_from_map(semantic, cfg)
     grid = traversible_from_occupancy(occupied, known, cfg, collision_mask, visited_mask,
@@ -117,11 +118,11 @@ def traversible_from_occupancy(occupied: np.ndarray, known: np.ndarray,
     if not cfg.unknown_is_free:
         observed_free = known & ~occupied if free is None else (free & ~occupied)
         trav &= observed_free
-    if collision_mask is not None:
-        trav &= ~np.asarray(collision_mask, dtype=bool)
     if visited_mask is not None:
         trav |= np.asarray(visited_mask, dtype=bool)
-    if agent_cell is not None:
+    if collision_mask is not None:      # after the trail: a collision the trail cannot undo
+        trav &= ~np.asarray(collision_mask, dtype=bool)
+    if agent_cell is not None:          # the agent's own disk is free whatever was stamped
         _clear_around(trav, agent_cell, cfg.clear_radius_cells)
     return TraversibleMap(traversible=trav, occupied=occupied, known=known)
 

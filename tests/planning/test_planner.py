@@ -188,6 +188,30 @@ def test_traversible_dilates_obstacles_and_unknown_is_configurable():
     assert not traversible_map(sem, free_cfg, collision_mask=collided).traversible[3, 2]
 
 
+def test_a_collision_blocks_its_cells_even_on_the_trail():
+    """The trail (visited cells) reopens the inflation band, but never a collision: the
+    agent that collided in front of a wall end must not plan through the same cells."""
+    geo = MapGeometry(21, 21, (0.0, 0.0), RES)
+    sem = SemanticMap.empty(geo)
+    sem.data[0] = 1.0
+    sem.data[1, 10, 12] = 1.0                      # a wall end
+    sem.data[0, 10, 12] = 0.0
+    cfg = PlannerConfig()
+    trail = np.zeros(geo.shape, bool)
+    trail[10, 6:11] = True                         # the agent drove up to the wall end
+    collided = np.zeros(geo.shape, bool)
+    collided[10, 9:11] = True                      # ... and collided there
+    grid = traversible_map(sem, cfg, collision_mask=collided, visited_mask=trail,
+                           agent_cell=(10, 3))
+    assert grid.traversible[10, 3] and grid.traversible[10, 8]      # agent disk and trail
+    assert not grid.traversible[10, 9] and not grid.traversible[10, 10]
+    # standing right behind the collision, the agent's own disk stays free to turn in
+    near = traversible_map(sem, cfg, collision_mask=collided, visited_mask=trail,
+                           agent_cell=(10, 8))
+    assert near.traversible[10, 9] and near.traversible[10, 8]
+    assert cfg.visited_radius_cells < cfg.clear_radius_cells
+
+
 def test_frontiers_and_nearest():
     known = np.zeros((10, 10), bool)
     known[:, :5] = True
