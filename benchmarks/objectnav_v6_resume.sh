@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
-# Start or resume the issue-11 ObjectNav test run of agent revision 6 (protocol:
-# docs/benchmark.md) from the per-episode records committed in benchmarks/results/objectnav_v5/.
+# Start or resume the issue-11 ObjectNav test run of agent revision 7 (protocol:
+# docs/benchmark.md) from the per-episode records committed in benchmarks/results/objectnav_v6/
+# (none yet), on the same 300 episodes as the revision-6 run (benchmarks/results/objectnav_v5/,
+# whose records this code no longer reproduces: AGENT_REVISION differs, so they are kept as
+# that table's evidence and never mixed in).
 # Finished episodes are never re-run; the imagination policies use the weights shipped at
 # commit PIN (SHA-256 prefixes in the tables), so a newer shipped model never mixes into this run.
 # Background processes, one thread each, nice 19: the four policies of the headline and of
@@ -12,10 +15,12 @@
 # come from one --report-only command over all of them (docs/benchmark.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RUN=runs/objectnav_v5
-REC=benchmarks/results/objectnav_v5
+RUN=runs/objectnav_v6
+REC=benchmarks/results/objectnav_v6
+SET=benchmarks/results/objectnav_v5/test_episodes_300_48m.json   # the same episodes
 PIN=fb71dac   # the weights are unchanged since
 mkdir -p "$RUN"
+[ -e "$RUN/test_episodes_300_48m.json" ] || cp "$SET" "$RUN/"
 if [ -d "$REC" ]; then
   (cd "$REC" && find . -name '*.json') | while read -r f; do
     [ -e "$RUN/$f" ] || { mkdir -p "$(dirname "$RUN/$f")"; cp "$REC/$f" "$RUN/$f"; }
