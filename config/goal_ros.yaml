@@ -121,6 +121,7 @@ planner_node:
       goal_radius_m: 0.3
       step_cells: 5
       clear_radius_cells: 4
+      visited_radius_cells: 1
       crop_margin_cells: 40
       turn_threshold_deg: 15.0
       stop_distance_m: 0.8
