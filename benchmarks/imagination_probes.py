@@ -168,15 +168,18 @@ class FarFromSeen:
 
     def __init__(self, crop_m: float, size: int):
         self.crop_m, self.size = crop_m, size
+        self._last = (None, None)        # the same map for every target: computed once
 
     def imagine(self, partial, target):
         from types import SimpleNamespace
         from scipy import ndimage
         from goal_core.maps import FREE_CHANNEL
-        free = partial.data[FREE_CHANNEL] > 0
-        d = ndimage.distance_transform_edt(~free) * partial.geometry.resolution_m
-        prob = (1.0 - np.exp(-d / 3.0)) * ~(partial.data.max(axis=0) > 0)
-        return SimpleNamespace(target_prob=prob.astype(np.float32))
+        if self._last[0] is not partial:
+            free = partial.data[FREE_CHANNEL] > 0
+            d = ndimage.distance_transform_edt(~free) * partial.geometry.resolution_m
+            prob = (1.0 - np.exp(-d / 3.0)) * ~(partial.data.max(axis=0) > 0)
+            self._last = (partial, SimpleNamespace(target_prob=prob.astype(np.float32)))
+        return self._last[1]
 
 
 def ranking_table(ds, paths, max_samples: int) -> int:

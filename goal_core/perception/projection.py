@@ -137,9 +137,10 @@ class LiveProjection:
     label or confidence of any row may change) and returns the map, equal to
     ``project_to_map`` of the same arguments. Rows are compared with the last call's (an
     O(N) vectorised comparison); only the differing and new rows are taken out and put back.
-    A new geometry, fewer rows than before or ``reset()`` rebuild it from scratch.
-    Per-cell counts (points, obstacle and floor points (H, W); category points (C, H, W)) are
-    uint16, widened to int32 if one ever overflows. The returned map is the live one: copy it before changing it.
+    A new geometry, fewer rows than before, another float precision or ``reset()`` rebuild
+    it from scratch. Per-cell counts (points, obstacle and floor points (H, W); category
+    points (C, H, W)) are uint16, widened to int32 if one ever overflows. The returned map is
+    the live one: copy it before changing it.
     """
 
     def __init__(self, cfg: ProjectionConfig = ProjectionConfig(), categories: CategorySet = None):
@@ -152,10 +153,9 @@ class LiveProjection:
     def reset(self) -> None:
         self.geometry: Optional[MapGeometry] = None
         self._n = 0
-        self._points = np.zeros((0, 3), np.float32)
-        self._conf = np.zeros(0, np.float32)
 
-    def _rebuild(self, geometry: MapGeometry) -> None:
+    def _rebuild(self, geometry: MapGeometry, point_dtype, conf_dtype) -> None:
+        """Empty counts and map on ``geometry``; no rows projected yet."""
         self.geometry = geometry
         self.map = SemanticMap.empty(geometry, self.categories)
         H, W = geometry.shape
@@ -163,7 +163,9 @@ class LiveProjection:
         self._obstacle = np.zeros(H * W, np.uint16)
         self._floor = np.zeros(H * W, np.uint16)
         self._cat = np.zeros(self.map.data.size, np.uint16)
+        self._points = np.zeros((0, 3), point_dtype)
         self._labels = np.zeros(0, np.int64)
+        self._conf = np.zeros(0, conf_dtype)
         self._n = 0
         self.rebuilds += 1
 
@@ -181,11 +183,9 @@ class LiveProjection:
                                                          np.float32)).reshape(-1))
         if labels.shape != (n,) or conf.shape != (n,):
             raise ValueError(f'labels {labels.shape} and confidence {conf.shape} must be ({n},)')
-        if (self.geometry != geometry or n < self._n or points.dtype != self._points.dtype
-                or conf.dtype != self._conf.dtype):
-            self._rebuild(geometry)
-            self._points = np.zeros((0, 3), points.dtype)
-            self._conf = np.zeros(0, conf.dtype)
+        if (self.geometry is None or self.geometry != geometry or n < self._n
+                or points.dtype != self._points.dtype or conf.dtype != self._conf.dtype):
+            self._rebuild(geometry, points.dtype, conf.dtype)
         m = self._n
         old_p, old_l, old_c = self._points, self._labels, self._conf
         ne = old_p != points[:m]
@@ -240,20 +240,19 @@ def _snap_down(v: float, res: float) -> float:
 def xy_extent(points: np.ndarray):
     """((2,) min, (2,) max) float64 of the x, y of the finite rows of (N, 3) ``points``, or
     ``None`` when there are none. One pass in the points' own precision when every value is
-    finite (the usual case), the filtered copy only otherwise."""
-    xy = np.asarray(points).reshape(-1, 3)[:, :2]
-    if not len(xy):
-        return None
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    if np.isfinite(lo).all() and np.isfinite(hi).all():
-        z = np.asarray(points).reshape(-1, 3)[:, 2]
-        if np.isfinite(z.min()) and np.isfinite(z.max()):   # NaN anywhere shows in min/max
-            return lo.astype(np.float64), hi.astype(np.float64)
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    pts = pts[np.isfinite(pts).all(axis=1)]
+    finite (the usual case: a NaN or inf anywhere shows in the minima or maxima), the
+    filtered float64 copy only otherwise."""
+    pts = np.asarray(points).reshape(-1, 3)
     if not len(pts):
         return None
-    return pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        pts = np.asarray(pts, dtype=np.float64)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if not len(pts):
+            return None
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return lo[:2].astype(np.float64), hi[:2].astype(np.float64)
 
 
 def map_geometry_for(points: np.ndarray, previous: Optional[MapGeometry] = None,

@@ -17,9 +17,12 @@ def test_key_index_grows_and_finds_every_key():
     np.testing.assert_array_equal(index.lookup(keys), np.arange(len(keys)) + 1000)
     absent = np.setdiff1d(rng.integers(0, 2 ** 62, 500), keys)
     assert (index.lookup(absent) == -1).all()
-    # colliding keys (same slot after hashing) probe to distinct slots
-    same = np.arange(5, dtype=np.int64) << 60
+    # keys that hash to the same slot probe to distinct slots, in one batch
     small = KeyIndex(4)
+    pool = np.arange(1, 200, dtype=np.int64)
+    slots = small._slots(pool)
+    same = pool[slots == np.bincount(slots).argmax()][:5]
+    assert len(same) == 5 and len(set(small._slots(same).tolist())) == 1
     small.insert_absent(same, np.arange(5))
     np.testing.assert_array_equal(small.lookup(same[::-1]), np.arange(5)[::-1])
     index.clear()
