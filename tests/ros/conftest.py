@@ -63,12 +63,25 @@ class Spinner:
     def __init__(self, executor):
         self.executor = executor
         self._stop = threading.Event()
+        self._turn = threading.Lock()       # held for each spin_once
         self.thread = threading.Thread(target=self._run, daemon=True, name='spin')
         self.thread.start()
 
     def _run(self) -> None:
         while not self._stop.is_set() and self.executor.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
+            with self._turn:
+                self.executor.spin_once(timeout_sec=0.05)
+
+    def remove_node(self, node, before_destroy=None) -> None:
+        """Take ``node`` off the executor and destroy it between two spins (calling
+        ``before_destroy()`` once it is off). A spin_once in progress may be entering the
+        node's entities into its wait set; destroying them under it raised ``InvalidHandle``
+        ("destruction was requested") in the spin thread."""
+        with self._turn:
+            self.executor.remove_node(node)
+            if before_destroy is not None:
+                before_destroy()
+            node.destroy_node()
 
     def stop(self) -> None:
         self._stop.set()

@@ -318,5 +318,4 @@ def test_sim_holds_the_first_frame_until_the_named_recorder_is_matched(ros, laun
         assert heard['rgb/image'].header.stamp == got[0].header.stamp   # the first frame
         assert first == 1.0
     finally:
-        ros.executor.remove_node(recorder)
-        recorder.destroy_node()
+        ros.spinner.remove_node(recorder)

@@ -39,6 +39,4 @@ def test_bad_messages_do_not_stop_the_observer(ros, tmp_path):
         assert obs.errors['Observer._on_result'] == 3, obs.errors
         assert obs.errors['_RerunLog._on_rgb'] >= 1, obs.errors
     finally:
-        ros.executor.remove_node(obs)
-        obs.close()
-        obs.destroy_node()
+        ros.spinner.remove_node(obs, before_destroy=obs.close)
