@@ -18,7 +18,7 @@ cd "$(dirname "$0")/.."
 RUN=runs/objectnav_v6
 REC=benchmarks/results/objectnav_v6
 SET=benchmarks/results/objectnav_v5/test_episodes_300_48m.json   # the same episodes
-PIN=fb71dac   # the weights are unchanged since
+PIN=a0a0aba   # imagination_goal.pt of session 7 (104k samples); the two ablation files are those of fb71dac
 mkdir -p "$RUN"
 [ -e "$RUN/test_episodes_300_48m.json" ] || cp "$SET" "$RUN/"
 if [ -d "$REC" ]; then

@@ -238,16 +238,25 @@ def tune_allocator() -> bool:
 
 def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
     """The Jazzy ``main()``: init, spin, clean shutdown on SIGINT/SIGTERM. Exit code 0, or 2
-    when the node cannot start (a bad parameter, a missing file), with the reason."""
+    when the node cannot start (a bad parameter, a missing file), with the reason. The
+    signals are taken by ``SignalShutdown`` (goal_ros/nodes/signals.py), not by rclpy's
+    handlers, whose wake-up can come before the shutdown it announces."""
     import rclpy
     from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                                  SingleThreadedExecutor)
+    from rclpy.signals import SignalHandlerOptions
+    from goal_ros.nodes.signals import SignalShutdown
+    name = getattr(make_node, '__name__', 'node')
     use_shipped_dds_profile()
     tune_allocator()
     # `kill -USR1 <pid>` (and Launcher.stop before a SIGKILL): every thread's stack to stderr
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    rclpy.init(args=args if args is not None else sys.argv)
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    signals = SignalShutdown(log=lambda text: (
+        node.get_logger() if node is not None else rclpy.logging.get_logger(name)).info(text))
+    signals.install(rclpy.get_default_context())
     try:
         try:
             node = make_node()
@@ -256,12 +265,15 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
         except SystemExit as exc:
             if exc.code in (None, 0):
                 return 0
-            return startup_failure(getattr(make_node, '__name__', 'node'), exc)
+            return startup_failure(name, exc)
         except Exception as exc:  # noqa: BLE001 -- every start-up failure gets one line
-            return startup_failure(getattr(make_node, '__name__', 'node'), exc)
+            if signals.received is not None:      # cut short by SIGINT/SIGTERM
+                return 0
+            return startup_failure(name, exc)
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else \
             SingleThreadedExecutor()
         executor.add_node(node)
+        signals.add_executor(executor)
         try:
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
@@ -280,4 +292,5 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        signals.uninstall()
     return 0

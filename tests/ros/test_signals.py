@@ -1,0 +1,162 @@
+"""SIGINT/SIGTERM handling of every node (goal_ros/nodes/signals.py): the context is shut down
+before the executor is woken, so an idle node always stops on the first signal."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from goal_ros.nodes.signals import SignalShutdown
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+class _Handle:
+    def __init__(self, events):
+        self.events = events
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def shutdown(self):
+        time.sleep(0.05)             # a slow rcl_shutdown: a wake before it would be early
+        self.events.append('shutdown')
+
+
+class _Context:
+    def __init__(self, events):
+        self.handle = _Handle(events)
+        self.events = events
+
+    def ok(self):
+        return 'shutdown' not in self.events
+
+
+class _Executor:
+    def __init__(self, events, context):
+        self.events, self.context = events, context
+        self.woken = threading.Event()
+
+    def wake(self):
+        self.events.append(f'wake ok={self.context.ok()}')
+        self.woken.set()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
+def test_the_context_is_shut_down_before_the_executor_wakes(sig):
+    events = []
+    context = _Context(events)
+    executor = _Executor(events, context)
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    logged = []
+    watcher = SignalShutdown(log=logged.append)
+    watcher.install(context)
+    try:
+        watcher.add_executor(executor)
+        os.kill(os.getpid(), sig)
+        assert executor.woken.wait(5.0)
+        assert events == ['shutdown', 'wake ok=False']
+        assert watcher.received == sig
+        assert logged == [f'{signal.Signals(sig).name} received: stopping']
+        late = _Executor(events, context)            # an executor added after the signal
+        watcher.add_executor(late)
+        assert late.woken.is_set()
+    finally:
+        watcher.uninstall()
+    assert {s: signal.getsignal(s) for s in before} == before
+    assert not watcher._thread.is_alive()
+
+
+def test_uninstall_without_a_signal_ends_the_watcher():
+    watcher = SignalShutdown(log=lambda text: None)
+    watcher.install(_Context([]))
+    watcher.uninstall()
+    assert not watcher._thread.is_alive() and watcher.received is None
+
+
+PROBE = textwrap.dedent('''
+    import os, sys, time
+    import rclpy.node
+    from goal_ros.nodes.common import spin_node
+
+    class SignalProbe(rclpy.node.Node):
+        def __init__(self):
+            super().__init__('signal_probe')
+            self.get_logger().info('probe ready')
+
+        def close(self):
+            if os.environ.get('PROBE_HANG_CLOSE'):
+                self.get_logger().info('close hangs')
+                time.sleep(600)
+
+    sys.exit(spin_node(SignalProbe, [], threads=int(sys.argv[1])))
+''')
+
+
+def _probe(tmp_path, domain_id, threads=2, hang_close=False, sigint_ignored=False):
+    script = tmp_path / 'signal_probe.py'
+    script.write_text(PROBE)
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(domain_id),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    if hang_close:
+        env['PROBE_HANG_CLOSE'] = '1'
+    log = tmp_path / 'probe.log'
+
+    def ignore_sigint():              # as a node started from a background shell job
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    p = subprocess.Popen([sys.executable, str(script), str(threads)], env=env,
+                         stdout=open(log, 'wb'), stderr=subprocess.STDOUT,
+                         preexec_fn=ignore_sigint if sigint_ignored else None)
+    deadline = time.monotonic() + 60
+    while 'probe ready' not in log.read_text() and time.monotonic() < deadline:
+        assert p.poll() is None, log.read_text()
+        time.sleep(0.05)
+    time.sleep(0.3)                                 # in the executor's wait by now
+    return p, log
+
+
+def _wait(p, log, timeout_s=20):
+    try:
+        return p.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+        pytest.fail(f'no exit within {timeout_s} s:\n{log.read_text()[-2000:]}')
+
+
+@pytest.mark.parametrize('threads, sig', [(2, signal.SIGTERM), (2, signal.SIGINT),
+                                          (0, signal.SIGTERM)])
+def test_an_idle_node_stops_on_one_signal(tmp_path, domain_id, threads, sig):
+    p, log = _probe(tmp_path, domain_id, threads)
+    p.send_signal(sig)
+    assert _wait(p, log) == 0, log.read_text()
+    text = log.read_text()
+    assert f'{signal.Signals(sig).name} received: stopping' in text
+    assert 'shutting down' in text and 'Traceback' not in text, text
+
+
+def test_sigint_inherited_as_ignored_still_stops_the_node(tmp_path, domain_id):
+    p, log = _probe(tmp_path, domain_id, sigint_ignored=True)
+    p.send_signal(signal.SIGINT)
+    assert _wait(p, log) == 0, log.read_text()
+
+
+def test_a_second_signal_ends_a_hanging_clean_up(tmp_path, domain_id):
+    p, log = _probe(tmp_path, domain_id, hang_close=True)
+    p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + 20
+    while 'close hangs' not in log.read_text() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert 'close hangs' in log.read_text(), log.read_text()
+    p.send_signal(signal.SIGINT)
+    assert _wait(p, log) == 128 + signal.SIGINT, log.read_text()
+    assert 'second signal (SIGINT): exiting without clean-up' in log.read_text()
