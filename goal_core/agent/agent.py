@@ -70,9 +70,10 @@ class ObjectNavAgent:
         part of it costs."""
         self.target = target
         self.full_geometry = geometry
-        self.rng = np.random.default_rng(self.seed if seed is None else seed)
+        episode_seed = self.seed if seed is None else seed
+        self.rng = np.random.default_rng(episode_seed)
         self.mapper.reset(geometry)
-        self.policy.reset(target)
+        self.policy.reset(target, seed=episode_seed)
         self.rule.reset()
         self.collisions = CollisionTracker(geometry, self.cfg.planner)
         self._full = {name: np.zeros(geometry.shape, bool)

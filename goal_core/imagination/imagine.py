@@ -75,6 +75,10 @@ class Imaginer:
         self.crop_mode, self.crop_m = crop_mode, float(crop_m)
         self._gen = torch.Generator().manual_seed(self.cfg.seed or 0)
 
+    def reseed(self, seed: int) -> None:
+        """Restart the noise generator (the policy does at each episode's start)."""
+        self._gen.manual_seed(int(seed) % (1 << 63))
+
     @classmethod
     def from_checkpoint(cls, path=None, cfg: ImaginationConfig = None) -> 'Imaginer':
         """Load our weights file, a training checkpoint or an official GOAL checkpoint.

@@ -267,3 +267,32 @@ def test_euler_steps_come_from_the_setting_then_the_model_card_then_the_fallback
     assert ImaginationPolicy(Learned(None), 'goal_no_llm', PolicyConfig()).n_steps() == 16
     assert ImaginationPolicy(Learned(1), 'goal', PolicyConfig(n_steps=8)).n_steps() == 8
     assert ImaginationPolicy(PointingImaginer((0, 0)), 'x', PolicyConfig()).n_steps() is None
+
+
+def test_a_noisy_imagination_episode_does_not_depend_on_the_episodes_before_it():
+    """The imaginer's noise generator restarts from the episode's seed (ImaginationPolicy.
+    reset): the same episode gives the same record whether or not another ran first in the
+    process (before, a worker's goal episodes depended on its job order)."""
+    import torch
+    from goal_core.imagination.config import ImaginationConfig
+    from goal_core.imagination.dit import DiT, model_config
+    from goal_core.imagination.imagine import Imaginer
+    torch.manual_seed(0)
+    imaginer = Imaginer(DiT(model_config('DiT-tiny/8-32')),
+                        ImaginationConfig(n_steps=2, noise_std=0.5, waypoint_threshold=0.0))
+    world = two_rooms()
+    cfg = EvalConfig(mode='gt2d', max_steps=25)
+
+    def run(eid):
+        agent = ObjectNavAgent(ImaginationPolicy(imaginer, 'goal'), EvidenceMapper())
+        return run_episode(world, episode(world, eid), agent, cfg, 'goal')
+
+    first = run('toy-1')
+    run('toy-2')                                  # draws noise in between
+    again = run('toy-1')
+    assert first.imaginations > 1
+    assert again.trajectory == first.trajectory and again.waypoints == first.waypoints
+    imaginer.reseed(5)
+    a = torch.randn(4, generator=imaginer._gen)
+    imaginer.reseed(5)
+    assert torch.equal(a, torch.randn(4, generator=imaginer._gen))

@@ -68,8 +68,10 @@ class WaypointPolicy(Protocol):
 
     name: str
 
-    def reset(self, target: str) -> None:
-        """Start a new episode."""
+    def reset(self, target: str, seed: Optional[int] = None) -> None:
+        """Start a new episode. ``seed``: the episode's seed; a policy that draws noise
+        (the imaginer's) restarts its generator from it, so an episode's result does not
+        depend on the episodes run before it in the same process."""
 
     def propose(self, ctx: PolicyContext) -> Proposal:
         """A new waypoint for the agent."""

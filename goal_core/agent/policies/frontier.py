@@ -85,7 +85,7 @@ class FrontierPolicy:
         self._source = 'none'
         self._last = None
 
-    def reset(self, target: str) -> None:
+    def reset(self, target: str, seed: Optional[int] = None) -> None:
         self._source = 'none'
         self._last = None
 
@@ -134,7 +134,7 @@ class RandomPolicy:
     def __init__(self, cfg: PolicyConfig = PolicyConfig()):
         self.cfg = cfg
 
-    def reset(self, target: str) -> None:
+    def reset(self, target: str, seed: Optional[int] = None) -> None:
         pass
 
     def propose(self, ctx: PolicyContext) -> Proposal:

@@ -46,9 +46,12 @@ class ImaginationPolicy:
         self._last_source = 'none'
         self._memo = None
 
-    def reset(self, target: str) -> None:
+    def reset(self, target: str, seed: Optional[int] = None) -> None:
         self._last_source = 'none'
         self._memo = None
+        reseed = getattr(self.imaginer, 'reseed', None)
+        if seed is not None and reseed is not None:
+            reseed(seed)
 
     def propose(self, ctx: PolicyContext) -> Proposal:
         t0 = time.perf_counter()
