@@ -77,7 +77,8 @@ def _ctx(known_cols=10):
     sem.data[0, :, :known_cols] = 1.0
     known = sem.known_mask()
     return PolicyContext(sem, 'chair', (15, 5), np.ones(geo.shape, bool),
-                         np.ones(geo.shape), known, known.copy(), np.zeros(geo.shape, bool), 0,
+                         np.full(geo.shape, 2.0),               # every cell 2 m away
+                         known, known.copy(), np.zeros(geo.shape, bool), 0,
                          np.random.default_rng(0))
 
 
@@ -104,3 +105,30 @@ def test_invalid_cells_are_never_chosen():
     ctx.invalid[20, 25] = True
     prop = ImaginationPolicy(FakeImaginer((20, 25)), 'goal', PolicyConfig()).propose(ctx)
     assert prop.cell != (20, 25)
+
+
+def test_cells_in_the_blind_zone_are_never_the_imagination_waypoint():
+    """A waypoint the update rule calls 'close' at once was replaced and proposed again every
+    step: unknown cells nearer than frontier_min_distance_m (1.5 m) are never chosen."""
+    geo = MapGeometry(60, 60, (0.0, 0.0), 0.05)
+    sem = SemanticMap.empty(geo)
+    sem.data[0, :, :6] = 1.0
+    known = sem.known_mask()
+    rr, cc = np.mgrid[:60, :60]
+    dist = np.hypot(rr - 30, cc - 5) * 0.05                      # metres from the agent
+    ctx = PolicyContext(sem, 'chair', (30, 5), np.ones(geo.shape, bool), dist, known,
+                        known.copy(), np.zeros(geo.shape, bool), 0, np.random.default_rng(0))
+
+    class TwoPeaks(FakeImaginer):
+        def imagine(self, partial, target, n_steps=None, n_samples=1):
+            prob = np.zeros(partial.geometry.shape, np.float32)
+            prob[30, 8] = 0.9                                    # 0.15 m away, unknown
+            if self.cell is not None:
+                prob[self.cell] = 0.6                            # 2.25 m away
+            return FakeResult(partial, prob, (30, 8), True)
+
+    policy = ImaginationPolicy(TwoPeaks((30, 50)), 'goal', PolicyConfig(confidence_threshold=0.5))
+    assert policy.propose(ctx).cell == (30, 50)
+    policy = ImaginationPolicy(TwoPeaks(None), 'goal', PolicyConfig(confidence_threshold=0.5))
+    prop = policy.propose(ctx)               # only the near peak: the fallback decides
+    assert prop.source == 'area_potential' and prop.cell != (30, 8)

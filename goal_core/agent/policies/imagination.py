@@ -118,16 +118,22 @@ class ImaginationPolicy:
         return float(result.target_prob[cell]) >= self.threshold()
 
     def choose_cell(self, target_prob: np.ndarray, ctx: PolicyContext) -> Optional[Cell]:
-        """Argmax of ``target_prob`` over reachable, unobserved, valid cells (None if too low)."""
+        """Argmax of ``target_prob`` over reachable, unobserved, valid cells at least
+        ``cfg.frontier_min_distance_m`` away; None if there are none or it is too low."""
         prob = np.asarray(target_prob, dtype=np.float64)
         if prob.shape != ctx.known.shape:
             raise ValueError(f'imagined target map {prob.shape} does not match the agent map '
                              f'{ctx.known.shape}')
-        ok = np.isfinite(ctx.distance_from_agent_m) & ~ctx.known & ~ctx.invalid
+        dist = ctx.distance_from_agent_m
+        # Cells nearer than frontier_min_distance_m (the camera's blind zone: turning
+        # observes them) are never the waypoint: one within the update rule's 'close'
+        # distance was replaced at once and proposed again, every step (val: 422 of the
+        # 500 steps of one episode). With nothing farther, the fallback decides.
+        ok = np.isfinite(dist) & ~ctx.known & ~ctx.invalid
+        ok &= np.where(ok, dist, 0.0) >= self.cfg.frontier_min_distance_m
         if not ok.any():
             return None
-        score = np.where(ok, prob - TIE_PER_M * np.where(ok, ctx.distance_from_agent_m, 0.0),
-                         -np.inf)
+        score = np.where(ok, prob - TIE_PER_M * np.where(ok, dist, 0.0), -np.inf)
         k = int(np.argmax(score))
         if prob.flat[k] <= self.cfg.min_target_prob:
             return None
