@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Start or resume the issue-11 ObjectNav test run of agent revision 7 (protocol:
 # docs/benchmark.md) from the per-episode records committed in benchmarks/results/objectnav_v6/
-# (none yet), on the same 300 episodes as the revision-6 run (benchmarks/results/objectnav_v5/,
+# (random and frontier: session 8), on the same 300 episodes as the revision-6 run (benchmarks/results/objectnav_v5/,
 # whose records this code no longer reproduces: AGENT_REVISION differs, so they are kept as
 # that table's evidence and never mixed in).
 # Finished episodes are never re-run; the imagination policies use the weights shipped at
