@@ -240,8 +240,10 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
     """The Jazzy ``main()``: init, spin, clean shutdown on SIGINT/SIGTERM. Exit code 0, or 2
     when the node cannot start (a bad parameter, a missing file), with the reason. The
     signals are taken by ``SignalShutdown`` (goal_ros/nodes/signals.py), not by rclpy's
-    handlers, whose wake-up can come before the shutdown it announces."""
+    handlers, whose wake-up can come before the shutdown it announces; the context is shut
+    down here, after the node's ``close()``."""
     import rclpy
+    from rclpy.callback_groups import ReentrantCallbackGroup
     from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                                  SingleThreadedExecutor)
     from rclpy.signals import SignalHandlerOptions
@@ -256,7 +258,7 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
     node = None
     signals = SignalShutdown(log=lambda text: (
         node.get_logger() if node is not None else rclpy.logging.get_logger(name)).info(text))
-    signals.install(rclpy.get_default_context())
+    signals.install()
     try:
         try:
             node = make_node()
@@ -273,16 +275,20 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else \
             SingleThreadedExecutor()
         executor.add_node(node)
-        signals.add_executor(executor)
+        # A guard condition of its own group (always in the wait set, even while the
+        # default group is busy) ends the wait on a signal; the loop then sees `received`.
+        stop = node.create_guard_condition(lambda: None, ReentrantCallbackGroup())
+        signals.add_waker(stop.trigger)
         try:
-            executor.spin()
+            while rclpy.ok() and signals.received is None:
+                executor.spin_once()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except SystemExit as exc:
             return 0 if exc.code in (None, 0) else int(exc.code) if isinstance(
                 exc.code, int) else 1
         except Exception:  # noqa: BLE001 -- work cut off by a shutdown signal is not an error
-            if rclpy.ok():
+            if rclpy.ok() and signals.received is None:
                 raise
     finally:
         if node is not None:

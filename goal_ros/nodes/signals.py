@@ -4,16 +4,18 @@ rclpy (Jazzy, 7.1) takes both signals on a helper thread that first triggers the
 signal guard conditions and only then shuts the context down. An executor that wakes in
 between finds the context still valid, waits again and, when nothing else arrives (every
 other node of a launch is stopping too), sleeps until a second signal: an idle node then
-ignores SIGTERM. Measured here: 3 of 140 idle MultiThreadedExecutor nodes signalled under
-CPU load hung; 0 of 180 with this module (``benchmarks/signal_race.py``,
+ignores SIGTERM. Measured here: 5 of 200 idle MultiThreadedExecutor nodes signalled under
+CPU load hung; none with this module (``benchmarks/signal_race.py``,
 benchmarks/results/signal_race.md).
 
 ``SignalShutdown`` replaces those handlers (``rclpy.init(signal_handler_options=NO)``) with
 Python's own, which in whichever thread the signal lands only write its number to a pipe
-(``signal.set_wakeup_fd``). One thread reads the pipe: it shuts the context down first and
-wakes the executors after, so a woken executor always sees the shutdown. The Python-level
-handler itself does nothing (the main thread is blocked in the wait set anyway). A second
-signal ends the process at once (exit status 128 + signal), for a clean-up that hangs.
+(``signal.set_wakeup_fd``); the Python-level handler itself does nothing. One thread reads
+the pipe, sets ``received`` and only then calls the wakers (``spin_node`` registers a guard
+condition of the node), so the spin loop, which checks ``received`` after every wake-up,
+always sees it. The context stays valid until ``spin_node`` shuts it down after the node's
+clean-up, so its last log lines still reach /rosout. A second signal ends the process at
+once (exit status 128 + signal), for a clean-up that hangs.
 """
 
 from __future__ import annotations
@@ -30,24 +32,22 @@ SHUTDOWN_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class SignalShutdown:
-    """The signal handling of one node process. ``install(context)`` in the main thread,
-    after ``rclpy.init(..., signal_handler_options=SignalHandlerOptions.NO)``;
-    ``add_executor(executor)`` once it exists; ``uninstall()`` at the end. ``received`` is
-    the first signal's number (None until one arrives)."""
+    """The signal handling of one node process. ``install()`` in the main thread, after
+    ``rclpy.init(..., signal_handler_options=SignalHandlerOptions.NO)``; ``add_waker(fn)``
+    for what must wake on the signal; ``uninstall()`` at the end. ``received`` is the first
+    signal's number (None until one arrives)."""
 
     def __init__(self, log: Optional[Callable[[str], None]] = None) -> None:
         self._log = log or logger.info
         self._lock = threading.Lock()
-        self._executors: List = []
-        self._context = None
+        self._wakers: List[Callable[[], None]] = []
         self._old: Dict[int, object] = {}
         self._old_fd: Optional[int] = None
         self._pipe: Optional[tuple] = None
         self._thread: Optional[threading.Thread] = None
         self.received: Optional[int] = None
 
-    def install(self, context) -> None:
-        self._context = context
+    def install(self) -> None:
         read_fd, write_fd = os.pipe()
         os.set_blocking(write_fd, False)        # required by set_wakeup_fd
         self._pipe = (read_fd, write_fd)
@@ -71,13 +71,13 @@ class SignalShutdown:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=5.0)
 
-    def add_executor(self, executor) -> None:
-        """Wake ``executor`` on the signal; one that arrived already wakes it now."""
+    def add_waker(self, wake: Callable[[], None]) -> None:
+        """Call ``wake`` on the signal; when one arrived already, call it now."""
         with self._lock:
-            self._executors.append(executor)
+            self._wakers.append(wake)
             late = self.received is not None
         if late:
-            executor.wake()
+            _call(wake)
 
     def _watch(self, read_fd: int) -> None:
         try:
@@ -90,30 +90,23 @@ class SignalShutdown:
         if sig is None:
             return
         with self._lock:
-            self.received = sig
-            executors = list(self._executors)
+            self.received = sig                 # before any wake-up: a woken loop sees it
+            wakers = list(self._wakers)
         self._log(f'{_name(sig)} received: stopping')
-        self.shutdown_context()
-        for executor in executors:      # after the shutdown: the woken spin sees it
-            executor.wake()
+        for wake in wakers:
+            _call(wake)
         sig = _read_signal(read_fd)
         if sig is None:
             return
         self._log(f'second signal ({_name(sig)}): exiting without clean-up')
         os._exit(128 + sig)
 
-    def shutdown_context(self) -> None:
-        """rcl shutdown of the context (what rclpy's handler does, without its early wake)."""
-        context = self._context
-        handle = None if context is None else context.handle
-        if handle is None:
-            return
-        try:
-            with handle:
-                if context.ok():
-                    handle.shutdown()
-        except Exception as exc:  # noqa: BLE001 -- shut down meanwhile by the main thread
-            logger.debug('context shutdown on signal: %s', exc)
+
+def _call(wake: Callable[[], None]) -> None:
+    try:
+        wake()
+    except Exception as exc:  # noqa: BLE001 -- e.g. the node destroyed meanwhile
+        logger.debug('signal wake-up: %s', exc)
 
 
 def _ignore(signum, frame) -> None:

@@ -17,59 +17,27 @@ from goal_ros.nodes.signals import SignalShutdown
 REPO = Path(__file__).resolve().parents[2]
 
 
-class _Handle:
-    def __init__(self, events):
-        self.events = events
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def shutdown(self):
-        time.sleep(0.05)             # a slow rcl_shutdown: a wake before it would be early
-        self.events.append('shutdown')
-
-
-class _Context:
-    def __init__(self, events):
-        self.handle = _Handle(events)
-        self.events = events
-
-    def ok(self):
-        return 'shutdown' not in self.events
-
-
-class _Executor:
-    def __init__(self, events, context):
-        self.events, self.context = events, context
-        self.woken = threading.Event()
-
-    def wake(self):
-        self.events.append(f'wake ok={self.context.ok()}')
-        self.woken.set()
-
-
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
-def test_the_context_is_shut_down_before_the_executor_wakes(sig):
-    events = []
-    context = _Context(events)
-    executor = _Executor(events, context)
+def test_the_flag_is_set_before_the_spin_is_woken(sig):
+    """The loop in spin_node checks ``received`` after each wake-up: a wake-up that came
+    before the flag (rclpy's order: wake, then shut down) would let it wait again."""
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    logged = []
+    logged, seen, woken = [], [], threading.Event()
     watcher = SignalShutdown(log=logged.append)
-    watcher.install(context)
+
+    def wake():
+        seen.append(watcher.received)
+        woken.set()
+    watcher.install()
     try:
-        watcher.add_executor(executor)
+        watcher.add_waker(wake)
         os.kill(os.getpid(), sig)
-        assert executor.woken.wait(5.0)
-        assert events == ['shutdown', 'wake ok=False']
-        assert watcher.received == sig
+        assert woken.wait(5.0)
+        assert seen == [sig] and watcher.received == sig
         assert logged == [f'{signal.Signals(sig).name} received: stopping']
-        late = _Executor(events, context)            # an executor added after the signal
-        watcher.add_executor(late)
-        assert late.woken.is_set()
+        late = []
+        watcher.add_waker(lambda: late.append(watcher.received))    # added after the signal
+        assert late == [sig]
     finally:
         watcher.uninstall()
     assert {s: signal.getsignal(s) for s in before} == before
@@ -78,7 +46,7 @@ def test_the_context_is_shut_down_before_the_executor_wakes(sig):
 
 def test_uninstall_without_a_signal_ends_the_watcher():
     watcher = SignalShutdown(log=lambda text: None)
-    watcher.install(_Context([]))
+    watcher.install()
     watcher.uninstall()
     assert not watcher._thread.is_alive() and watcher.received is None
 
@@ -142,6 +110,7 @@ def test_an_idle_node_stops_on_one_signal(tmp_path, domain_id, threads, sig):
     text = log.read_text()
     assert f'{signal.Signals(sig).name} received: stopping' in text
     assert 'shutting down' in text and 'Traceback' not in text, text
+    assert 'rosout' not in text, text      # the context outlives the clean-up's log lines
 
 
 def test_sigint_inherited_as_ignored_still_stops_the_node(tmp_path, domain_id):
