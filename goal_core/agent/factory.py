@@ -9,7 +9,7 @@ from goal_core.agent.agent import ObjectNavAgent
 from goal_core.agent.config import ObjectNavConfig
 from goal_core.agent.observation import EvidenceMapper
 from goal_core.agent.policies.frontier import FrontierPolicy, RandomPolicy
-from goal_core.agent.policies.imagination import ImaginationPolicy
+from goal_core.agent.policies.imagination import ImaginationPolicy, ImaginedFrontierPolicy
 from goal_core.agent.policies.oracle import OracleImaginer
 from goal_core.maps import SemanticMap
 
@@ -20,9 +20,10 @@ POLICY_MODELS: Dict[str, str] = {
     'goal': 'models/imagination_goal.pt',
     'goal_no_llm': 'models/imagination_goal_no_llm.pt',
     'independent_coupling': 'models/imagination_independent.pt',
+    'goal_frontier': 'models/imagination_goal.pt',     # an extension: imagination ranks frontiers
 }
 POLICIES = ('random', 'frontier', 'prior_only', 'goal_no_llm', 'independent_coupling', 'goal',
-            'oracle')
+            'oracle', 'goal_frontier')
 
 
 class UnknownPolicyError(ValueError):
@@ -56,6 +57,9 @@ def build_policy(name: str, truth: Optional[SemanticMap] = None,
             from goal_core.imagination.imagine import PriorOnlyImaginer
             imaginer = PriorOnlyImaginer()
         return ImaginationPolicy(imaginer, name, cfg.policy, cfg.exploration)
+    if name == 'goal_frontier':
+        return ImaginedFrontierPolicy(imaginer or load_imaginer(name, checkpoint), name,
+                                      cfg.policy, cfg.exploration)
     if name in POLICY_MODELS:
         return ImaginationPolicy(imaginer or load_imaginer(name, checkpoint), name, cfg.policy,
                                  cfg.exploration)

@@ -132,3 +132,36 @@ def test_cells_in_the_blind_zone_are_never_the_imagination_waypoint():
     policy = ImaginationPolicy(TwoPeaks(None), 'goal', PolicyConfig(confidence_threshold=0.5))
     prop = policy.propose(ctx)               # only the near peak: the fallback decides
     assert prop.source == 'area_potential' and prop.cell != (30, 8)
+
+
+def _band_ctx():
+    """A 5 x 5 m map, a free band of columns 40-60 observed, the agent in its middle: two
+    frontier segments of equal length and distance, left and right."""
+    geo = MapGeometry(100, 100, (0.0, 0.0), 0.05)
+    sem = SemanticMap.empty(geo)
+    sem.data[0, :, 40:61] = 1.0
+    known = sem.known_mask()
+    rr, cc = np.mgrid[:100, :100]
+    dist = np.hypot(rr - 50, cc - 50) * 0.05
+    return PolicyContext(sem, 'chair', (50, 50), np.ones(geo.shape, bool), dist, known,
+                         known.copy(), np.zeros(geo.shape, bool), 0, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize('peak_col, side', [(75, 'right'), (25, 'left')])
+def test_imagined_frontier_policy_goes_to_the_segment_with_the_imagined_target(peak_col, side):
+    from goal_core.agent.policies.imagination import ImaginedFrontierPolicy
+
+    class Peak(FakeImaginer):
+        def imagine(self, partial, target, n_steps=None, n_samples=1):
+            prob = np.zeros(partial.geometry.shape, np.float32)
+            if self.cell is not None:
+                prob[self.cell] = 0.4                 # 0.75 m beyond one frontier
+            return FakeResult(partial, prob, self.cell, True)
+
+    ctx = _band_ctx()
+    prop = ImaginedFrontierPolicy(Peak((50, peak_col)), reach_m=1.0).propose(ctx)
+    assert prop.source == 'imagined_frontier'
+    assert (prop.cell[1] > 50) == (side == 'right'), prop.cell
+    far = ImaginedFrontierPolicy(Peak((50, peak_col)), reach_m=0.5).propose(_band_ctx())
+    blank = ImaginedFrontierPolicy(Peak(None)).propose(_band_ctx())
+    assert far.cell == blank.cell          # out of reach: nothing to add, frontier's choice

@@ -91,6 +91,10 @@ class FrontierPolicy:
 
     def propose(self, ctx: PolicyContext) -> Proposal:
         seg = find_segments(ctx, self.explore)
+        return self.choose(ctx, seg, self.utility(ctx, seg))
+
+    def utility(self, ctx: PolicyContext, seg: FrontierSegments) -> np.ndarray:
+        """(N,) explore_lite utility of each segment, with the hysteresis bonus."""
         ex = self.explore
         utility = ex.gain_per_m * seg.length_m - ex.cost_per_m * seg.distance_m
         if self._last is not None and len(seg):
@@ -99,10 +103,15 @@ class FrontierPolicy:
             near = np.hypot(seg.targets[:, 0] - self._last[0], seg.targets[:, 1] - self._last[1])
             res = ctx.semantic.geometry.resolution_m
             utility = utility + np.where(near * res <= ex.stick_radius_m, ex.stick_bonus, 0.0)
+        return utility
+
+    def choose(self, ctx: PolicyContext, seg: FrontierSegments, utility: np.ndarray,
+               source: str = 'frontier') -> Proposal:
+        """The segment of highest ``utility`` (random reachable cell when there is none)."""
         cell = pick_segment(seg, utility, self.cfg.frontier_min_distance_m)
-        prop = Proposal(cell, 'frontier') if cell is not None else \
+        prop = Proposal(cell, source) if cell is not None else \
             random_reachable(ctx, source='frontier_random')
-        self._source = prop.source
+        self._source = 'frontier' if prop.source == source else prop.source
         self._last = prop.cell
         return prop
 

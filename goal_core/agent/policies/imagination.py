@@ -18,8 +18,8 @@ import numpy as np
 
 from goal_core.agent.config import ExplorationConfig, PolicyConfig
 from goal_core.agent.policies.base import Cell, PolicyContext, Proposal
-from goal_core.agent.policies.frontier import (area_potential, find_segments, frontier_near,
-                                               pick_segment, random_reachable)
+from goal_core.agent.policies.frontier import (FrontierPolicy, area_potential, find_segments,
+                                               frontier_near, pick_segment, random_reachable)
 from goal_core.maps import FREE_CHANNEL
 
 logger = logging.getLogger(__name__)
@@ -143,3 +143,65 @@ class ImaginationPolicy:
         if self._last_source == 'area_potential':
             return not frontier_near(ctx, cell, self.explore.closing_cells)
         return False
+
+
+# ImaginedFrontierPolicy: utility per unit of imagined target probability beyond a segment
+# (cost_per_m is 3 per metre: a segment with p = 0.3 within reach is worth 3 m of detour),
+# and how far beyond the segment the probability is read.
+IMAGINED_UTILITY_PER_PROB = 30.0
+IMAGINED_REACH_M = 2.0
+
+
+class ImaginedFrontierPolicy:
+    """An extension, not the paper's rule: explore_lite's frontier utility (``FrontierPolicy``)
+    plus ``weight`` x the highest imagined target probability among the unobserved cells
+    within ``reach_m`` of each segment. The imagination ranks frontiers instead of naming a
+    cell to drive to; with nothing imagined it is the frontier policy."""
+
+    def __init__(self, imaginer, name: str = 'goal_frontier', cfg: PolicyConfig = PolicyConfig(),
+                 explore: ExplorationConfig = ExplorationConfig(),
+                 weight: float = IMAGINED_UTILITY_PER_PROB, reach_m: float = IMAGINED_REACH_M):
+        self.name = name
+        self.explore = explore
+        self.weight, self.reach_m = float(weight), float(reach_m)
+        self.frontier = FrontierPolicy(cfg, explore)
+        self.imagination = ImaginationPolicy(imaginer, name, cfg, explore)  # memo, steps, seed
+        self.window_margin_m = IMAGINATION_MARGIN_M
+
+    @property
+    def imaginer(self):
+        return self.imagination.imaginer
+
+    def reset(self, target: str, seed: Optional[int] = None) -> None:
+        self.frontier.reset(target, seed)
+        self.imagination.reset(target, seed)
+
+    def propose(self, ctx: PolicyContext) -> Proposal:
+        t0 = time.perf_counter()
+        result, fresh = self.imagination._imagine(ctx)
+        elapsed = time.perf_counter() - t0 if fresh else 0.0
+        seg = find_segments(ctx, self.explore)
+        bonus = self.weight * segment_target_prob(seg, result.target_prob, ctx.known,
+                                                  self.reach_m / ctx.semantic.geometry.resolution_m)
+        prop = self.frontier.choose(ctx, seg, self.frontier.utility(ctx, seg) + bonus,
+                                    source='imagined_frontier')
+        prop.imagined, prop.target_prob, prop.elapsed_s = (result.imagined, result.target_prob,
+                                                           elapsed)
+        return prop
+
+    def is_stale(self, ctx: PolicyContext, cell: Cell) -> bool:
+        return self.frontier.is_stale(ctx, cell)
+
+
+def segment_target_prob(seg, target_prob: np.ndarray, known: np.ndarray,
+                        reach_cells: float) -> np.ndarray:
+    """(N,) per segment: the highest ``target_prob`` over unobserved cells within
+    ``reach_cells`` (Chebyshev) of any of its cells; 0 for none."""
+    from scipy import ndimage
+    n = len(seg)
+    if n == 0:
+        return np.zeros(0)
+    prob = np.where(known, 0.0, np.nan_to_num(np.asarray(target_prob, np.float64)))
+    size = 2 * int(round(reach_cells)) + 1
+    near = ndimage.maximum_filter(prob, size=size, mode='constant', cval=0.0)
+    return np.asarray(ndimage.maximum(near, seg.labels, index=np.arange(1, n + 1)), np.float64)
