@@ -9,7 +9,8 @@
 # Background processes, one thread each, nice 19: the four policies of the headline and of
 # the sanity check run as two processes (random + frontier, ~12 CPU-s per episode; goal +
 # oracle, ~17 CPU-s per episode); ABLATIONS=1 adds the three ablations (~95 CPU-s per
-# episode) as a third, GT=1 the four headline policies in gt mode (rendered RGB-D, the
+# episode) as a third, EXT=1 the goal_frontier extension (session 8) as its own process,
+# GT=1 the four headline policies in gt mode (rendered RGB-D, the
 # first 150 episodes of the same set) as a fourth.
 # Each process writes the tables of its own policies to $RUN/tables; the committed tables
 # come from one --report-only command over all of them (docs/benchmark.md).
@@ -41,5 +42,6 @@ start() {  # start LOG ARGS... unless the same arguments already run
 start gt2d_a.log --mode gt2d --policies random,frontier
 start gt2d_g.log --mode gt2d --policies goal,oracle
 [ "${ABLATIONS:-0}" = 1 ] && start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
+[ "${EXT:-0}" = 1 ] && start gt2d_x.log --mode gt2d --policies goal_frontier
 [ "${GT:-0}" = 1 ] && start gt.log --limit 150 --mode gt --policies random,frontier,goal,oracle
 echo "started; logs in $RUN/*.log"
