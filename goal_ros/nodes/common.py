@@ -197,6 +197,16 @@ class StampSync:
         self._pending.clear()
 
 
+def drain_workers(executor) -> None:
+    """Wait for the callbacks a MultiThreadedExecutor's worker threads are still running
+    (rclpy Jazzy's ``Executor.shutdown`` does not), so none of them meets a destroyed
+    publisher: a callback cut off that way logged an ``InvalidHandle`` traceback. A
+    callback that never returns is what the second signal is for."""
+    workers = getattr(executor, '_executor', None)       # the pool (Jazzy attribute)
+    if workers is not None:
+        workers.shutdown(wait=True)
+
+
 class StartupError(Exception):
     """A node cannot start with the parameters it was given (exit code 2)."""
 
@@ -255,7 +265,7 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args if args is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+    node = executor = None
     signals = SignalShutdown(log=lambda text: (
         node.get_logger() if node is not None else rclpy.logging.get_logger(name)).info(text))
     signals.install()
@@ -291,6 +301,8 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
             if rclpy.ok() and signals.received is None:
                 raise
     finally:
+        if executor is not None:
+            drain_workers(executor)
         if node is not None:
             node.get_logger().info('shutting down')
             close = getattr(node, 'close', None)

@@ -54,12 +54,29 @@ def test_uninstall_without_a_signal_ends_the_watcher():
 PROBE = textwrap.dedent('''
     import os, sys, time
     import rclpy.node
-    from goal_ros.nodes.common import spin_node
+    from std_msgs.msg import String
+    from goal_ros.nodes.common import InputErrors, guarded, spin_node
 
     class SignalProbe(rclpy.node.Node):
         def __init__(self):
             super().__init__('signal_probe')
+            self.input_errors = InputErrors(self.get_logger())
+            if os.environ.get('PROBE_BUSY'):
+                self.pub = self.create_publisher(String, 'probe', 10)
+                self.create_timer(0.05, self.busy)
             self.get_logger().info('probe ready')
+
+        def destroy_node(self):
+            if os.environ.get('PROBE_BUSY'):    # a slow teardown: the publisher goes first
+                self.destroy_publisher(self.pub)
+                time.sleep(0.6)
+            super().destroy_node()
+
+        @guarded('probe')
+        def busy(self):
+            self.get_logger().info('busy starts', once=True)
+            time.sleep(0.4)                # still running when the signal arrives
+            self.pub.publish(String(data='done'))
 
         def close(self):
             if os.environ.get('PROBE_HANG_CLOSE'):
@@ -70,13 +87,16 @@ PROBE = textwrap.dedent('''
 ''')
 
 
-def _probe(tmp_path, domain_id, threads=2, hang_close=False, sigint_ignored=False):
+def _probe(tmp_path, domain_id, threads=2, hang_close=False, sigint_ignored=False,
+           busy=False):
     script = tmp_path / 'signal_probe.py'
     script.write_text(PROBE)
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
     if hang_close:
         env['PROBE_HANG_CLOSE'] = '1'
+    if busy:
+        env['PROBE_BUSY'] = '1'
     log = tmp_path / 'probe.log'
 
     def ignore_sigint():              # as a node started from a background shell job
@@ -129,3 +149,19 @@ def test_a_second_signal_ends_a_hanging_clean_up(tmp_path, domain_id):
     p.send_signal(signal.SIGINT)
     assert _wait(p, log) == 128 + signal.SIGINT, log.read_text()
     assert 'second signal (SIGINT): exiting without clean-up' in log.read_text()
+
+
+def test_callbacks_still_running_finish_before_the_node_is_destroyed(tmp_path, domain_id):
+    """A worker thread's callback cut off by destroy_node met a destroyed publisher and
+    logged an InvalidHandle traceback (segmentation_node, once in four tests/ros runs). The
+    probe destroys its publisher 0.6 s before the rest, so a callback still sleeping when
+    the spin ends publishes into that window unless spin_node waits for it."""
+    for _ in range(3):
+        p, log = _probe(tmp_path, domain_id, busy=True)
+        deadline = time.monotonic() + 10
+        while 'busy starts' not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.05)                     # a callback is running on a worker
+        p.send_signal(signal.SIGTERM)
+        assert _wait(p, log) == 0, log.read_text()
+        text = log.read_text()
+        assert 'Traceback' not in text and 'InvalidHandle' not in text, text
