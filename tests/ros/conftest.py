@@ -86,9 +86,8 @@ class Spinner:
     def stop(self) -> None:
         self._stop.set()
         self.thread.join(timeout=10)
-        workers = getattr(self.executor, '_executor', None)   # MultiThreadedExecutor's pool
-        if workers is not None:
-            workers.shutdown(wait=True)
+        from goal_ros.nodes.common import drain_workers
+        drain_workers(self.executor)
         self.executor.shutdown()
 
 

@@ -160,7 +160,8 @@ def test_callbacks_still_running_finish_before_the_node_is_destroyed(tmp_path, d
         p, log = _probe(tmp_path, domain_id, busy=True)
         deadline = time.monotonic() + 10
         while 'busy starts' not in log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.05)                     # a callback is running on a worker
+            time.sleep(0.05)
+        assert 'busy starts' in log.read_text(), log.read_text()   # a callback is running
         p.send_signal(signal.SIGTERM)
         assert _wait(p, log) == 0, log.read_text()
         text = log.read_text()

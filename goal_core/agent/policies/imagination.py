@@ -15,6 +15,7 @@ import time
 from typing import Optional
 
 import numpy as np
+from scipy import ndimage
 
 from goal_core.agent.config import ExplorationConfig, PolicyConfig
 from goal_core.agent.policies.base import Cell, PolicyContext, Proposal
@@ -55,7 +56,7 @@ class ImaginationPolicy:
 
     def propose(self, ctx: PolicyContext) -> Proposal:
         t0 = time.perf_counter()
-        result, fresh = self._imagine(ctx)
+        result, fresh = self.imagine_cached(ctx)
         elapsed = time.perf_counter() - t0 if fresh else 0.0
         cell = self.choose_cell(result.target_prob, ctx)
         if cell is not None and not self._confident(result, cell):
@@ -83,7 +84,7 @@ class ImaginationPolicy:
             return random_reachable(ctx, source='frontier_random')
         return Proposal(cell, 'area_potential')
 
-    def _imagine(self, ctx: PolicyContext):
+    def imagine_cached(self, ctx: PolicyContext):
         """Imagine, or reuse the last imagination when the map has not changed since."""
         data = ctx.semantic.data
         key = (ctx.target, data.shape, float(data.sum()), int(np.count_nonzero(data)))
@@ -130,10 +131,11 @@ class ImaginationPolicy:
         # distance was replaced at once and proposed again, every step (val: 422 of the
         # 500 steps of one episode). With nothing farther, the fallback decides.
         ok = np.isfinite(dist) & ~ctx.known & ~ctx.invalid
-        ok &= np.where(ok, dist, 0.0) >= self.cfg.frontier_min_distance_m
+        dist = np.where(ok, dist, 0.0)
+        ok &= dist >= self.cfg.frontier_min_distance_m
         if not ok.any():
             return None
-        score = np.where(ok, prob - TIE_PER_M * np.where(ok, dist, 0.0), -np.inf)
+        score = np.where(ok, prob - TIE_PER_M * dist, -np.inf)
         k = int(np.argmax(score))
         if prob.flat[k] <= self.cfg.min_target_prob:
             return None
@@ -178,7 +180,7 @@ class ImaginedFrontierPolicy:
 
     def propose(self, ctx: PolicyContext) -> Proposal:
         t0 = time.perf_counter()
-        result, fresh = self.imagination._imagine(ctx)
+        result, fresh = self.imagination.imagine_cached(ctx)
         elapsed = time.perf_counter() - t0 if fresh else 0.0
         seg = find_segments(ctx, self.explore)
         bonus = self.weight * segment_target_prob(seg, result.target_prob, ctx.known,
@@ -197,7 +199,6 @@ def segment_target_prob(seg, target_prob: np.ndarray, known: np.ndarray,
                         reach_cells: float) -> np.ndarray:
     """(N,) per segment: the highest ``target_prob`` over unobserved cells within
     ``reach_cells`` (Chebyshev) of any of its cells; 0 for none."""
-    from scipy import ndimage
     n = len(seg)
     if n == 0:
         return np.zeros(0)
