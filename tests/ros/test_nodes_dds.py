@@ -220,9 +220,17 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
                  if f'bad input on {topic}:' in ln and cause in ln]
         assert len(lines) == 1, (node, topic, lines)
     assert all(launcher.alive().values())
-    client = ros.node.create_client(GetMap, 'goal/imagine')     # still serving
+    # Still serving: once the pipeline has published a map of its own (under load the
+    # first one can come after the bad inputs are all logged), a call is answered in it.
+    from nav_msgs.msg import OccupancyGrid
+    grids = []
+    ros.node.create_subscription(OccupancyGrid, 'goal/map', lambda m: grids.append(
+        m.info.width) if m.info.width < 10 ** 8 else None, LATCHED_QOS)
+    assert wait_for(lambda: grids, 120), procs['segmentation_node'].log()[-1500:]
+    client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=20)
-    assert _call(ros, client).header.frame_id == 'odom'
+    answer = _call(ros, client)
+    assert answer.header.frame_id == 'odom', procs['imagination_node'].log()[-1500:]
     # clean shutdown: SIGINT for two, SIGTERM for two
     for i, p in enumerate(launcher.procs):
         p.popen.send_signal(signal.SIGINT if i % 2 else signal.SIGTERM)
