@@ -94,6 +94,11 @@ class TrainSection:
     loss_region: str = 'all'       # 'all' | 'moving' (unknown + boundary pixels; 'metric' only)
     loss_category_weight: float = 1.0
     loss_free_obstacle_weight: float = 1.0
+    # Within-house ranking ('metric' only): + weight x KL(q || softmax(x1_hat / tau)) per
+    # (sample, category) over the house's moving pixels, q = the true potential there
+    # normalised, x1_hat = x_t + (1 - t) v (the endpoint inference reads); 0 = off.
+    loss_rank_weight: float = 0.0
+    loss_rank_tau: float = 0.1
     val_data: str = ''             # val-split dataset dir: metrics per checkpoint ('' = none)
     val_max_samples: int = 80
     val_n_steps: int = 1
@@ -104,6 +109,8 @@ class TrainSection:
     def __post_init__(self):
         if self.loss_region not in ('all', 'moving'):
             raise ValueError(f"loss_region must be 'all' or 'moving', got {self.loss_region!r}")
+        if self.loss_rank_weight < 0 or self.loss_rank_tau <= 0:
+            raise ValueError('loss_rank_weight must be >= 0 and loss_rank_tau > 0')
 
 
 @dataclass

@@ -179,8 +179,14 @@ class Trainer:
         self.model.train()
         with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=tr.bf16):
             pred = self.net(xt, t, pair.cond)
-        loss = weighted_loss(pred.float(), pair.x1 - pair.x0, 1.0 - b.frozen.to(dev),
+        move = 1.0 - b.frozen.to(dev)
+        loss = weighted_loss(pred.float(), pair.x1 - pair.x0, move,
                              tr.loss_region, tr.loss_category_weight, tr.loss_free_obstacle_weight)
+        if tr.loss_rank_weight > 0:
+            tt = t.view(-1, 1, 1, 1).to(xt.dtype)
+            x1_hat = xt + (1.0 - tt) * pred.float()
+            loss = loss + tr.loss_rank_weight * ranking_loss(
+                x1_hat, b.target.to(dev), move, house_mask(b.target.to(dev)), tr.loss_rank_tau)
         return self._optimise(loss)
 
     # ---- checkpoints ----------------------------------------------------------------------
@@ -273,6 +279,35 @@ def weighted_loss(pred: torch.Tensor, target: torch.Tensor, move: torch.Tensor,
         m = move.expand_as(err)
         return (err * m).sum() / (m.sum().clamp_min(1.0))
     return err.mean()
+
+
+def house_mask(target: torch.Tensor) -> torch.Tensor:
+    """(N, 1, L, L) float: pixels that are free or obstacle in the true map (the house)."""
+    from goal_core.maps import FIRST_CATEGORY_CHANNEL
+    return (target[:, :FIRST_CATEGORY_CHANNEL].amax(dim=1, keepdim=True) > 0.5).float()
+
+
+def ranking_loss(x1_hat: torch.Tensor, target: torch.Tensor, move: torch.Tensor,
+                 house: torch.Tensor, tau: float = 0.1) -> torch.Tensor:
+    """Mean over (sample, category) pairs of KL(q || p) on the candidate pixels (moving and
+    house): q = the category's true potential there, normalised; p = softmax(x1_hat / tau)
+    of the category channel there. Pairs whose potential has no mass on the candidates are
+    left out (0 when none is left). Shapes (N, C, L, L), masks (N, 1, L, L)."""
+    from goal_core.maps import FIRST_CATEGORY_CHANNEL
+    k0 = FIRST_CATEGORY_CHANNEL
+    cand = ((move * house) > 0.5).flatten(2)                      # (N, 1, L*L)
+    q = (target[:, k0:].flatten(2) * cand).clamp_min(0.0)          # (N, K, L*L)
+    mass = q.sum(-1)                                               # (N, K)
+    use = mass > 1e-3
+    if not bool(use.any()):
+        return x1_hat.sum() * 0.0
+    q = q / mass.clamp_min(1e-12).unsqueeze(-1)
+    live = cand | ~cand.any(dim=-1, keepdim=True)  # a sample without candidates: no -inf row
+    logits = (x1_hat[:, k0:].flatten(2) / tau).masked_fill(~live, float('-inf'))
+    logp = torch.log_softmax(logits, dim=-1)
+    zero = torch.zeros((), dtype=q.dtype, device=q.device)
+    kl = torch.where(q > 0, q * (torch.log(q.clamp_min(1e-30)) - logp), zero).sum(-1)
+    return kl[use].mean()
 
 
 def _np_state():
