@@ -179,14 +179,14 @@ class Trainer:
         self.model.train()
         with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=tr.bf16):
             pred = self.net(xt, t, pair.cond)
-        move = 1.0 - b.frozen.to(dev)
-        loss = weighted_loss(pred.float(), pair.x1 - pair.x0, move,
+        v, move = pred.float(), 1.0 - b.frozen.to(dev)
+        loss = weighted_loss(v, pair.x1 - pair.x0, move,
                              tr.loss_region, tr.loss_category_weight, tr.loss_free_obstacle_weight)
         if tr.loss_rank_weight > 0:
-            tt = t.view(-1, 1, 1, 1).to(xt.dtype)
-            x1_hat = xt + (1.0 - tt) * pred.float()
+            target = b.target.to(dev)
+            x1_hat = xt + (1.0 - t.view(-1, 1, 1, 1).to(xt.dtype)) * v
             loss = loss + tr.loss_rank_weight * ranking_loss(
-                x1_hat, b.target.to(dev), move, house_mask(b.target.to(dev)), tr.loss_rank_tau)
+                x1_hat, target, move, house_mask(target), tr.loss_rank_tau)
         return self._optimise(loss)
 
     # ---- checkpoints ----------------------------------------------------------------------

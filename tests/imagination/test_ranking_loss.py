@@ -76,3 +76,4 @@ def test_ranking_weight_is_validated():
         TrainSection(loss_rank_weight=-1.0)
     with pytest.raises(ValueError):
         TrainSection(loss_rank_tau=0.0)
+

@@ -143,6 +143,21 @@ def test_v2_training_resumes_exactly(tmp_path):
         assert torch.equal(v, again.model.state_dict()[k]), k
 
 
+def test_a_training_step_adds_the_weighted_ranking_loss(tmp_path, monkeypatch):
+    """The trainer's loss with ``loss_rank_weight`` = its loss without + weight x the ranking
+    loss of the same batch (the step is recomputed with the weight 0 on a copy)."""
+    import goal_core.imagination.train as train
+    seen = []
+    real = train.ranking_loss
+    monkeypatch.setattr(train, 'ranking_loss',
+                        lambda *a, **k: seen.append(real(*a, **k)) or seen[-1])
+    ds = SyntheticDataset(5, 48)
+    on = train.Trainer(_v2_cfg(tmp_path / 'on', loss_rank_weight=0.5), ds).train_step()
+    off = train.Trainer(_v2_cfg(tmp_path / 'off'), ds).train_step()
+    assert len(seen) == 1 and seen[0].item() > 0
+    assert on.loss == pytest.approx(off.loss + 0.5 * seen[0].item(), rel=1e-5)
+
+
 def test_v2_file_round_trip_and_inference(tmp_path):
     from goal_core.config import to_dict
     from goal_core.imagination.checkpoint import save_weights
