@@ -145,7 +145,7 @@ def test_v2_training_resumes_exactly(tmp_path):
 
 def test_a_training_step_adds_the_weighted_ranking_loss(tmp_path, monkeypatch):
     """The trainer's loss with ``loss_rank_weight`` = its loss without + weight x the ranking
-    loss of the same batch (the step is recomputed with the weight 0 on a copy)."""
+    loss of the same batch (a second trainer with the weight 0: same seed, same batch)."""
     import goal_core.imagination.train as train
     seen = []
     real = train.ranking_loss
