@@ -66,7 +66,7 @@ def main(argv=None) -> int:
     record(mp.pub, 'cloud')
     record(mp.pub_updates, 'updates')
     record(sg.pub_map, 'map')
-    record(sg.pub_sem, 'sem')
+    record(sg.pub_objects, 'objects')
     pn.pub_action.publish = lambda m: actions.append(m.data)
     for pub in (sg.pub_cloud, sg.pub_pic, pn.pub_cmd, pn.pub_plan, im.pub_imagined,
                 im.pub_waypoint):
@@ -113,9 +113,9 @@ def main(argv=None) -> int:
         for m in outbox.pop('map', []):
             pn.on_map(m)
             im.on_map(m)
-        for m in outbox.pop('sem', []):
-            pn.on_semantic(m)
-            im.on_semantic(m)
+        for m in outbox.pop('objects', []):
+            pn.on_objects(m)
+            im.on_objects(m)
         for i in range(args.ticks):
             timed('planner (new map)' if i == 0 else 'planner (same map)', pn._on_tick)
             if pn.pending is not None:     # serve the call at once, as a free service would

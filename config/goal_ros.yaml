@@ -90,6 +90,7 @@ imagination_node:
   ros__parameters:
     fixed_frame: ''
     category_set: mp3d21
+    semantic_input: objects
     model_path: ''
     prior_only: false
     goal_category: ''
@@ -102,6 +103,7 @@ planner_node:
   ros__parameters:
     fixed_frame: ''
     category_set: mp3d21
+    semantic_input: objects
     goal_category: ''
     policy_name: goal
     imagine_timeout_s: 120.0

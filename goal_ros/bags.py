@@ -44,6 +44,7 @@ OUTPUT_TOPICS = {
     'goal/cloud': 'sensor_msgs/msg/PointCloud2',
     'goal/labeled_cloud': 'sensor_msgs/msg/PointCloud2',
     'goal/semantic_map': 'sensor_msgs/msg/Image',
+    'goal/semantic_map/objects': 'sensor_msgs/msg/PointCloud2',
     'goal/semantic_map/image': 'sensor_msgs/msg/Image',
     'goal/map': 'nav_msgs/msg/OccupancyGrid',
     'goal/imagined_map': 'sensor_msgs/msg/Image',
@@ -53,7 +54,8 @@ OUTPUT_TOPICS = {
     'action': 'std_msgs/msg/String',
     'episode/result': 'std_msgs/msg/String',
 }
-LATCHED = {'goal_category', 'goal/semantic_map', 'goal/semantic_map/image', 'goal/map',
+LATCHED = {'goal_category', 'goal/semantic_map', 'goal/semantic_map/objects',
+           'goal/semantic_map/image', 'goal/map',
            'goal/imagined_map', 'goal/waypoint', 'goal/plan', 'episode/result'}
 
 

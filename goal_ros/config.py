@@ -142,6 +142,9 @@ class ImaginationNodeConfig:
     Attributes:
         fixed_frame: frame the semantic maps must carry ('' = any; outputs take the map's).
         category_set: category set of the incoming semantic map.
+        semantic_input: where the object channels come from: 'objects' (the object cells
+            ``goal/semantic_map/objects`` of segmentation_node, with ``goal/map``) or 'image'
+            (a dense ``goal/semantic_map`` Image, e.g. from another mapper).
         model_path: flow-model checkpoint ('' = the shipped default).
         prior_only: use the non-learned prior baseline instead of the flow model.
         goal_category: target category (also set by the goal_category topic).
@@ -158,6 +161,7 @@ class ImaginationNodeConfig:
 
     fixed_frame: str = ''
     category_set: str = 'mp3d21'
+    semantic_input: str = 'objects'
     model_path: str = ''
     prior_only: bool = False
     goal_category: str = ''
@@ -176,6 +180,9 @@ class PlannerNodeConfig:
         fixed_frame: frame maps, odometry and waypoints must carry ('' = the maps' frame;
             odometry must be in it too); plans are published in it.
         category_set: category set of the semantic map.
+        semantic_input: where the object channels come from: 'objects' (the object cells
+            ``goal/semantic_map/objects`` of segmentation_node, with ``goal/map``) or 'image'
+            (a dense ``goal/semantic_map`` Image, e.g. from another mapper).
         goal_category: target category (also set by the goal_category topic).
         policy_name: 'goal' (imagination waypoints) or 'frontier' (nearest frontier only).
         imagine_timeout_s: give up on an imagine call after this long and explore.
@@ -197,6 +204,7 @@ class PlannerNodeConfig:
 
     fixed_frame: str = ''
     category_set: str = 'mp3d21'
+    semantic_input: str = 'objects'
     goal_category: str = ''
     policy_name: str = 'goal'
     imagine_timeout_s: float = 120.0

@@ -85,15 +85,28 @@ def incremental_segmenter(segmenter, cfg):
     return IncrementalSegmenter(segmenter, cfg)
 
 
-def confirm_objects(semantic, points, labels, confidence, sightings, cfg):
-    """``semantic`` (in place) keeping only the object cells that pass the detection rule
-    (``goal_core.agent.detection.detect_voxel_cells``) on the labelled voxel cloud."""
-    from goal_core.agent.detection import confirm_objects as core_confirm, detect_voxel_cells
+def detect_objects(semantic, points, labels, confidence, sightings, cfg):
+    """``VoxelDetections``: the (category, cell) pairs of ``semantic``'s grid that pass the
+    detection rule (``goal_core.agent.detection.detect_voxel_cells``) on the labelled voxel
+    cloud."""
+    from goal_core.agent.detection import detect_voxel_cells
     from goal_core.perception.projection import category_index
     cats = semantic.categories
-    found = detect_voxel_cells(points, category_index(labels, cats), confidence, sightings,
-                               semantic.geometry, len(cats), cfg)
-    return core_confirm(semantic, found)
+    return detect_voxel_cells(points, category_index(labels, cats), confidence, sightings,
+                              semantic.geometry, len(cats), cfg)
+
+
+def confirm_objects(semantic, detections):
+    """``semantic`` (in place) keeping only the object cells in ``detections``."""
+    from goal_core.agent.detection import confirm_objects as core_confirm
+    return core_confirm(semantic, detections)
+
+
+def confirmed_cells(semantic, detections):
+    """(flat (M,) indices into the category stack, (M,) values) of the object cells
+    ``confirm_objects`` keeps, without a copy of the map."""
+    from goal_core.agent.detection import confirmed_cells as core_cells
+    return core_cells(semantic, detections)
 
 
 # ------------------------------------------------------------------ imagination

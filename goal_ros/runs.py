@@ -101,7 +101,8 @@ class Pipeline:
             while time.monotonic() < deadline:
                 if (client.service_is_ready() and self.observer.count_publishers('action') > 0
                         and self.observer.count_subscribers('rgb/image') > 0
-                        and self.observer.count_subscribers('goal/semantic_map') > 1):
+                        and self.observer.count_subscribers('goal/semantic_map/objects')
+                        + self.observer.count_subscribers('goal/semantic_map') > 1):
                     return True
                 if not all(self.launcher.alive().values()):
                     return False

@@ -230,6 +230,21 @@ def confirm_objects(semantic: SemanticMap, detections: VoxelDetections) -> Seman
     return semantic
 
 
+def confirmed_cells(semantic: SemanticMap, detections: VoxelDetections):
+    """The object cells ``confirm_objects`` would leave set, without touching the map:
+    ``(flat, values)``, the sorted flat indices into the (K, H, W) category stack of the
+    detected (category, cell) pairs whose value in ``semantic`` is > 0, and those (M,)
+    float32 values. O(detections), not O(map)."""
+    objects = semantic.data[FIRST_CATEGORY_CHANNEL:]
+    if tuple(detections.shape) != objects.shape:
+        raise ValueError(f'detections {detections.shape} do not match the map {objects.shape}')
+    flat = np.asarray(detections.cells, np.int64)
+    values = (objects.reshape(-1)[flat] if objects.flags.c_contiguous
+              else objects.flat[flat]).astype(np.float32)
+    keep = values > 0
+    return flat[keep], values[keep]
+
+
 def target_within(semantic: SemanticMap, target: str, xy_m, radius_m: float,
                   threshold: float = 0.5) -> bool:
     """Whether ``semantic`` holds a ``target`` cell (value > ``threshold``) within

@@ -16,6 +16,11 @@ from goal_ros.convert.image import (array_to_image, camera_info_to_intrinsics,
                                     check_color_image, check_depth_image,
                                     depth_m_to_image, encoding_layout, image_to_array,
                                     image_to_depth_m, image_to_rgb, intrinsics_to_camera_info)
+from goal_ros.convert.objects import (OBJECT_CELL_DTYPE, SEMANTIC_INPUTS, SEMANTIC_TOPICS,
+                                      ObjectCells, SemanticCells, check_semantic_input,
+                                      object_cells, object_cells_to_cloud,
+                                      semantic_to_object_cells,
+                                      semantic_view)
 from goal_ros.convert.pointcloud import (NO_LABEL, CloudArrays, array_to_cloud, arrays_to_cloud,
                                          cloud_dtype, cloud_to_array, cloud_to_arrays,
                                          pack_rgb, unpack_rgb)

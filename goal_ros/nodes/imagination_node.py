@@ -2,8 +2,10 @@
 
 (Topic names below are under ``goal/``.)
 
-Keeps the latest ``semantic_map`` (Image ``8UC<C>`` or ``32FC<C>``) with its geometry from ``map``
-(OccupancyGrid of the same stamp) and the target from ``goal_category`` (std_msgs/String,
+Keeps the latest object cells ``semantic_map/objects`` (PointCloud2, ``convert.objects``; or,
+with ``semantic_input:=image``, a dense ``semantic_map`` Image ``8UC<C>`` or ``32FC<C>``) with
+the ``map`` (OccupancyGrid) of the same stamp, which together are the semantic map, and the
+target from ``goal_category`` (std_msgs/String,
 latched or volatile) or the ``goal_category`` parameter (an unknown category is refused). ``imagine`` returns the target's imagined
 probability as an OccupancyGrid (0-100) in the map's geometry and stamp, publishes the
 ``waypoint`` (PoseStamped) before answering and the full imagined map ``imagined_map``
@@ -26,7 +28,7 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import GetMap
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
 from goal_core.categories import get_category_set
@@ -56,24 +58,32 @@ class ImaginationNode(Node):
                                        on_change=self._on_params, check=self._check)
         cfg = self.params.config
         self.categories = get_category_set(cfg.category_set)
+        try:
+            cv.check_semantic_input(cfg.semantic_input)
+        except ValueError as exc:
+            raise SystemExit(str(exc)) from None
         self.goal = cfg.goal_category
         loaded = core.load_imaginer(cfg.model_path, cfg.prior_only)
         (self.get_logger().warning if loaded.fallback else self.get_logger().info)(
             f'imaginer: {loaded.description}')
         self.imaginer = loaded.component
         self._apply_epsilon(cfg.crop_expand)
-        self.geometries: 'OrderedDict[int, object]' = OrderedDict()
-        self.semantic = None        # (stamp_ns, Image, received monotonic s)
+        self.grids: 'OrderedDict[int, OccupancyGrid]' = OrderedDict()    # by stamp
+        self.semantic = None        # (stamp_ns, object cells or Image, received monotonic s)
         self.calls = 0
         self.served = 0
         self.total_elapsed_s = 0.0
         self.last_elapsed_s = 0.0
         self.pub_imagined = self.create_publisher(Image, 'goal/imagined_map', LATCHED_QOS)
         self.pub_waypoint = self.create_publisher(PoseStamped, 'goal/waypoint', LATCHED_QOS)
-        # raw: the map's bytes are read in place (cv.RawImage): one buffer per map, not two;
-        # only the map an imagine call uses is ever converted
-        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS,
-                                 raw=True)
+        # Only the map an imagine call uses is ever converted; a dense Image is taken raw
+        # (its bytes are read in place, cv.RawImage: one buffer per map, not two).
+        if cfg.semantic_input == 'objects':
+            self.create_subscription(PointCloud2, cv.SEMANTIC_TOPICS['objects'],
+                                     self.on_objects, LATCHED_QOS)
+        else:
+            self.create_subscription(Image, cv.SEMANTIC_TOPICS['image'], self.on_semantic,
+                                     LATCHED_QOS, raw=True)
         self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
         self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
@@ -126,12 +136,25 @@ class ImaginationNode(Node):
     @guarded('goal/map')
     def on_map(self, msg: OccupancyGrid) -> None:
         self._frame(msg, 'map')
-        self.geometries[cv.stamp_to_ns(msg.header.stamp)] = cv.info_to_geometry(msg.info)
-        while len(self.geometries) > 8:
-            self.geometries.popitem(last=False)
+        geometry = cv.info_to_geometry(msg.info)
+        if geometry.width * geometry.height > MAX_IMAGINE_CELLS:
+            raise cv.GridError(f'map of {geometry.width}x{geometry.height} cells is larger than '
+                               f'{MAX_IMAGINE_CELLS} cells')
+        self.grids[cv.stamp_to_ns(msg.header.stamp)] = msg
+        while len(self.grids) > 8:
+            self.grids.popitem(last=False)
+
+    @guarded('goal/semantic_map/objects')
+    def on_objects(self, msg: PointCloud2) -> None:
+        """The object cells; where they lie is checked against the grid of their stamp when
+        a call uses them."""
+        cv.object_cells(msg, self.categories)       # fields, channels, values
+        self._frame(msg, 'semantic_map/objects')
+        self.semantic = (cv.stamp_to_ns(msg.header.stamp), msg, time.monotonic())
 
     @guarded('goal/semantic_map')
     def on_semantic(self, msg) -> None:
+        """A dense semantic Image (``semantic_input:=image``)."""
         msg = cv.as_image(msg)
         self._frame(msg, 'semantic_map')
         cv.encoding_layout(msg.encoding)
@@ -143,7 +166,7 @@ class ImaginationNode(Node):
 
     def _inputs_ready(self) -> bool:
         sem = self.semantic
-        return bool(self.goal) and sem is not None and sem[0] in self.geometries
+        return bool(self.goal) and sem is not None and sem[0] in self.grids
 
     def _wait_for_inputs(self) -> None:
         """Holds a call that came before the first semantic map and its grid, or before the
@@ -192,11 +215,13 @@ class ImaginationNode(Node):
         stamp, msg, received = self.semantic
         if cfg.max_map_age_s and time.monotonic() - received > cfg.max_map_age_s:
             raise CannotServe(f'the latest semantic_map is older than {cfg.max_map_age_s} s')
-        geometry = self.geometries.get(stamp)
-        if geometry is None:
+        grid = self.grids.get(stamp)
+        if grid is None:
             raise CannotServe('no map (OccupancyGrid) with the semantic_map stamp yet')
         try:
-            return stamp, msg, cv.image_to_semantic_map(msg, geometry, self.categories)
+            arrays = cv.grid_to_arrays(grid)
+            return stamp, msg, cv.semantic_view(msg, arrays.values, arrays.geometry,
+                                                self.categories).semantic_map()
         except cv.ConversionError as exc:
             raise CannotServe(f'bad semantic_map: {exc}') from None
 

@@ -1,4 +1,5 @@
-"""planner_node: ``goal/map`` + ``goal/semantic_map`` + ``odom`` + ``goal_category`` -> actions.
+"""planner_node: ``goal/map`` + ``goal/semantic_map/objects`` (or the dense
+``goal/semantic_map``: ``semantic_input``) + ``odom`` + ``goal_category`` -> actions.
 
 Once per new map (lock-step) or on a timer, it plans with FMM (``goal_core.planning``)
 toward the observed target if the map has it, else toward a long-term waypoint. The
@@ -24,7 +25,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from nav_msgs.srv import GetMap, GetPlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
 from goal_core.categories import get_category_set
@@ -55,6 +56,10 @@ class PlannerNode(ImagineClientMixin, Node):
                                        on_change=self._on_params, check=self._check)
         cfg = self.params.config
         self.categories = get_category_set(cfg.category_set)
+        try:
+            cv.check_semantic_input(cfg.semantic_input)
+        except ValueError as exc:
+            raise SystemExit(str(exc)) from None
         self.goal = ''
         self.sync = StampSync(('map', 'semantic'), 10)
         self.poses = PoseBuffer(int(cfg.pose_max_age_s * 1e9))
@@ -83,9 +88,13 @@ class PlannerNode(ImagineClientMixin, Node):
         self.pose_lock = threading.Lock()
         self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS,
                                  callback_group=inputs)
-        # raw: the map's bytes are read in place (cv.RawImage): one buffer per map, not two
-        self.create_subscription(Image, 'goal/semantic_map', self.on_semantic, LATCHED_QOS,
-                                 callback_group=inputs, raw=True)
+        if cfg.semantic_input == 'objects':
+            self.create_subscription(PointCloud2, cv.SEMANTIC_TOPICS['objects'],
+                                     self.on_objects, LATCHED_QOS, callback_group=inputs)
+        else:
+            # raw: the map's bytes are read in place (cv.RawImage): one buffer per map
+            self.create_subscription(Image, cv.SEMANTIC_TOPICS['image'], self.on_semantic,
+                                     LATCHED_QOS, callback_group=inputs, raw=True)
         self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_QOS,
                                  callback_group=inputs)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
@@ -198,8 +207,17 @@ class PlannerNode(ImagineClientMixin, Node):
         cv.info_to_geometry(msg.info)
         self._pair(self.sync.add('map', msg))
 
+    @guarded('goal/semantic_map/objects')
+    def on_objects(self, msg: PointCloud2) -> None:
+        """The object cells; where they lie is checked against the grid of their stamp when
+        a decision reads them."""
+        cv.object_cells(msg, self.categories)       # fields, channels, values
+        self._check_frame(msg.header.frame_id, 'semantic_map/objects')
+        self._pair(self.sync.add('semantic', msg))
+
     @guarded('goal/semantic_map')
     def on_semantic(self, msg) -> None:
+        """A dense semantic Image (``semantic_input:=image``)."""
         msg = cv.as_image(msg)
         self._check_frame(msg.header.frame_id, 'semantic_map')
         cv.check_semantic_encoding(msg.encoding, self.categories)
@@ -298,7 +316,7 @@ class PlannerNode(ImagineClientMixin, Node):
             # channel reads, not a whole-map conversion (3 of the 23 channels are used)
             self.view = (grid, sem, pl.MapView(
                 arrays.values, arrays.geometry,
-                lambda: cv.SemanticImage(sem, arrays.geometry, self.categories),
+                lambda: cv.semantic_view(sem, arrays.values, arrays.geometry, self.categories),
                 lambda s: core.walls_from(s.channel(OBSTACLE_CHANNEL), s.objects_max(),
                                           cfg.planner)))
         return self.view[2]
@@ -412,7 +430,9 @@ class PlannerNode(ImagineClientMixin, Node):
         distance of the robot (its object cells passed the detection rule)."""
         cfg = self.params.config
         _, grid, sem = self.latest
-        smap = cv.image_to_semantic_map(sem, cv.info_to_geometry(grid.info), self.categories)
+        arrays = cv.grid_to_arrays(grid)
+        smap = cv.semantic_view(sem, arrays.values, arrays.geometry,
+                                self.categories).semantic_map()
         reach = cfg.planner.stop_distance_m + cfg.planner.stop_tolerance_m + \
             1.5 * smap.geometry.resolution_m
         if core.target_within(smap, self.goal, (pose.x, pose.y), reach,

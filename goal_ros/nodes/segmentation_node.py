@@ -1,5 +1,6 @@
-"""segmentation_node: ``goal/cloud`` (+ ``goal/cloud/updates``) -> ``goal/labeled_cloud``,
-``goal/semantic_map``, ``goal/map``, ``goal/semantic_map/image``.
+"""segmentation_node: ``goal/cloud`` (+ ``goal/cloud/updates``) -> ``goal/map``,
+``goal/semantic_map/objects``, ``goal/labeled_cloud``, ``goal/semantic_map``,
+``goal/semantic_map/image``.
 
 Keeps the voxel cloud (whole clouds replace it, per-frame updates merge into it, each voxel
 counting the frames it was sighted in: ``CloudStore``), labels it (the cloud's own labels, or
@@ -7,12 +8,18 @@ the network run incrementally: only windows around voxels never labelled before,
 costs what the new part of the cloud costs, ``IncrementalSegmenter``), projects it top-down
 (``project_to_map``), keeps only the object cells that pass the detection rule of
 ``goal eval --mode learned`` (``detection``: confidence, height band, voxels per cell,
-sightings) and publishes, all with the cloud's stamp: ``labeled_cloud`` (PointCloud2 + ``label`` UINT32),
-``semantic_map`` (Image ``8UC<C>``, or ``32FC<C>`` with ``semantic_encoding``,
-OccupancyGrid row order, latched), ``map``
-(OccupancyGrid free/obstacle/unknown, latched; it is the geometry of ``semantic_map``) and
-``semantic_map/image`` (rgb8, north up), in the cloud's frame. Segmentation runs in its own
-callback group.
+sightings) and publishes, all with the cloud's stamp and in the cloud's frame:
+
+* ``map`` (OccupancyGrid free/obstacle/unknown, latched) and ``semantic_map/objects``
+  (PointCloud2, one point per object cell and category: ``convert.objects``, latched):
+  together the whole semantic map, what planner_node and imagination_node read;
+* only while something subscribes to them (viewers, recorders): ``labeled_cloud``
+  (PointCloud2 + ``label`` UINT32), ``semantic_map`` (the same map as one dense Image
+  ``8UC<C>``, or ``32FC<C>`` with ``semantic_encoding``, OccupancyGrid row order, latched)
+  and ``semantic_map/image`` (rgb8, north up).
+
+The objects go out before the grid of the same stamp. Segmentation runs in its own callback
+group.
 """
 
 from __future__ import annotations
@@ -100,6 +107,8 @@ class SegmentationNode(Node):
         # reliable: rviz2's and Foxglove's default subscriptions match it
         self.pub_cloud = self.create_publisher(PointCloud2, 'goal/labeled_cloud', CAMERA_PUB_QOS)
         self.pub_sem = self.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS)
+        self.pub_objects = self.create_publisher(PointCloud2, 'goal/semantic_map/objects',
+                                                 LATCHED_QOS)
         self.pub_map = self.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
         self.pub_pic = self.create_publisher(Image, 'goal/semantic_map/image', LATCHED_QOS)
         self.store = CloudStore(0.05)
@@ -223,11 +232,12 @@ class SegmentationNode(Node):
                                               cfg.min_map_size_m)
         if self.live.cfg != cfg.projection:         # a new projection parameter
             self.live = core.live_projection(cfg.projection, self.categories)
-        # The map of the whole cloud, updated where rows changed; the detection rule below
-        # edits a copy (a cell it drops now may be confirmed by later sightings).
-        smap = self.live.sync(cloud.points, labels, conf, self.geometry).semantic.copy()
-        core.confirm_objects(smap, cloud.points, labels, conf, sightings, cfg.detection)
-        self._publish(header, cloud, labels, smap)
+        # The map of the whole cloud, updated where rows changed. It stays as projected: the
+        # detection rule only selects its object cells (a cell dropped now may be confirmed
+        # by later sightings); a copy with the rule applied is made for viewers only.
+        live = self.live.sync(cloud.points, labels, conf, self.geometry).semantic
+        found = core.detect_objects(live, cloud.points, labels, conf, sightings, cfg.detection)
+        self._publish(header, cloud, labels, live, found)
 
     def _inside_cap(self, pts) -> Optional[np.ndarray]:
         """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median;
@@ -270,14 +280,25 @@ class SegmentationNode(Node):
         self.worker = threading.Thread(target=work, daemon=True, name='segmentation')
         self.worker.start()
 
-    def _publish(self, header, cloud, labels, smap) -> None:
+    def _publish(self, header, cloud, labels, live, found) -> None:
+        """``live``: the projected map (not to be edited); ``found``: the object cells the
+        detection rule keeps (``VoxelDetections``)."""
         frame = header.frame_id
-        outs = {'map': (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(smap),
-                                                       smap.geometry, frame, header.stamp)),
-                'semantic_map': (self.pub_sem, cv.semantic_map_to_image(
-                    smap, frame, header.stamp, self.params.config.semantic_encoding))}
-        # The whole labelled cloud and the picture are for viewers and recorders: built
-        # only while someone listens (the cloud is O(voxels) per map).
+        flat, values = core.confirmed_cells(live, found)
+        # objects first: a reader pairing by stamp usually has them when the grid comes
+        outs = {'objects': (self.pub_objects, cv.object_cells_to_cloud(
+                    live.geometry, flat, values, frame, header.stamp)),
+                'map': (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(live),
+                                                       live.geometry, frame, header.stamp))}
+        # The dense map, the whole labelled cloud and the picture are for viewers and
+        # recorders: built only while someone listens (each is O(cells) or O(voxels)).
+        smap = None
+        if self.pub_sem.get_subscription_count() > 0 or \
+                self.pub_pic.get_subscription_count() > 0:
+            smap = core.confirm_objects(live.copy(), found)
+        if self.pub_sem.get_subscription_count() > 0:
+            outs['semantic_map'] = (self.pub_sem, cv.semantic_map_to_image(
+                smap, frame, header.stamp, self.params.config.semantic_encoding))
         if self.pub_cloud.get_subscription_count() > 0:
             colors = cloud.colors if cloud.colors is not None else \
                 np.full((len(cloud.points), 3), 128, np.uint8)
@@ -289,11 +310,10 @@ class SegmentationNode(Node):
         for pub, out in outs.values():
             pub.publish(out)
         self.last_outputs = {name: out for name, (_, out) in outs.items()}
-        n_cat = int((smap.objects.max(axis=0) > 0.5).sum()) if smap.objects.size else 0
+        geo = live.geometry
         self.get_logger().info(
-            f'cloud {self.clouds}: {len(cloud.points)} points -> {smap.geometry.width}x'
-            f'{smap.geometry.height} map, {n_cat} detected object cells',
-            throttle_duration_sec=10.0)
+            f'cloud {self.clouds}: {len(cloud.points)} points -> {geo.width}x{geo.height} map, '
+            f'{int((values > 0.5).sum())} detected object cells', throttle_duration_sec=10.0)
 
     def close(self) -> None:
         if self.worker is not None:

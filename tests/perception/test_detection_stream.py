@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from goal_core.agent.detection import (LEARNED_DETECTION, DetectionConfig, confirm_objects,
-                                       detect_voxel_cells, target_within)
+                                       confirmed_cells, detect_voxel_cells, target_within)
 from goal_core.categories import get_category_set
 from goal_core.maps import MapGeometry, SemanticMap
 from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
@@ -83,6 +83,27 @@ def test_confirm_objects_keeps_only_detected_cells_and_the_stop_check_reads_them
     assert not target_within(smap, 'chair', (1.0, 0.5), 5.0)
     with pytest.raises(ValueError, match='do not match'):
         confirm_objects(SemanticMap.empty(MapGeometry(4, 4, (0.0, 0.0), 0.05), CATS), found)
+
+
+def test_confirmed_cells_are_the_cells_confirm_objects_keeps():
+    """Random labelled clouds: the sparse read equals the nonzero cells of the confirmed map
+    (the map itself is left as projected)."""
+    rng = np.random.default_rng(3)
+    for trial in range(5):
+        n = 3000
+        pts = np.stack([rng.uniform(0, 2, n), rng.uniform(0, 2, n), rng.uniform(0, 1.2, n)], 1)
+        labels = rng.integers(-1, NUM_CLASSES, n)
+        conf = rng.uniform(0.5, 1.0, n)
+        sightings = rng.integers(1, 6, n)
+        smap = project_to_map(pts, labels, conf, GEO, categories=CATS).semantic
+        found = detect_voxel_cells(pts, category_index(labels, CATS), conf, sightings, GEO,
+                                   len(CATS), DetectionConfig(min_points_per_cell=2))
+        before = smap.data.copy()
+        flat, values = confirmed_cells(smap, found)
+        assert np.array_equal(smap.data, before)                 # untouched
+        kept = confirm_objects(smap.copy(), found).data[2:].reshape(-1)
+        assert len(flat) > 0 and np.array_equal(flat, np.flatnonzero(kept))
+        assert np.array_equal(values, kept[flat])
 
 
 def test_bad_voxel_arrays_are_refused():

@@ -59,12 +59,14 @@ class Recorder:
 
 def test_only_real_objects_seen_in_enough_frames_become_target_cells(ros, launcher):
     from nav_msgs.msg import OccupancyGrid
-    from sensor_msgs.msg import Image, PointCloud2
+    from sensor_msgs.msg import PointCloud2
     from goal_ros import convert as cv
     from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
     maps, grids = {}, {}
-    ros.node.create_subscription(Image, 'goal/semantic_map', lambda m: maps.__setitem__(
-        cv.stamp_to_ns(m.header.stamp), m), LATCHED_QOS)
+    # the object cells, what planner_node and imagination_node read
+    ros.node.create_subscription(PointCloud2, 'goal/semantic_map/objects',
+                                 lambda m: maps.__setitem__(cv.stamp_to_ns(m.header.stamp), m),
+                                 LATCHED_QOS)
     ros.node.create_subscription(OccupancyGrid, 'goal/map', lambda m: grids.__setitem__(
         cv.stamp_to_ns(m.header.stamp), m), LATCHED_QOS)
     pub = ros.node.create_publisher(PointCloud2, 'goal/cloud/updates', CAMERA_PUB_QOS)
@@ -77,8 +79,9 @@ def test_only_real_objects_seen_in_enough_frames_become_target_cells(ros, launch
         pts, labels = frame(k)
         pub.publish(cv.arrays_to_cloud(pts, 'odom', stamp, labels=labels))
         assert wait_for(lambda: stamp in maps and stamp in grids, 30), proc.log()[-2000:]
-        geo = cv.info_to_geometry(grids[stamp].info)       # the semantic map's geometry
-        smap = cv.image_to_semantic_map(maps[stamp], geo, CATS)
+        arrays = cv.grid_to_arrays(grids[stamp])           # the semantic map's geometry
+        geo = arrays.geometry
+        smap = cv.SemanticCells(maps[stamp], arrays.values, geo, CATS).semantic_map()
         tables[k] = smap.category('table') > 0.5
         assert smap.objects.max() <= 1.0
 
@@ -119,8 +122,10 @@ def test_a_segmentation_run_feeds_only_new_voxels_to_the_network(ros):
             assert np.abs(rec.calls[-1][:, 0] - 3.0 * k).max() < 0.5
         assert node.segmented_voxels == total and node.segmentations == 6
         assert node.last_outputs, 'no map published'
-        sem = node.last_outputs['semantic_map']
-        smap = cv.image_to_semantic_map(sem, node.geometry, CATS)
+        out = node.last_outputs
+        smap = cv.SemanticCells(out['objects'], cv.grid_to_arrays(out['map']).values,
+                                node.geometry, CATS).semantic_map()
+        assert smap.obstacle.any()                          # the patches at 0.30 m
         # every patch: 100 table voxels at 0.30 m seen in 3 frames, 1 per cell: < 5 per cell
         assert not smap.objects.any()
     finally:
@@ -154,21 +159,30 @@ def test_clouds_queued_behind_a_slow_map_are_merged_into_the_next_one(ros):
         assert (values != -1).sum() == 500          # all five patches in the one map
         node._publish_pending()                     # nothing new: nothing published
         assert node.last_outputs['map'] is grid
-        # nobody views the picture or the labelled cloud: neither is built
-        assert set(node.last_outputs) == {'map', 'semantic_map'}
-        assert node.last_outputs['semantic_map'].encoding == '8UC23'    # the default
+        # nobody views the dense map, the picture or the labelled cloud: none is built
+        assert set(node.last_outputs) == {'map', 'objects'}
         from sensor_msgs.msg import Image, PointCloud2
         from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
-        ros.node.create_subscription(Image, 'goal/semantic_map/image', lambda m: None,
-                                     LATCHED_QOS)
+        for topic in ('goal/semantic_map', 'goal/semantic_map/image'):
+            ros.node.create_subscription(Image, topic, lambda m: None, LATCHED_QOS)
         ros.node.create_subscription(PointCloud2, 'goal/labeled_cloud', lambda m: None,
                                      CAMERA_PUB_QOS)
         assert wait_for(lambda: node.pub_pic.get_subscription_count() > 0
+                        and node.pub_sem.get_subscription_count() > 0
                         and node.pub_cloud.get_subscription_count() > 0, 30)
         node._cloud(cv.arrays_to_cloud(patch, 'odom', 6 * 10 ** 8), full=False)
         node.next_publish_t = 0.0
         node._publish_pending()
-        assert set(node.last_outputs) == {'map', 'semantic_map', 'labeled_cloud', 'picture'}
+        out = node.last_outputs
+        assert set(out) == {'map', 'objects', 'semantic_map', 'labeled_cloud', 'picture'}
+        assert out['semantic_map'].encoding == '8UC23'                  # the default
+        # the dense map and grid + object cells are the same map
+        arrays = cv.grid_to_arrays(out['map'])
+        dense = cv.image_to_semantic_map(out['semantic_map'], arrays.geometry, CATS)
+        cells = cv.SemanticCells(out['objects'], arrays.values, arrays.geometry,
+                                 CATS).semantic_map()
+        assert np.array_equal(dense.data[:2], cells.data[:2])
+        assert np.abs(dense.data - cells.data).max() <= 1 / 510 + 1e-6
         cloud = node.last_outputs['labeled_cloud']
         assert cloud.width * cloud.height == 500 and 'label' in [f.name for f in cloud.fields]
     finally:
@@ -197,7 +211,7 @@ def test_planner_withdraws_a_stop_when_the_newest_map_lost_the_target(ros):
             if with_table:
                 sm.category('table')[20:24, 20:24] = 1.0        # around (0.1, 0.1)
             return (stamp, cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, 'map', stamp),
-                    cv.semantic_map_to_image(sm, 'map', stamp))
+                    cv.semantic_to_object_cells(sm, 'map', stamp))
         node.latest = pair(5, True)
         assert node._target_still_detected(Pose2D(0.8, 0.1, 0.0))       # 0.65 m away
         assert not node._target_still_detected(Pose2D(1.5, 1.5, 0.0))   # 1.9 m away

@@ -49,6 +49,8 @@ def test_episode_reaches_stop(ros, launcher):
 
 
 def _semantic_inputs(stamp_ns=5, frame='map', kind='32FC'):
+    """(semantic map, grid, geometry): ``kind`` '8UC'/'32FC' gives the dense Image,
+    'objects' the object-cell cloud (segmentation_node's, what the nodes read by default)."""
     from goal_core.categories import get_category_set
     from goal_core.maps import MapGeometry, SemanticMap
     from goal_ros import convert as cv
@@ -57,8 +59,9 @@ def _semantic_inputs(stamp_ns=5, frame='map', kind='32FC'):
     sm.data[0, 10:30, 10:30] = 1.0
     sm.data[1, 10:30, 30] = 1.0
     sm.data[sm.categories.channel('bed'), 12:16, 12:16] = 1.0
-    return (cv.semantic_map_to_image(sm, frame, stamp_ns, kind),
-            cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, frame, stamp_ns), geo)
+    sem = (cv.semantic_to_object_cells(sm, frame, stamp_ns) if kind == 'objects'
+           else cv.semantic_map_to_image(sm, frame, stamp_ns, kind))
+    return sem, cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, frame, stamp_ns), geo
 
 
 def _call(ros, client, timeout_s=30.0):
@@ -68,13 +71,16 @@ def _call(ros, client, timeout_s=30.0):
     return fut.result().map
 
 
-def _imagination_inputs(ros):
-    """Latched publishers of imagination_node's inputs: semantic_map, map, goal_category."""
+def _imagination_inputs(ros, objects=True):
+    """Latched publishers of imagination_node's inputs: semantic_map/objects (or the dense
+    semantic_map), map, goal_category."""
     from nav_msgs.msg import OccupancyGrid
-    from sensor_msgs.msg import Image
+    from sensor_msgs.msg import Image, PointCloud2
     from std_msgs.msg import String
     from goal_ros.nodes.common import LATCHED_QOS
-    return (ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS),
+    sem = ((PointCloud2, 'goal/semantic_map/objects') if objects
+           else (Image, 'goal/semantic_map'))
+    return (ros.node.create_publisher(*sem, LATCHED_QOS),
             ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS),
             ros.node.create_publisher(String, 'goal_category', LATCHED_QOS))
 
@@ -93,7 +99,7 @@ def test_imagine_service_answers_and_fails_cleanly(ros, launcher):
     imagined = []
     ros.node.create_subscription(Image, 'goal/imagined_map', imagined.append, LATCHED_QOS)
     pub_sem, pub_map, pub_goal = _imagination_inputs(ros)
-    sem, grid, geo = _semantic_inputs(kind='8UC')    # segmentation_node's default encoding
+    sem, grid, geo = _semantic_inputs(kind='objects')    # segmentation_node's output
     pub_sem.publish(sem)
     pub_map.publish(grid)
     pub_goal.publish(String(data='chair'))
@@ -126,11 +132,13 @@ def test_a_call_before_the_goal_category_waits_for_it(ros, launcher):
     import threading
     from nav_msgs.srv import GetMap
     from std_msgs.msg import String
-    proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'"])
+    # the dense Image input of another mapper (segmentation_node's encoding)
+    proc = launcher.start('imagination_node', ['prior_only:=true', "fixed_frame:='map'",
+                                               "semantic_input:='image'"])
     client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=60)
-    pub_sem, pub_map, pub_goal = _imagination_inputs(ros)
-    sem, grid, geo = _semantic_inputs()
+    pub_sem, pub_map, pub_goal = _imagination_inputs(ros, objects=False)
+    sem, grid, geo = _semantic_inputs(kind='8UC')
     pub_sem.publish(sem)
     pub_map.publish(grid)
     assert wait_for(lambda: pub_map.get_subscription_count() > 0, 20)
@@ -164,8 +172,10 @@ def _bad_messages():
     cloud.point_step = 8                                             # point_step mismatch
     huge = cv.arrays_to_cloud(np.zeros((1, 3)), 'odom')
     huge.width, huge.row_step = 10 ** 9, 12 * 10 ** 9                # absurd size
-    sem, grid, _ = _semantic_inputs(frame='odom')
-    sem.encoding = '32FC5'                                           # wrong channel count
+    sem, grid, _ = _semantic_inputs(frame='odom', kind='objects')
+    cells = cv.cloud_to_array(sem).copy()
+    cells['channel'][0] = 40                                         # no category channel
+    sem = cv.array_to_cloud(cells, 'odom')
     grid.info.width = 10 ** 8                                        # absurd size
     wp = PoseStamped()
     wp.header.frame_id = 'base_link'                                 # unknown frame
@@ -177,11 +187,11 @@ def _bad_messages():
         ('mapping_node', 'odom', odom_nan, 'PoseError'),
         ('segmentation_node', 'goal/cloud', cloud, 'point_step'),
         ('segmentation_node', 'goal/cloud', huge, 'absurd'),
-        ('imagination_node', 'goal/semantic_map', sem, '32FC23'),
+        ('imagination_node', 'goal/semantic_map/objects', sem, 'channel 40'),
         ('imagination_node', 'goal/map', grid, 'absurd'),
         ('imagination_node', 'goal_category', String(data='unicorn'), 'unknown category'),
         ('planner_node', 'goal_category', String(data='unicorn'), 'unknown category'),
-        ('planner_node', 'goal/semantic_map', sem, '32FC23'),
+        ('planner_node', 'goal/semantic_map/objects', sem, 'channel 40'),
         ('planner_node', 'goal/map', grid, 'absurd'),
         ('sim_node', 'action', String(data='fly'), "unknown action 'fly'"),
         ('planner_node', 'goal/waypoint', wp, 'FrameError'),
@@ -199,7 +209,7 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
     pubs = {}
     for _, topic, msg, _ in cases:
         if topic not in pubs:
-            latched = topic in ('goal/semantic_map', 'goal/map', 'goal_category',
+            latched = topic in ('goal/semantic_map/objects', 'goal/map', 'goal_category',
                                 'goal/waypoint')
             pubs[topic] = ros.node.create_publisher(type(msg), topic,
                                                     LATCHED_QOS if latched else 10)
@@ -246,7 +256,7 @@ def test_plan_to_service_plans_and_refuses_cleanly(ros, launcher):
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import OccupancyGrid, Odometry
     from nav_msgs.srv import GetPlan
-    from sensor_msgs.msg import Image
+    from sensor_msgs.msg import PointCloud2
     from goal_core.geometry import Pose2D
     from goal_ros import convert as cv
     from goal_ros.nodes.common import LATCHED_QOS
@@ -265,8 +275,8 @@ def test_plan_to_service_plans_and_refuses_cleanly(ros, launcher):
         assert wait_for(fut.done, 20)
         return fut.result().plan
     assert len(call((0.3, -0.4)).poses) == 0            # no map yet: empty plan, node up
-    sem, grid, geo = _semantic_inputs()
-    ros.node.create_publisher(Image, 'goal/semantic_map', LATCHED_QOS).publish(sem)
+    sem, grid, geo = _semantic_inputs(kind='objects')
+    ros.node.create_publisher(PointCloud2, 'goal/semantic_map/objects', LATCHED_QOS).publish(sem)
     ros.node.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS).publish(grid)
     ros.node.create_publisher(Odometry, 'odom', 10)
     plan = None
