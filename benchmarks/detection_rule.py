@@ -173,7 +173,7 @@ def main() -> int:
           'found / detectable |')
     print('|---:|---:|---:|---:|---:|')
     for (c, k, m), (nf, npair, nfound, ndet) in totals.items():
-        print(f'| {m} | {c:.1f} | {k} | {nf}/{npair} ({100 * nf / max(npair, 1):.0f} %) | '
+        print(f'| {m} | {c:g} | {k} | {nf}/{npair} ({100 * nf / max(npair, 1):.0f} %) | '
               f'{nfound}/{ndet} ({100 * nfound / max(ndet, 1):.0f} %) |')
     if args.json:
         with open(args.json, 'w') as fh:

@@ -11,7 +11,9 @@
 # oracle, ~17 CPU-s per episode); ABLATIONS=1 adds the three ablations (~95 CPU-s per
 # episode) as a third, EXT=1 the goal_frontier extension (session 8) as its own process,
 # GT=1 the four headline policies in gt mode (rendered RGB-D, the
-# first 150 episodes of the same set) as a fourth.
+# first 150 episodes of the same set) as a fourth, LEARNED=1 frontier and goal in learned mode
+# (the shipped UNet and LEARNED_DETECTION on rendered RGB-D, the same 150 episodes; issue 14's
+# column; a retrained UNet or a re-tuned rule reruns these records) as a fifth.
 # Each process writes the tables of its own policies to $RUN/tables; the committed tables
 # come from one --report-only command over all of them (docs/benchmark.md).
 set -euo pipefail
@@ -27,7 +29,7 @@ if [ -d "$REC" ]; then
     [ -e "$RUN/$f" ] || { mkdir -p "$(dirname "$RUN/$f")"; cp "$REC/$f" "$RUN/$f"; }
   done
 fi
-for mode in test_gt2d test_gt; do
+for mode in test_gt2d test_gt test_learned; do
   mkdir -p "$RUN/$mode/weights"
   for w in imagination_goal imagination_goal_no_llm imagination_independent; do
     [ -e "$RUN/$mode/weights/$w.pt" ] || git show "$PIN:models/$w.pt" > "$RUN/$mode/weights/$w.pt"
@@ -44,4 +46,5 @@ start gt2d_g.log --mode gt2d --policies goal,oracle
 [ "${ABLATIONS:-0}" = 1 ] && start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
 [ "${EXT:-0}" = 1 ] && start gt2d_x.log --mode gt2d --policies goal_frontier
 [ "${GT:-0}" = 1 ] && start gt.log --limit 150 --mode gt --policies random,frontier,goal,oracle
+[ "${LEARNED:-0}" = 1 ] && start learned.log --limit 150 --mode learned --policies frontier,goal
 echo "started; logs in $RUN/*.log"

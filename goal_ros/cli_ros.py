@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from goal_ros import interrupts
+from goal_ros.config import SimNodeConfig
 from goal_ros.lockstep import LockStepGate, subscribe_actions
 
 INTERRUPTED = 130       # exit status after SIGINT/SIGTERM (the shell's 128 + SIGINT)
@@ -30,7 +31,8 @@ def _common_sim(p: argparse.ArgumentParser, episodes: int, max_steps: int) -> No
                    help="house seed (test split by default) or scene file")
     p.add_argument('--house-side', type=float, default=0.0,
                    help='> 0: a small square house of this side in metres')
-    p.add_argument('--max-steps', type=int, default=max_steps, help='steps per episode')
+    p.add_argument('--max-steps', type=int, default=max_steps,
+                   help='steps per episode (default: %(default)s)')
     p.add_argument('--width', type=int, default=160, help='camera width (pixels)')
     p.add_argument('--height', type=int, default=120, help='camera height (pixels)')
     p.add_argument('--target', default='', help='fixed target category (default: sampled)')
@@ -48,12 +50,14 @@ def _set_option(p) -> None:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser('demo', help='end-to-end ObjectNav demo over DDS (5 processes)')
-    _common_sim(p, episodes=3, max_steps=120)
+    # the benchmark's step budget (the embodiment's, 500): a shorter one caps what any policy
+    # can reach (frontier finds 31 % of the benchmark's targets within 100 steps, 85 % in 500)
+    _common_sim(p, episodes=3, max_steps=SimNodeConfig().max_steps)
     p.add_argument('--out', default=None, help='output folder (default runs/demo-<time>)')
     p.add_argument('--no-rerun', action='store_true', help='skip the rerun recording')
-    p.add_argument('--euler-steps', type=int, default=10,
-                   help='imagination Euler steps per call (the paper uses 96: ~1 min per '
-                        'call on 2 CPU cores; 0 = the model default)')
+    p.add_argument('--euler-steps', type=int, default=0,
+                   help='imagination Euler steps per call (0 = the model card\'s, as in the '
+                        'benchmark; the paper uses 96: ~1 min per call on 2 CPU cores)')
     p.set_defaults(func=run_demo)
 
     p = subparsers.add_parser('record', help='drive sim_node episodes; MCAP bag of sensors')
@@ -137,7 +141,13 @@ def _run_episodes(pipe, args):
         sim = _sim_overrides(args) + ([f"wait_for_nodes:=['{pipe.observer.get_name()}']"]
                                       if pipe.records_camera else [])
         pipe.start('sim_node', sim)
-        ok = pipe.wait_results(args.episodes, args.timeout)
+        t0 = time.monotonic()
+
+        def progress(k, r):
+            print(f"  episode {k + 1}/{args.episodes} ({r.get('target', '?')}): "
+                  f"{'success' if r.get('success') else 'failed'} after {r.get('steps', '?')} "
+                  f'steps, {time.monotonic() - t0:.0f} s', flush=True)
+        ok = pipe.wait_results(args.episodes, args.timeout, progress)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -281,7 +291,8 @@ def run_demo(args) -> int:
     bag, rrd = out / 'bag', (None if args.no_rerun else out / 'demo.rrd')
     if bag.exists():
         raise SystemExit(f'{bag} exists; use a new --out folder')
-    print(f'GOAL demo: {args.episodes} episode(s) in house {args.house}, 5 processes over DDS '
+    print(f'GOAL demo: {args.episodes} episode(s) of up to {args.max_steps} steps in house '
+          f'{args.house}, 5 processes over DDS '
           f'(domain {_domain(args)}); output in {out}/', flush=True)
     args.set = [f'imagination_node:n_steps:={args.euler_steps}'] + list(args.set)
     with interrupts_raise():

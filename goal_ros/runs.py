@@ -112,11 +112,19 @@ class Pipeline:
         finally:
             self.observer.destroy_client(client)
 
-    def wait_results(self, n: int, timeout_s: float) -> bool:
+    def wait_results(self, n: int, timeout_s: float, on_result=None) -> bool:
+        """Wait for ``n`` episode results (``on_result(index, result dict)`` for each as it
+        comes); False on timeout or when a node process exited."""
         self.observer.expected = n
         deadline = time.monotonic() + timeout_s
+        seen = 0
         while time.monotonic() < deadline:
-            if len(self.observer.results) >= n:
+            results = list(self.observer.results)
+            if on_result is not None:
+                for k in range(seen, len(results)):
+                    on_result(k, results[k])
+            seen = len(results)
+            if len(results) >= n:
                 return True
             dead = [k for k, v in self.launcher.alive().items() if not v]
             if dead:

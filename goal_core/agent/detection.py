@@ -73,12 +73,12 @@ class DetectionConfig:
 
 
 #: The learned mode's rule (``goal eval --mode learned``, segmentation_node): the official
-#: 5 voxels per cell and 0.85 m band, the official segmentation threshold (0.7) and voxels
-#: seen in at least 3 frames. Checked on 6 val houses (``benchmarks/detection_rule.py``,
-#: ``benchmarks/results/detection_rule_val.md``): 17 % of the detected (house, category)
-#: pairs have a detection >= 2 m from any true instance, 34 % of the detectable ones are
-#: found; thresholds 0.3-0.6 find 48-66 % with 28-70 % false pairs.
-LEARNED_DETECTION = DetectionConfig(min_confidence=0.7, min_sightings=3, window_frames=3)
+#: 5 voxels per cell and 0.85 m band, confidence >= 0.9 and voxels seen in at least 3 frames.
+#: Chosen on 12 val houses with the session-9 UNet (``benchmarks/detection_rule.py``,
+#: ``benchmarks/results/detection_rule_val.md``): the setting with the most targets found
+#: (49 % of the detectable ones) among those with <= 5 % of the detected (house, category)
+#: pairs >= 2 m from any true instance (4 %); the official threshold 0.7 finds 58 % with 14 %.
+LEARNED_DETECTION = DetectionConfig(min_confidence=0.9, min_sightings=3, window_frames=3)
 
 
 def in_height_band(z_m: np.ndarray, cfg: DetectionConfig) -> np.ndarray:

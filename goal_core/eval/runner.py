@@ -240,18 +240,42 @@ def episode_key(spec: str, episode: Episode) -> str:
     return f'{zlib.crc32(doc.encode()):08x}'
 
 
+#: The learned mode's detection rule does not change a gt or gt2d episode, so the key of those
+#: modes holds this fixed value (the rule in force when the key was made, session 6-9) instead
+#: of ``LEARNED_DETECTION``: re-tuning the learned rule reruns learned-mode records only.
+_GT_KEY_LEARNED_DETECTION = {'max_object_height_m': 0.85, 'min_confidence': 0.7,
+                             'min_object_height_m': 0.0, 'min_points_per_cell': 5,
+                             'min_sightings': 3, 'voxel_m': 0.05, 'window_frames': 3}
+
+
+def _segmentation_digest() -> str:
+    """SHA-256 prefix of the shipped segmentation weights learned mode loads ('' if none)."""
+    import hashlib
+    from goal_core.perception.segmenter import DEFAULT_CHECKPOINT
+    from goal_core.assets import find_asset
+    try:
+        return hashlib.sha256(find_asset(DEFAULT_CHECKPOINT).read_bytes()).hexdigest()[:12]
+    except OSError:
+        return ''
+
+
 def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig) -> str:
     """A short fingerprint of the evaluation and agent settings (every field, policy
     parameters, the mappers' detection rules and ``AGENT_REVISION`` included): a record
     made under other settings (say a retuned frontier utility) or by an older agent is run
-    again instead of being tabulated beside new ones."""
+    again instead of being tabulated beside new ones. The learned detection rule counts in
+    learned mode only (``_GT_KEY_LEARNED_DETECTION``), and so does the segmentation model
+    (its file's digest)."""
     from goal_core.agent.config import AGENT_REVISION
     from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
-    doc = json.dumps({'eval': asdict(cfg), 'agent': asdict(agent_cfg),
-                      'agent_revision': AGENT_REVISION,
-                      'detection': asdict(DetectionConfig()),      # the mappers' rules
-                      'learned_detection': asdict(LEARNED_DETECTION)}, sort_keys=True,
-                     default=str)
+    learned = (asdict(LEARNED_DETECTION) if cfg.mode == 'learned'
+               else _GT_KEY_LEARNED_DETECTION)
+    doc = {'eval': asdict(cfg), 'agent': asdict(agent_cfg), 'agent_revision': AGENT_REVISION,
+           'detection': asdict(DetectionConfig()),      # the mappers' rules
+           'learned_detection': learned}
+    if cfg.mode == 'learned':          # a retrained segmentation model reruns the records
+        doc['segmentation'] = _segmentation_digest()
+    doc = json.dumps(doc, sort_keys=True, default=str)
     return f'{zlib.crc32(doc.encode()):08x}'
 
 

@@ -199,6 +199,24 @@ def test_a_new_agent_revision_reruns_old_records(monkeypatch):
     assert config_key(CFG, ObjectNavConfig()) != before
 
 
+def test_a_retuned_learned_detection_rule_reruns_learned_records_only(monkeypatch):
+    """gt and gt2d records do not depend on the learned rule: their key ignores it (and keeps
+    the value it hashed before, so the committed records stay valid); learned ones rerun."""
+    from dataclasses import replace
+    from goal_core.agent import detection
+    from goal_core.agent.config import ObjectNavConfig
+    from goal_core.eval.runner import _GT_KEY_LEARNED_DETECTION, config_key
+    modes = ('gt', 'gt2d', 'learned')
+    before = {m: config_key(replace(CFG, mode=m), ObjectNavConfig()) for m in modes}
+    monkeypatch.setattr(detection, 'LEARNED_DETECTION',
+                        replace(detection.LEARNED_DETECTION, min_confidence=0.55))
+    after = {m: config_key(replace(CFG, mode=m), ObjectNavConfig()) for m in modes}
+    assert after['gt'] == before['gt'] and after['gt2d'] == before['gt2d']
+    assert after['learned'] != before['learned']
+    # the frozen value is a DetectionConfig as it was (every field, valid values)
+    assert detection.DetectionConfig(**_GT_KEY_LEARNED_DETECTION).min_confidence == 0.7
+
+
 @pytest.mark.parametrize('bearing_deg, expected', [(0.0, 'stop'), (80.0, 'turn_left'),
                                                    (-80.0, 'turn_right')])
 def test_stuck_next_to_the_target_the_agent_faces_it_before_stopping(bearing_deg, expected):

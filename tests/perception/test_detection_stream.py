@@ -27,7 +27,7 @@ def column(x, y, n, z0=0.1, dz=0.05):
     return np.stack([np.full(n, x), np.full(n, y), z0 + dz * np.arange(n)], 1)
 
 
-def detect(points, sightings, confidence=0.9, category=TABLE, cfg=LEARNED_DETECTION):
+def detect(points, sightings, confidence=0.95, category=TABLE, cfg=LEARNED_DETECTION):
     n = len(points)
     return detect_voxel_cells(points, np.full(n, category), np.full(n, confidence),
                               np.full(n, sightings), GEO, len(CATS), cfg).mask()
@@ -49,7 +49,7 @@ def test_an_object_seen_in_enough_frames_makes_its_cell():
     found = detect(obj, sightings=3)
     assert found.sum() == 1 and found[(TABLE,) + cell(1.02, 0.52)]
     assert not detect(obj[:4], sightings=3).any()        # 4 voxels < 5 per cell
-    assert not detect(obj, sightings=3, confidence=0.6).any()   # below 0.7
+    assert not detect(obj, sightings=3, confidence=0.85).any()  # below 0.9
     assert not detect(column(1.02, 0.52, 8, z0=0.9), sightings=9).any()  # above 0.85 m
 
 
@@ -123,8 +123,8 @@ class Recorder:
         if self.gate is not None:
             self.gate.wait(10)
         prob = np.zeros((len(points), NUM_CLASSES), np.float32)
-        prob[:, CATS.to_mp3d21[TABLE]] = 0.9
-        prob[:, FLOOR_LABEL] = 0.1
+        prob[:, CATS.to_mp3d21[TABLE]] = 0.95
+        prob[:, FLOOR_LABEL] = 0.05
         return prob
 
 
@@ -146,7 +146,7 @@ def test_only_new_voxels_and_their_window_reach_the_network():
     stats = inc.run_pass()
     assert stats.n_context == len(a) and len(rec.calls) == 1
     labels, conf = inc.lookup(a)
-    assert (labels == CATS.to_mp3d21[TABLE]).all() and np.allclose(conf, 0.9, atol=1e-3)
+    assert (labels == CATS.to_mp3d21[TABLE]).all() and np.allclose(conf, 0.95, atol=1e-3)
     assert inc.run_pass() is None                        # nothing new: no network run
     inc.observe(a, grey(a))                              # the same voxels seen again
     assert inc.run_pass() is None
