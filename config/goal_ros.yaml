@@ -99,6 +99,7 @@ imagination_node:
     crop_expand: 0.0
     max_map_age_s: 0.0
     wait_for_map_s: 5.0
+    torch_threads: 1
 planner_node:
   ros__parameters:
     fixed_frame: ''

@@ -157,6 +157,8 @@ class ImaginationNodeConfig:
             OccupancyGrid) or before the goal category waits up to this long for them (the
             caller may have discovered segmentation_node, or heard the goal, sooner than
             this node did).
+        torch_threads: CPU threads for the flow model (0 = torch's default: every core,
+            which busy-waits beside the other nodes).
     """
 
     fixed_frame: str = ''
@@ -170,6 +172,7 @@ class ImaginationNodeConfig:
     crop_expand: float = 0.0
     max_map_age_s: float = 0.0
     wait_for_map_s: float = 5.0
+    torch_threads: int = 1
 
 
 @dataclass(frozen=True)

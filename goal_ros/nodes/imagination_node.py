@@ -40,7 +40,8 @@ from goal_ros.nodes.common import LATCHED_QOS, RELIABLE_QOS, InputErrors, guarde
 from goal_ros.params import ConfigParameters
 
 RANGES = {'n_steps': (0, 1000), 'n_samples': (1, 16), 'max_map_age_s': (0.0, 1e6),
-          'crop_expand': (0.0, 10.0), 'wait_for_map_s': (0.0, 600.0)}
+          'crop_expand': (0.0, 10.0), 'wait_for_map_s': (0.0, 600.0),
+          'torch_threads': (0, 256)}
 MAX_IMAGINE_CELLS = 4_000_000     # a semantic map larger than 2000 x 2000 cells is refused
 RUNTIME = ('goal_category', 'n_steps', 'n_samples', 'max_map_age_s', 'crop_expand')
 
@@ -63,6 +64,9 @@ class ImaginationNode(Node):
         except ValueError as exc:
             raise SystemExit(str(exc)) from None
         self.goal = cfg.goal_category
+        if cfg.torch_threads > 0:
+            import torch
+            torch.set_num_threads(cfg.torch_threads)
         loaded = core.load_imaginer(cfg.model_path, cfg.prior_only)
         (self.get_logger().warning if loaded.fallback else self.get_logger().info)(
             f'imaginer: {loaded.description}')
