@@ -120,3 +120,23 @@ def test_object_cells_are_a_small_fraction_of_the_dense_image():
     cells = cv.semantic_to_object_cells(sm)
     assert len(dense.data) == 369 * 633 * 23
     assert len(cells.data) == 5000 * 20 and len(cells.data) < len(dense.data) / 50
+
+
+def test_the_wire_format_reads_back_with_plain_numpy():
+    """The recipe of msgs_doc/README.md (no goal_ros): grid + object cells -> the map."""
+    sm = _map()
+    objects = cv.semantic_to_object_cells(sm, 'map', 3)
+    grid = cv.array_to_grid(cv.semantic_to_occupancy(sm), sm.geometry, 'map', 3)
+    cells = np.frombuffer(bytes(objects.data), np.dtype(
+        {'names': ['x', 'y', 'z', 'channel', 'value'],
+         'formats': ['<f4', '<f4', '<f4', '<u2', '<f4'], 'offsets': [0, 4, 8, 12, 16],
+         'itemsize': objects.point_step}))
+    info = grid.info
+    col = np.floor((cells['x'] - info.origin.position.x) / info.resolution).astype(int)
+    row = np.floor((cells['y'] - info.origin.position.y) / info.resolution).astype(int)
+    data = np.zeros((23, info.height, info.width), np.float32)
+    values = np.asarray(grid.data, np.int8).reshape(info.height, info.width)
+    data[0] = (values >= 0) & (values < 50)
+    data[1] = values >= 50
+    data[cells['channel'], row, col] = cells['value']
+    assert np.array_equal(data, sm.data)
