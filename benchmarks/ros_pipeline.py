@@ -1,9 +1,11 @@
 """ROS pipeline benchmark: camera frame -> action latency, imagine latency, per-node CPU/RSS.
 
 Runs the four GOAL nodes as separate processes (shipped models) and, in this process, a
-camera feeder that renders the procedural world at ``--rate`` Hz (10 by default) along a
-scripted walk and publishes rgb/depth/camera_info/odom, plus a client that calls
-``imagine`` every ``--imagine-every`` seconds. Prints a markdown table.
+camera feeder that publishes rgb/depth/camera_info/odom at ``--rate`` Hz (10 by default)
+along a scripted walk through the procedural world, plus a client that calls ``imagine``
+every ``--imagine-every`` seconds. Prints a markdown table. The frames are rendered before
+the timed run, so the feeder costs what a camera driver costs (sessions up to 9 rendered each
+frame as it was published, ~30 ms of CPU per frame beside the nodes: ``--render-live``).
 
   .venv/bin/python benchmarks/ros_pipeline.py                 # 5 minutes at 10 Hz
   .venv/bin/python benchmarks/ros_pipeline.py --duration 60   # quick look
@@ -74,24 +76,42 @@ class Feeder:
         self.sent = {}
         self.k = 0
         self.rng = np.random.default_rng(0)
+        self.frames = []
+        self._walked = 0
+
+    def _next_view(self):
+        """(rgb, depth_m, pose) of the walk's next frame; the walk is scripted (forward until
+        blocked, then a random turn), not driven by the planner."""
+        frame = self.sim.observe()
+        out = (frame.rgb, frame.depth_m, self.sim.pose)
+        self._walked += 1
+        if self._walked % 3 == 0:
+            res = self.sim.step('move_forward')
+            if res.collided:
+                self.sim.step('turn_left' if self.rng.random() < 0.5 else 'turn_right')
+        return out
+
+    def prerender(self, n: int) -> None:
+        """Render the first ``n`` frames now, so that publishing costs what a camera driver
+        costs (serialising), not what rendering costs."""
+        self._walked = 0
+        self.frames = [self._next_view() for _ in range(n)]
 
     def publish(self) -> None:
         from goal_ros import convert as cv
         t_ns = 1_000_000_000 + self.k * 100_000_000
         stamp = cv.ns_to_stamp(t_ns)
-        frame = self.sim.observe()
+        if self.k < len(self.frames):
+            rgb, depth_m, pose = self.frames[self.k]
+        else:
+            rgb, depth_m, pose = self._next_view()
         intr = self.sim.camera_cfg.intrinsics
         self.pubs['camera_info'].publish(cv.intrinsics_to_camera_info(intr, 'cam', stamp))
-        self.pubs['odom'].publish(cv.pose2d_to_odometry(self.sim.pose, stamp=stamp))
-        self.pubs['depth/image'].publish(cv.depth_m_to_image(frame.depth_m, '32FC1', 'cam', stamp))
-        self.pubs['rgb/image'].publish(cv.array_to_image(frame.rgb, 'rgb8', 'cam', stamp))
+        self.pubs['odom'].publish(cv.pose2d_to_odometry(pose, stamp=stamp))
+        self.pubs['depth/image'].publish(cv.depth_m_to_image(depth_m, '32FC1', 'cam', stamp))
+        self.pubs['rgb/image'].publish(cv.array_to_image(rgb, 'rgb8', 'cam', stamp))
         self.sent[t_ns] = time.monotonic()
         self.k += 1
-        # scripted walk: forward until blocked, then turn
-        if self.k % 3 == 0:
-            res = self.sim.step('move_forward')
-            if res.collided:
-                self.sim.step('turn_left' if self.rng.random() < 0.5 else 'turn_right')
 
 
 def main(argv=None) -> int:
@@ -103,6 +123,9 @@ def main(argv=None) -> int:
     ap.add_argument('--height', type=int, default=240)
     ap.add_argument('--imagine-every', type=float, default=5.0)
     ap.add_argument('--euler-steps', type=int, default=0, help='imagination n_steps (0 = model)')
+    ap.add_argument('--render-live', action='store_true',
+                    help='render each frame when it is published (sessions <= 9 did): the '
+                         'renderer then competes with the nodes for the CPU')
     ap.add_argument('--out', default='runs/bench-ros')
     ap.add_argument('--set', action='append', default=[], metavar='NODE:PARAM:=VALUE',
                     help='a parameter override, e.g. segmentation_node:semantic_encoding:=32FC')
@@ -135,6 +158,9 @@ def main(argv=None) -> int:
     spin = threading.Thread(target=ex.spin, daemon=True)
     spin.start()
     feeder = Feeder(node, args.house, args.width, args.height)
+    if not args.render_live:
+        print(f'rendering {int(args.duration * args.rate)} frames ...', file=sys.stderr)
+        feeder.prerender(int(args.duration * args.rate))
     latencies, imagine_lat = [], []
     seen = set()
     stages = {'cloud': {}, 'map': {}, 'plan': {}}     # stage -> stamp -> seconds after the frame
