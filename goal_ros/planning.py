@@ -9,6 +9,7 @@ import numpy as np
 
 from goal_core.maps import MapGeometry
 from goal_ros import core
+from goal_ros.convert.grid import OCCUPIED_FROM
 
 Cell = Tuple[int, int]
 
@@ -34,7 +35,7 @@ class Grids:
 def grids_from_values(values: np.ndarray, geometry: MapGeometry, pose, cfg,
                       collision_mask: Optional[np.ndarray] = None) -> Grids:
     """OccupancyGrid values (-1/0..100) + agent pose -> planning grids."""
-    occupied = values >= 50
+    occupied = values >= OCCUPIED_FROM
     known = values >= 0
     free = known & ~occupied
     cell = agent_cell(pose, geometry)

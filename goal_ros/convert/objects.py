@@ -32,7 +32,7 @@ from goal_core.categories import CategorySet
 from goal_core.maps import FIRST_CATEGORY_CHANNEL, FREE_CHANNEL, OBSTACLE_CHANNEL, MapGeometry, \
     SemanticMap
 from goal_ros.convert.errors import GridError, PointCloudError
-from goal_ros.convert.grid import SemanticImage
+from goal_ros.convert.grid import OCCUPIED_FROM, SemanticImage
 from goal_ros.convert.pointcloud import array_to_cloud, cloud_to_array
 from goal_ros.convert.raw_image import as_image
 
@@ -40,7 +40,6 @@ from goal_ros.convert.raw_image import as_image
 OBJECT_CELL_DTYPE = np.dtype({'names': ['x', 'y', 'z', 'channel', 'value'],
                               'formats': ['<f4', '<f4', '<f4', '<u2', '<f4'],
                               'offsets': [0, 4, 8, 12, 16], 'itemsize': 20})
-_OCCUPIED_FROM = 50                   # grid values >= 50 are obstacle (planning.grids_from_values)
 
 
 def object_cells_to_cloud(geometry: MapGeometry, flat: np.ndarray, values: np.ndarray,
@@ -122,16 +121,14 @@ class SemanticCells:
             raise GridError(f'grid values {values.shape} do not match the geometry '
                             f'{geometry.height}x{geometry.width}')
         cells = object_cells(msg, categories)
-        x, y, channel, value = cells.x, cells.y, cells.channel, cells.value
-        n_channels = FIRST_CATEGORY_CHANNEL + len(categories)
-        row, col = geometry.world_to_cell(x, y)
+        row, col = geometry.world_to_cell(cells.x, cells.y)
         inside = geometry.contains(row, col)
         if not inside.all():
-            raise GridError(f'semantic_map/objects: {int((~inside).sum())} of {len(x)} cells '
+            raise GridError(f'semantic_map/objects: {int((~inside).sum())} of {len(row)} cells '
                             'lie outside the map of the same stamp')
         self.values, self.geometry, self.categories = values, geometry, categories
-        self.n_channels = n_channels
-        self._row, self._col, self._channel, self._value = row, col, channel, value
+        self.n_channels = FIRST_CATEGORY_CHANNEL + len(categories)
+        self._row, self._col, self._channel, self._value = row, col, cells.channel, cells.value
 
     def __len__(self) -> int:
         """The number of (cell, category) points."""
@@ -140,9 +137,9 @@ class SemanticCells:
     def channel(self, c: int) -> np.ndarray:
         """(H, W) float32 values of channel ``c``."""
         if c == OBSTACLE_CHANNEL:
-            return (self.values >= _OCCUPIED_FROM).astype(np.float32)
+            return (self.values >= OCCUPIED_FROM).astype(np.float32)
         if c == FREE_CHANNEL:
-            return ((self.values >= 0) & (self.values < _OCCUPIED_FROM)).astype(np.float32)
+            return ((self.values >= 0) & (self.values < OCCUPIED_FROM)).astype(np.float32)
         if not 0 <= c < self.n_channels:
             raise GridError(f'channel {c} outside 0..{self.n_channels - 1}')
         out = np.zeros(self.geometry.shape, np.float32)
