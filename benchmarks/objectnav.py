@@ -20,15 +20,16 @@ import argparse
 import logging
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from goal_core.agent.config import ExplorationConfig, ObjectNavConfig, PolicyConfig  # noqa: E402
+from goal_core.agent.config import ObjectNavConfig, PolicyConfig  # noqa: E402
 from goal_core.agent.factory import POLICY_MODELS  # noqa: E402
 from goal_core.atomic import atomic_write_text  # noqa: E402
-from goal_core.eval.config import EvalConfig  # noqa: E402
+from goal_core.eval.config import EvalConfig, exploration_for  # noqa: E402
 from goal_core.eval.episodes_io import episode_jobs  # noqa: E402
 from goal_core.eval.records import load_records  # noqa: E402
 from goal_core.eval.report import difficulty_table, headline_table, speed_table  # noqa: E402
@@ -100,6 +101,9 @@ def main(argv=None) -> int:
                         "--split val")
     p.add_argument('--cost-per-m', type=float, default=None,
                    help='frontier utility: cost per metre of distance (tune on --split val)')
+    p.add_argument('--pocket-max-m2', type=float, default=None,
+                   help='frontiers: enclosed unknown pockets smaller than this are not explored '
+                        '(tune on --split val)')
     p.add_argument('--figures', type=int, default=2,
                    help='trajectory figures per policy (plus per-category SR) in the run folder')
     p.add_argument('--report-only', action='store_true', help='only tabulate finished episodes')
@@ -127,12 +131,17 @@ def main(argv=None) -> int:
     args.episode_list = [j.episode for j in unique.values()]
     args.episode_keys = [episode_key(j.spec, j.episode) for j in unique.values()]
     cfg = EvalConfig(mode=args.mode, max_steps=args.max_steps, map_size_m=args.map_size_m)
-    explore = ExplorationConfig() if args.cost_per_m is None else \
-        ExplorationConfig(cost_per_m=args.cost_per_m)
+    explore = exploration_for(args.mode)
+    if args.cost_per_m is not None:
+        explore = replace(explore, cost_per_m=args.cost_per_m)
+    if args.pocket_max_m2 is not None:
+        explore = replace(explore, pocket_max_m2=args.pocket_max_m2)
     agent_cfg = ObjectNavConfig(policy=PolicyConfig(
         n_steps=args.n_steps, confidence_threshold=args.confidence_threshold),
         exploration=explore)
     args.config_key = config_key(cfg, agent_cfg)     # records made under other settings
+    args.explore_changes = {k: v for k, v in vars(explore).items()
+                            if v != getattr(exploration_for(args.mode), k)}
     if not args.report_only:
         deadline = time.time() + 60 * args.budget_min if args.budget_min else None
         all_jobs = interleave(per_policy, args.chunk)
@@ -184,6 +193,10 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
             f'{args.n_steps or STEPS_DEFAULT} Euler steps per imagination; imagination '
             f'confidence threshold '
             f"{args.confidence_threshold} (None = the imaginer's calibrated threshold).\n")
+    if args.explore_changes:
+        head += ('\nExploration settings other than the mode\'s defaults '
+                 '(goal_core.eval.config.exploration_for): ' + ', '.join(
+                     f'{k} = {v:g}' for k, v in sorted(args.explore_changes.items())) + '.\n')
     if skipped:
         head += f'\nSkipped (weights not shipped): {", ".join(skipped)}.\n'
     head += weights_line(run_dir)

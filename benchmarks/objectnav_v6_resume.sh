@@ -11,7 +11,8 @@
 # oracle, ~17 CPU-s per episode); ABLATIONS=1 adds the three ablations (~95 CPU-s per
 # episode) as a third, EXT=1 the goal_frontier extension (session 8) as its own process,
 # GT=1 the four headline policies in gt mode (rendered RGB-D, the
-# first 150 episodes of the same set) as a fourth, LEARNED=1 frontier and goal in learned mode
+# first 150 episodes of the same set) as two more (session 11: rerun with the pocket rule,
+# goal_core.eval.config.exploration_for; the records made without it are in git at c625474), LEARNED=1 frontier and goal in learned mode
 # (the shipped UNet and LEARNED_DETECTION on rendered RGB-D, the same 150 episodes; issue 14's
 # column; a retrained UNet or a re-tuned rule reruns these records) as a fifth.
 # Each process writes the tables of its own policies to $RUN/tables; the committed tables
@@ -45,6 +46,7 @@ start gt2d_a.log --mode gt2d --policies random,frontier
 start gt2d_g.log --mode gt2d --policies goal,oracle
 [ "${ABLATIONS:-0}" = 1 ] && start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
 [ "${EXT:-0}" = 1 ] && start gt2d_x.log --mode gt2d --policies goal_frontier
-[ "${GT:-0}" = 1 ] && start gt.log --limit 150 --mode gt --policies random,frontier,goal,oracle
+[ "${GT:-0}" = 1 ] && start gt_a.log --limit 150 --mode gt --policies random,frontier
+[ "${GT:-0}" = 1 ] && start gt_g.log --limit 150 --mode gt --policies goal,oracle
 [ "${LEARNED:-0}" = 1 ] && start learned.log --limit 150 --mode learned --policies frontier,goal
 echo "started; logs in $RUN/*.log"

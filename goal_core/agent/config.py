@@ -88,6 +88,11 @@ class ExplorationConfig:
         area_norm_m2: PONI's area-potential normaliser (MP3D script: 40 m^2).
         area_segments: only the this-many longest frontier segments get an area potential
             (PONI: 5).
+        pocket_max_m2: enclosed unknown pockets smaller than this (m^2) are not explored
+            (``planning.frontier.fill_pockets``: floor a depth camera cannot see behind low
+            furniture); 0 disables. 3.0 was chosen on 60 val episodes in gt mode (frontier
+            SPL +6.2 [+2.8, +10.0]; 6.0 gave the same); the 2-D mode runs with 0
+            (``goal_core.eval.config.exploration_for``).
     """
 
     closing_cells: int = 5
@@ -101,6 +106,7 @@ class ExplorationConfig:
     blacklist_radius_m: float = 1.0
     area_norm_m2: float = 40.0
     area_segments: int = 5
+    pocket_max_m2: float = 3.0
 
 
 #: Bumped whenever the agent's behaviour changes with no change to its settings, so that

@@ -92,6 +92,21 @@ def instance_detectable(bottom_m: float, cfg: DetectionConfig) -> bool:
     return bottom_m <= cfg.max_object_height_m
 
 
+def column_levels(bottom_m: float, top_m: float, cfg: DetectionConfig = DetectionConfig()) -> int:
+    """Distinct voxel levels an object spanning heights [bottom_m, top_m] can put into one
+    map cell's column inside the height band (0 when it lies outside the band).
+
+    The point rules need ``cfg.min_points_per_cell`` distinct voxels in one column, so an
+    object with fewer levels than that (a cushion on a sofa, clothes on a bed, a towel
+    hung mostly above the band) is never detected from points, whatever the policy does;
+    the 2-D mode, which has no points, detects it once a ray reaches it."""
+    lo, hi = max(bottom_m, cfg.min_object_height_m), min(top_m, cfg.max_object_height_m)
+    if hi < lo:
+        return 0
+    base = cfg.min_object_height_m
+    return int(np.floor((hi - base) / cfg.voxel_m)) - int(np.floor((lo - base) / cfg.voxel_m)) + 1
+
+
 class ObjectDetector:
     """Accumulates object points of one episode and says which (category, cell) are detected.
 

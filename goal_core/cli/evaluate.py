@@ -125,8 +125,8 @@ def _single_seed_job(args):
 
 def _agent_config(args):
     from dataclasses import replace
-    from goal_core.agent.config import ObjectNavConfig
-    cfg = ObjectNavConfig()
+    from goal_core.eval.config import agent_config_for
+    cfg = agent_config_for(args.mode)
     return replace(cfg, policy=replace(cfg.policy, n_steps=args.n_steps,
                                        confidence_threshold=args.confidence_threshold))
 

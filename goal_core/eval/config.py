@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+from goal_core.agent.config import ExplorationConfig, ObjectNavConfig
 
 MODES = ('gt', 'learned', 'gt2d')
 
@@ -47,3 +49,22 @@ class EvalConfig:
             raise ValueError(f'map_size_m must exceed 2 m, got {self.map_size_m}')
         if self.max_steps < 1:
             raise ValueError(f'max_steps must be >= 1, got {self.max_steps}')
+
+
+def exploration_for(mode: str) -> ExplorationConfig:
+    """The agent's exploration settings in an observation mode.
+
+    The defaults are those of a depth camera (gt and learned modes, the ROS nodes). The 2-D
+    visibility mode sees over low furniture, so its maps have no occlusion pockets to skip:
+    it runs with ``pocket_max_m2 = 0`` (on 150 val episodes the pocket rule moved its
+    frontier SPL by -0.6 [-2.4, +1.0], against +6.2 [+2.8, +10.0] in gt mode; docs/benchmark.md).
+    """
+    if mode not in MODES:
+        raise ValueError(f'unknown mode {mode!r}; choose one of {", ".join(MODES)}')
+    explore = ExplorationConfig()
+    return replace(explore, pocket_max_m2=0.0) if mode == 'gt2d' else explore
+
+
+def agent_config_for(mode: str) -> ObjectNavConfig:
+    """``ObjectNavConfig()`` with ``exploration_for(mode)``."""
+    return replace(ObjectNavConfig(), exploration=exploration_for(mode))

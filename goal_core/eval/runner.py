@@ -247,6 +247,11 @@ _GT_KEY_LEARNED_DETECTION = {'max_object_height_m': 0.85, 'min_confidence': 0.7,
                              'min_object_height_m': 0.0, 'min_points_per_cell': 5,
                              'min_sightings': 3, 'voxel_m': 0.05, 'window_frames': 3}
 
+#: Agent settings added after records existed, with the value that reproduces the older
+#: behaviour exactly: at that value a setting is left out of the key, so the records made
+#: before it existed stay valid; any other value reruns them.
+_KEY_NEUTRAL_EXPLORATION = {'pocket_max_m2': 0.0}
+
 
 def _segmentation_digest() -> str:
     """SHA-256 prefix of the shipped segmentation weights learned mode loads ('' if none)."""
@@ -270,7 +275,11 @@ def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig) -> str:
     from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
     learned = (asdict(LEARNED_DETECTION) if cfg.mode == 'learned'
                else _GT_KEY_LEARNED_DETECTION)
-    doc = {'eval': asdict(cfg), 'agent': asdict(agent_cfg), 'agent_revision': AGENT_REVISION,
+    agent = asdict(agent_cfg)
+    for name, neutral in _KEY_NEUTRAL_EXPLORATION.items():
+        if agent['exploration'].get(name) == neutral:
+            del agent['exploration'][name]
+    doc = {'eval': asdict(cfg), 'agent': agent, 'agent_revision': AGENT_REVISION,
            'detection': asdict(DetectionConfig()),      # the mappers' rules
            'learned_detection': learned}
     if cfg.mode == 'learned':          # a retrained segmentation model reruns the records

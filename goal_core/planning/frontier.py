@@ -88,6 +88,29 @@ def close_explored(free: np.ndarray, known: np.ndarray, occupied: Optional[np.nd
     return closed_free | free, closed_known | known
 
 
+def fill_pockets(known: np.ndarray, max_cells: int) -> np.ndarray:
+    """``known`` with every enclosed unknown pocket of fewer than ``max_cells`` cells filled.
+
+    A pocket is a 4-connected unknown region that does not touch the array's border, i.e.
+    one that observed cells surround on every side: the floor a depth camera could not see
+    behind a sofa or under a bed. Such a pocket cannot lead anywhere new, so its rim is not
+    worth a frontier; unknown space that reaches the border (the unexplored rest of the map,
+    the agent's window being the explored part plus a margin) is never filled.
+    """
+    known = np.asarray(known, dtype=bool)
+    if max_cells <= 0 or known.all():
+        return known
+    labels, n = ndimage.label(~known, structure=_CROSS)
+    if n == 0:
+        return known
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    small = sizes < max_cells
+    small[0] = False
+    edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    small[edge] = False
+    return known | small[labels]
+
+
 def frontier_segments(front: np.ndarray, min_cells: int = 1):
     """8-connected frontier segments: ``(labels, sizes, targets)`` with ``labels`` (H, W)
     int (0 = none), ``sizes[k]`` the cell count of segment ``k + 1`` and ``targets[k]`` its

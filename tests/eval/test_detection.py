@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from goal_core.agent.detection import DetectionConfig, ObjectDetector
+from goal_core.agent.detection import DetectionConfig, ObjectDetector, column_levels
 from goal_core.eval.world import EpisodeWorld, detectable_truth
 from goal_core.world.episodes import TargetDistances
 from goal_core.world.maps import full_semantic_map
@@ -26,6 +26,23 @@ def test_five_distinct_voxels_mark_a_cell_four_do_not():
     assert det.detected[2, 3, 4] and newly.tolist() == [np.ravel_multi_index((2, 3, 4),
                                                                                (5, 10, 10))]
     assert det.detected.sum() == 1
+
+
+@pytest.mark.parametrize('bottom, top, levels', [
+    (0.46, 0.61, 4),      # a 15 cm cushion on a sofa: never 5 voxels in one column
+    (0.56, 0.66, 3),      # clothes on a bed
+    (0.72, 1.20, 4),      # a towel hung from 0.72 m: only 0.72-0.85 is in the band
+    (0.01, 0.46, 10),     # a sofa
+    (0.90, 1.50, 0),      # a wall picture, above the band
+])
+def test_column_levels_says_what_the_point_rule_can_ever_detect(bottom, top, levels):
+    assert column_levels(bottom, top) == levels
+    # The detector agrees: a dense column of points over the object's extent is detected
+    # exactly when it spans min_points_per_cell (5) levels.
+    det = ObjectDetector(5, (10, 10))
+    z = np.arange(bottom, top + 1e-9, 0.01)
+    det.update(np.full(z.size, 2), np.full(z.size, 3), np.full(z.size, 4), z)
+    assert bool(det.detected[2, 3, 4]) == (levels >= 5)
 
 
 def test_points_above_the_height_band_are_dropped():

@@ -190,6 +190,23 @@ def test_the_blind_zone_wedge_stops_at_a_wall():
     assert (x > 3.6).any()                                # it reaches close to the wall
 
 
+def test_a_setting_added_at_its_neutral_value_keeps_old_records_valid():
+    """``pocket_max_m2`` came after records existed: at 0 (the behaviour before it) the key
+    is the one hashed without the field, so those records stay valid (the 2-D mode runs at
+    0: af239f14 is the key of the committed gt2d records, 49233141 that of the gt ones made
+    before the pocket rule); any other value, the depth modes' default, reruns them."""
+    from dataclasses import asdict, replace
+    from goal_core.agent.config import ExplorationConfig, ObjectNavConfig
+    from goal_core.eval.config import agent_config_for, exploration_for
+    from goal_core.eval.runner import config_key
+    assert 'pocket_max_m2' in asdict(ExplorationConfig())
+    off = ObjectNavConfig(exploration=replace(ExplorationConfig(), pocket_max_m2=0.0))
+    assert config_key(EvalConfig(mode='gt'), off) == '49233141'
+    assert config_key(EvalConfig(mode='gt'), agent_config_for('gt')) != '49233141'
+    assert exploration_for('gt2d').pocket_max_m2 == 0.0 < exploration_for('gt').pocket_max_m2
+    assert config_key(EvalConfig(mode='gt2d'), agent_config_for('gt2d')) == 'af239f14'
+
+
 def test_a_new_agent_revision_reruns_old_records(monkeypatch):
     from goal_core.agent import config as agent_config
     from goal_core.agent.config import ObjectNavConfig

@@ -8,7 +8,8 @@ from goal_core.agent.policies.base import PolicyContext
 from goal_core.agent.policies.frontier import (FrontierPolicy, RandomPolicy, area_potential,
                                                find_segments)
 from goal_core.maps import MapGeometry, SemanticMap
-from goal_core.planning.frontier import close_explored, frontier_mask, frontier_segments
+from goal_core.planning.frontier import (close_explored, fill_pockets, frontier_mask,
+                                         frontier_segments)
 
 
 def test_closing_removes_striping_holes_but_never_opens_a_wall():
@@ -25,6 +26,38 @@ def test_closing_removes_striping_holes_but_never_opens_a_wall():
     assert raw[10:30, 8:32].sum() > 100     # holes make frontiers inside seen floor
     assert closed[10:30, 8:32].sum() == 0   # after the closing only the outline is left
     assert not cf[occupied].any()
+
+
+def test_fill_pockets_fills_small_enclosed_unknown_regions_only():
+    known = np.ones((30, 30), bool)
+    known[5:8, 5:9] = False                 # 12 cells, enclosed
+    known[15:25, 15:25] = False             # 100 cells, enclosed
+    known[0:3, 20:24] = False               # 12 cells touching the border: the unexplored rest
+    known[10, 10] = known[11, 11] = False   # two 1-cell pockets touching only diagonally
+    out = fill_pockets(known, 13)
+    assert out[5:8, 5:9].all() and out[10, 10] and out[11, 11]
+    assert not out[15:25, 15:25].any()      # too large: it may be a room
+    assert not out[0:3, 20:24].any()        # reaches the border: never filled
+    assert (fill_pockets(known, 0) == known).all()
+    assert not fill_pockets(known, 12)[5:8, 5:9].any()   # strictly smaller than max_cells
+
+
+def test_pocket_behind_furniture_is_no_frontier_but_the_open_edge_stays():
+    ctx = _ctx()
+    # Inside the seen square, floor hidden behind a sofa (obstacle cells below it).
+    ctx.known[24:28, 24:34] = False
+    ctx.free[24:28, 24:34] = False
+    ctx.occupied[28, 24:34] = True
+    ctx.known[28, 24:34] = True
+    ex = ExplorationConfig(closing_cells=1, min_segment_m=0.1, pocket_max_m2=0.0)
+    plain = find_segments(ctx, ex)
+    filled = find_segments(ctx, ExplorationConfig(closing_cells=1, min_segment_m=0.1,
+                                                  pocket_max_m2=0.2))
+    pocket = np.zeros((60, 60), bool)
+    pocket[23:29, 23:35] = True
+    assert (plain.labels[pocket] > 0).any()        # the pocket's rim is a frontier ...
+    assert not (filled.labels[pocket] > 0).any()   # ... until pockets are filled (40 cells)
+    assert len(filled) >= 1 and (filled.labels[19:41, 19:41] > 0).sum() > 60   # outline kept
 
 
 def test_segments_are_counted_and_centred():

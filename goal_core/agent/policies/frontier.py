@@ -18,8 +18,8 @@ from scipy import ndimage
 
 from goal_core.agent.config import ExplorationConfig, PolicyConfig
 from goal_core.agent.policies.base import Cell, PolicyContext, Proposal
-from goal_core.planning.frontier import (close_explored, frontier_mask, frontier_segments,
-                                         near_mask)
+from goal_core.planning.frontier import (close_explored, fill_pockets, frontier_mask,
+                                         frontier_segments, near_mask)
 
 _CROSS = ndimage.generate_binary_structure(2, 1)
 
@@ -49,6 +49,8 @@ def find_segments(ctx: PolicyContext, explore: ExplorationConfig = ExplorationCo
     """Closed-map frontier segments of ``ctx`` (blacklisted cells removed)."""
     res = ctx.semantic.geometry.resolution_m
     free, known = close_explored(ctx.free, ctx.known, ctx.occupied, explore.closing_cells)
+    if explore.pocket_max_m2 > 0:
+        known = fill_pockets(known, int(round(explore.pocket_max_m2 / res ** 2)))
     front = frontier_mask(free, known)
     front &= ~(ctx.invalid if invalid is None else invalid)
     min_cells = max(1, int(round(explore.min_segment_m / res)))
