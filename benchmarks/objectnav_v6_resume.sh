@@ -14,7 +14,8 @@
 # first 150 episodes of the same set) as two more (session 11: rerun with the pocket rule,
 # goal_core.eval.config.exploration_for; the records made without it are in git at c625474), LEARNED=1 frontier and goal in learned mode
 # (the shipped UNet and LEARNED_DETECTION on rendered RGB-D, the same 150 episodes; issue 14's
-# column; a retrained UNet or a re-tuned rule reruns these records) as a fifth.
+# column; a retrained UNet or a re-tuned rule reruns these records; session 11: restarted
+# with the pocket rule) as one process per policy.
 # Each process writes the tables of its own policies to $RUN/tables; the committed tables
 # come from one --report-only command over all of them (docs/benchmark.md).
 set -euo pipefail
@@ -48,5 +49,6 @@ start gt2d_g.log --mode gt2d --policies goal,oracle
 [ "${EXT:-0}" = 1 ] && start gt2d_x.log --mode gt2d --policies goal_frontier
 [ "${GT:-0}" = 1 ] && start gt_a.log --limit 150 --mode gt --policies random,frontier
 [ "${GT:-0}" = 1 ] && start gt_g.log --limit 150 --mode gt --policies goal,oracle
-[ "${LEARNED:-0}" = 1 ] && start learned.log --limit 150 --mode learned --policies frontier,goal
+[ "${LEARNED:-0}" = 1 ] && start learned_f.log --limit 150 --mode learned --policies frontier
+[ "${LEARNED:-0}" = 1 ] && start learned_g.log --limit 150 --mode learned --policies goal
 echo "started; logs in $RUN/*.log"
