@@ -62,8 +62,9 @@ def nearest_distance_m(cell, target_mask: np.ndarray, res: float) -> float:
     return float(np.sqrt(((rows - cell[0]) ** 2 + (cols - cell[1]) ** 2).min()) * res)
 
 
-def load_methods(names, n_steps: int, extra=None):
-    """``extra``: {name: checkpoint path} of further models (e.g. a run's best.pt)."""
+def load_methods(names, n_steps: int, extra=None, smoothing_m=None):
+    """``extra``: {name: checkpoint path} of further models (e.g. a run's best.pt);
+    ``smoothing_m``: {name or '*': waypoint_smoothing_m} of learned methods (else the file's)."""
     from goal_core.imagination.imagine import Imaginer, PriorOnlyImaginer
     from goal_core.assets import find_asset
     out = {}
@@ -85,11 +86,16 @@ def load_methods(names, n_steps: int, extra=None):
             continue
         out[name] = Imaginer.from_checkpoint(path)    # keeps the file's calibrated threshold
         out[name].cfg.n_steps = n_steps
+    for name, m in out.items():
+        sigma = smoothing_m.get(name, smoothing_m.get('*')) if smoothing_m else None
+        if sigma is not None and m is not None and hasattr(m, 'cfg'):
+            m.cfg.waypoint_smoothing_m = sigma
     return out
 
 
 def evaluate(dataset, methods, n_steps: int, max_samples: int = None):
     """rows: dicts(method, category, dist_m or None, hit1, hit2, auroc)."""
+    from goal_core.imagination.imagine import _waypoint
     rows, timing = [], defaultdict(list)
     cats = dataset.categories
     n = len(dataset) if max_samples is None else min(max_samples, len(dataset))
@@ -124,7 +130,12 @@ def evaluate(dataset, methods, n_steps: int, max_samples: int = None):
                     thr = base_thr
                 else:
                     prob, thr = r.target_prob, m.threshold
-                cell = divmod(int(np.argmax(prob)), prob.shape[1])
+                sigma_m = getattr(getattr(m, 'cfg', None), 'waypoint_smoothing_m', 0.0)
+                if sigma_m > 0:   # the Imaginer's own waypoint rule (imagine._waypoint)
+                    cell, _ = _waypoint(prob, 0.0, sigma_m / res, unknown)
+                    cell = cell or divmod(int(np.argmax(prob)), prob.shape[1])
+                else:
+                    cell = divmod(int(np.argmax(prob)), prob.shape[1])
                 top = float(prob[cell])
                 ok = top >= thr and top > 0
                 d_forced = nearest_distance_m(cell, full[ch], res) if top > 0 else None
@@ -264,10 +275,19 @@ def main(argv=None) -> int:
     ap.add_argument('--threads', type=int, default=1)
     ap.add_argument('--checkpoint', action='append', default=[], metavar='NAME=PT',
                     help='also score this weights file under NAME (add NAME to --methods)')
+    ap.add_argument('--smoothing-m', action='append', default=[], metavar='[NAME=]SIGMA',
+                    help="the waypoint rule's Gaussian sigma in m (ImaginationConfig."
+                         "waypoint_smoothing_m) for method NAME, or for every learned method; "
+                         "default: each file's own")
     ap.add_argument('--baselines', default='prior_only',
                     help='comma list: paired differences of every method against each')
     args = ap.parse_args(argv)
     extra = dict(c.split('=', 1) for c in args.checkpoint)
+    smoothing = {}
+    for item in args.smoothing_m:
+        name, _, sigma = item.rpartition('=')
+        smoothing[name or '*'] = float(sigma)
+    args.smoothing_m = smoothing
     import torch
     torch.set_num_threads(args.threads)
     if Path(args.data, 'manifest.json').exists():
@@ -285,7 +305,8 @@ def main(argv=None) -> int:
               'hit@2m (thresholded) | AUROC | s / imagination |')
         print('|---|---|---|---|---|---|---|---|---|')
         for n in [int(x) for x in args.steps_sweep.split(',')]:
-            rows, timing = evaluate(ds, load_methods(names, n, extra), n, args.max_samples)
+            rows, timing = evaluate(ds, load_methods(names, n, extra, args.smoothing_m), n,
+                                    args.max_samples)
             for (m, _), s in summarise(rows).items():
                 print(f"| {m} | {n} | {s['n']} | {s['median_forced_m']:.2f} | {s['hit2_forced']:.3f} | "
                       f"{s['confident']:.2f} | {s['hit2']:.3f} | {s['auroc']:.3f} | "
@@ -293,7 +314,8 @@ def main(argv=None) -> int:
                 result[f'{m}@{n}'] = {**s, 's_per_imagination': timing.get(m)}
             sys.stdout.flush()
     else:
-        rows, timing = evaluate(ds, load_methods(names, args.n_steps, extra), args.n_steps,
+        rows, timing = evaluate(ds, load_methods(names, args.n_steps, extra, args.smoothing_m),
+                                args.n_steps,
                                 args.max_samples)
         overall, per_cat = summarise(rows), summarise(rows, 'category')
         split = getattr(ds, 'manifest', {}).get('split', 'test')

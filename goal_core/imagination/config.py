@@ -122,7 +122,17 @@ class ImaginationTrainConfig:
 
 @dataclass
 class ImaginationConfig:
-    """Inference (``Imaginer``) settings."""
+    """Inference (``Imaginer``) settings.
+
+    ``waypoint_smoothing_m``: the waypoint is the argmax, over the unknown cells, of the target
+    channel after a Gaussian of this sigma (metres); the confidence threshold is checked on
+    the unsmoothed value at that cell. 0 = the plain argmax. The category channels are
+    trained as potentials of sigma 1 m, so a filter of about that scale reads the imagined
+    blob's centre rather than its noisiest cell: on VAL 1.25 m was best of 0 / 0.25 / 0.5 /
+    1 / 1.25 / 1.5 / 2 / 3 (argmax hit@2m 0.247 -> 0.288, 160 maps), on TEST +0.036 [+0.024,
+    +0.047] (docs/imagination.md). Not yet the default: the ObjectNav policies choose their
+    waypoint themselves, and that change is still to be checked on val episodes.
+    """
 
     n_steps: int = 96
     waypoint_threshold: float = 0.3
@@ -131,3 +141,4 @@ class ImaginationConfig:
     device: str = 'cpu'
     bf16: bool = False
     seed: Optional[int] = 0
+    waypoint_smoothing_m: float = 0.0

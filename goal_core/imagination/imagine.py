@@ -46,8 +46,17 @@ class ImaginationResult:
     samples: Tuple[np.ndarray, ...] = field(default=())   # each (C, H, W) when n_samples > 1
 
 
-def _waypoint(prob: np.ndarray, threshold: float):
-    flat = int(np.argmax(prob))
+def _waypoint(prob: np.ndarray, threshold: float, smoothing_cells: float = 0.0,
+              unknown: Optional[np.ndarray] = None):
+    """Argmax cell of ``prob`` (of its Gaussian-smoothed copy over ``unknown`` cells when
+    ``smoothing_cells`` > 0) and whether ``prob`` there reaches ``threshold``."""
+    score = prob
+    if smoothing_cells > 0:
+        from scipy import ndimage
+        score = ndimage.gaussian_filter(prob, smoothing_cells)
+        if unknown is not None and unknown.any():
+            score = np.where(unknown, score, -1.0)
+    flat = int(np.argmax(score))
     r, c = divmod(flat, prob.shape[1])
     ok = bool(prob[r, c] >= threshold and prob[r, c] > 0)
     return ((int(r), int(c)) if ok else None), ok
@@ -174,7 +183,8 @@ class Imaginer:
         mean = maps[0].astype(np.float32, copy=False) if len(maps) == 1 else \
             np.mean(maps, axis=0).astype(np.float32, copy=False)
         prob = np.clip(mean[ch], 0.0, 1.0).astype(np.float32)
-        wp, ok = _waypoint(prob, self.cfg.waypoint_threshold)
+        wp, ok = _waypoint(prob, self.cfg.waypoint_threshold,
+                           self.cfg.waypoint_smoothing_m / partial.geometry.resolution_m, ~observed)
         return ImaginationResult(SemanticMap(mean, partial.geometry, partial.categories), prob,
                                  wp, ok, time.monotonic() - t0,
                                  tuple(maps) if n_samples > 1 else ())

@@ -205,6 +205,8 @@ def test_a_setting_added_at_its_neutral_value_keeps_old_records_valid():
     assert config_key(EvalConfig(mode='gt'), agent_config_for('gt')) != '49233141'
     assert exploration_for('gt2d').pocket_max_m2 == 0.0 < exploration_for('gt').pocket_max_m2
     assert config_key(EvalConfig(mode='gt2d'), agent_config_for('gt2d')) == 'af239f14'
+    with pytest.raises(ValueError, match='unknown mode'):
+        exploration_for('gt3d')
 
 
 def test_a_new_agent_revision_reruns_old_records(monkeypatch):

@@ -70,3 +70,21 @@ def test_prior_only_points_along_the_frontier_direction():
     assert m.data.max(axis=0)[row, col] == 0          # proposes an unobserved cell
     obs = m.data.max(axis=0) > 0
     assert np.array_equal(r.imagined.data[:, obs], m.data[:, obs])
+
+
+def test_smoothed_waypoint_reads_the_blob_not_the_noisiest_cell():
+    """``waypoint_smoothing_m``: the argmax of the Gaussian-smoothed target channel over the
+    unknown cells; the threshold is checked on the raw value there."""
+    from goal_core.imagination.imagine import _waypoint
+    prob = np.zeros((60, 60), np.float32)
+    rr, cc = np.mgrid[0:60, 0:60]
+    prob += 0.3 * np.exp(-((rr - 40) ** 2 + (cc - 20) ** 2) / (2 * 5.0 ** 2))   # a broad blob
+    prob[10, 50] = 0.6                                                           # one hot cell
+    assert _waypoint(prob, 0.05)[0] == (10, 50)                  # plain argmax: the spike
+    cell, ok = _waypoint(prob, 0.05, smoothing_cells=3.0)
+    assert cell == (40, 20) and ok                               # smoothed: the blob's centre
+    unknown = np.ones_like(prob, bool)
+    unknown[35:46, 15:26] = False                                # the blob's centre was seen
+    cell, _ = _waypoint(prob, 0.0, 3.0, unknown)
+    assert unknown[cell] and abs(cell[0] - 40) + abs(cell[1] - 20) < 15
+    assert _waypoint(prob, 0.5, 3.0) == (None, False)            # raw 0.3 < 0.5 at the blob
