@@ -46,6 +46,7 @@ start() {  # start LOG ARGS... unless the same arguments already run
 start gt2d_a.log --mode gt2d --policies random,frontier
 start gt2d_g.log --mode gt2d --policies goal,oracle
 [ "${ABLATIONS:-0}" = 1 ] && start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
+[ "${PRIOR:-0}" = 1 ] && start gt2d_p.log --mode gt2d --policies prior_only   # session 11: the weight-free ablation alone
 [ "${EXT:-0}" = 1 ] && start gt2d_x.log --mode gt2d --policies goal_frontier
 [ "${GT:-0}" = 1 ] && start gt_a.log --limit 150 --mode gt --policies random,frontier
 [ "${GT:-0}" = 1 ] && start gt_g.log --limit 150 --mode gt --policies goal,oracle
