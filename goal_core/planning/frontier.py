@@ -98,10 +98,10 @@ def fill_pockets(known: np.ndarray, max_cells: int) -> np.ndarray:
     the agent's window being the explored part plus a margin) is never filled.
     """
     known = np.asarray(known, dtype=bool)
-    if max_cells <= 0 or known.all():
+    if max_cells <= 0:
         return known
     labels, n = ndimage.label(~known, structure=_CROSS)
-    if n == 0:
+    if n == 0:                              # nothing unknown
         return known
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
     small = sizes < max_cells
