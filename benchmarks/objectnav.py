@@ -99,6 +99,10 @@ def main(argv=None) -> int:
                    help="imagination counts as confident when the chosen cell's probability is "
                         "at least this (default: the imaginer's calibrated threshold); tune on "
                         "--split val")
+    p.add_argument('--waypoint-smoothing-m', type=float, default=None,
+                   help="goal policies: argmax of the imagined target after a Gaussian of this "
+                        "sigma in metres (default: the imaginer's own, 0 = plain argmax); tune "
+                        "on --split val")
     p.add_argument('--cost-per-m', type=float, default=None,
                    help='frontier utility: cost per metre of distance (tune on --split val)')
     p.add_argument('--pocket-max-m2', type=float, default=None,
@@ -137,9 +141,12 @@ def main(argv=None) -> int:
     if args.pocket_max_m2 is not None:
         explore = replace(explore, pocket_max_m2=args.pocket_max_m2)
     agent_cfg = ObjectNavConfig(policy=PolicyConfig(
-        n_steps=args.n_steps, confidence_threshold=args.confidence_threshold),
+        n_steps=args.n_steps, confidence_threshold=args.confidence_threshold,
+        waypoint_smoothing_m=args.waypoint_smoothing_m),
         exploration=explore)
-    args.config_key = config_key(cfg, agent_cfg)     # records made under other settings
+    # records made under other settings are not tabulated (the key depends on the policy:
+    # a setting of the imagination policies leaves random's and frontier's records valid)
+    args.config_keys = {q: config_key(cfg, agent_cfg, q) for q in policies}
     args.explore_changes = {k: v for k, v in vars(explore).items()
                             if v != getattr(exploration_for(args.mode), k)}
     if not args.report_only:
@@ -178,7 +185,7 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     keys = {e.episode_id: k for e, k in zip(args.episode_list, args.episode_keys)}
     records = {q: {r.episode_id: r for r in load_records(run_dir / q)
                    if r.episode_id in keys and r.episode_key in (None, keys[r.episode_id])
-                   and r.config_key in (None, args.config_key)}
+                   and r.config_key in (None, args.config_keys[q])}
                for q in policies}
     common = set.intersection(*(set(v) for v in records.values())) if records else set()
     by_policy = {q: [records[q][e] for e in sorted(common)] for q in policies}
@@ -193,6 +200,9 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
             f'{args.n_steps or STEPS_DEFAULT} Euler steps per imagination; imagination '
             f'confidence threshold '
             f"{args.confidence_threshold} (None = the imaginer's calibrated threshold).\n")
+    if args.waypoint_smoothing_m is not None:
+        head += (f'\nImagined waypoint: argmax after a Gaussian of sigma '
+                 f'{args.waypoint_smoothing_m:g} m (confidence on the unsmoothed cell).\n')
     if args.explore_changes:
         head += ('\nExploration settings other than the mode\'s defaults '
                  '(goal_core.eval.config.exploration_for): ' + ', '.join(

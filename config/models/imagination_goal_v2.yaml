@@ -12,7 +12,8 @@
 #   * loss on the moving pixels only, category channels x2, free / obstacle x0.1;
 #   * online data: a fresh random path and mask for every sample over 2,400 cached train
 #     houses; the official prior candidate cap (>= 8 or 0 candidates -> the 5 nearest).
-#   goal train houses --out data/imagination/houses_train2400 --houses 2400
+#   goal train houses --out data/imagination/houses_train2400 --houses 2400 \
+#       --config config/datasets/houses_v2.yaml     # version-2 houses (the default is v3 now)
 #   goal dataset build --out data/imagination/val40 --split val --houses 40 \
 #       --samples-per-house 2 --mask-kinds square egocentric
 #   goal train imagination --config config/models/imagination_goal_v2.yaml

@@ -51,6 +51,10 @@ class PolicyConfig:
         confidence_threshold: None = trust the imaginer's ``confident`` flag; a number =
             ignore the flag and call the imagination confident when the chosen cell's
             probability is at least this (tuned on 'val' seeds only).
+        waypoint_smoothing_m: None = the imaginer's ``ImaginationConfig.waypoint_smoothing_m``;
+            a number = the waypoint is the argmax of the imagined target probability after a
+            Gaussian of this sigma (metres; 0 = the plain argmax); confidence is still judged
+            on the unsmoothed probability of the chosen cell.
         frontier_min_distance_m: ignore frontiers closer than this (the camera's blind zone).
         frontier_min_cluster_cells: drop frontier pieces smaller than this.
         target_threshold: a target channel value above this counts as the target seen.
@@ -60,6 +64,7 @@ class PolicyConfig:
     uncarded_n_steps: int = 16
     min_target_prob: float = 0.0
     confidence_threshold: Optional[float] = None
+    waypoint_smoothing_m: Optional[float] = None
     frontier_min_distance_m: float = 1.5
     frontier_min_cluster_cells: int = 10
     target_threshold: float = 0.5

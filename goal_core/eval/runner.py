@@ -16,7 +16,7 @@ import traceback
 import zlib
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Callable, Dict, Iterable, List, Optional
+from typing import Callable, Dict, Iterable, List, Optional, Union
 
 import numpy as np
 
@@ -222,7 +222,7 @@ def _run_job(args) -> EpisodeRecord:
         maps = Path(out_dir) / 'maps' / f'{job.episode.episode_id}.npz' if job.save_maps else None
         rec = run_episode(world, job.episode, agent, cfg, job.policy, maps_path=maps)
         rec.episode_key = episode_key(job.spec, job.episode)
-        rec.config_key = config_key(cfg, _WORKER['agent_cfg'])
+        rec.config_key = config_key(cfg, _WORKER['agent_cfg'], job.policy)
         return rec
     except Exception as exc:  # keep the run going; the record says what broke
         logger.error('episode %s (%s) failed: %s', job.episode.episode_id, job.policy,
@@ -250,7 +250,12 @@ _GT_KEY_LEARNED_DETECTION = {'max_object_height_m': 0.85, 'min_confidence': 0.7,
 #: Agent settings added after records existed, with the value that reproduces the older
 #: behaviour exactly: at that value a setting is left out of the key, so the records made
 #: before it existed stay valid; any other value reruns them.
-_KEY_NEUTRAL_EXPLORATION = {'pocket_max_m2': 0.0}
+_KEY_NEUTRAL = {'exploration': {'pocket_max_m2': 0.0},
+                'policy': {'waypoint_smoothing_m': None}}
+
+#: Policy settings only the imagination policies read: for any other policy they count as
+#: neutral, so a change of them reruns the imagination policies' records and no others.
+_IMAGINATION_ONLY = {'policy': {'waypoint_smoothing_m': None}}
 
 
 def _segmentation_digest() -> str:
@@ -264,24 +269,36 @@ def _segmentation_digest() -> str:
         return ''
 
 
-def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig) -> str:
+def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig,
+               policy: Optional[str] = None) -> str:
     """A short fingerprint of the evaluation and agent settings (every field, policy
     parameters, the mappers' detection rules and ``AGENT_REVISION`` included): a record
     made under other settings (say a retuned frontier utility) or by an older agent is run
     again instead of being tabulated beside new ones. The learned detection rule counts in
     learned mode only (``_GT_KEY_LEARNED_DETECTION``), and so does the segmentation model
-    (its file's digest)."""
+    (its file's digest). With ``policy`` named, settings that policy never reads
+    (``_IMAGINATION_ONLY`` for a policy without an imaginer) are left out."""
+    from goal_core.agent.factory import IMAGINATION_POLICIES
     from goal_core.agent.config import AGENT_REVISION
     from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
     learned = (asdict(LEARNED_DETECTION) if cfg.mode == 'learned'
                else _GT_KEY_LEARNED_DETECTION)
+    from goal_core.imagination.config import ImaginationConfig
+    imagines = policy is None or policy in IMAGINATION_POLICIES
     agent = asdict(agent_cfg)
-    for name, neutral in _KEY_NEUTRAL_EXPLORATION.items():
-        if agent['exploration'].get(name) == neutral:
-            del agent['exploration'][name]
+    for part, settings in _KEY_NEUTRAL.items():
+        for name, neutral in settings.items():
+            unused = not imagines and name in _IMAGINATION_ONLY.get(part, {})
+            if unused or agent[part].get(name) == neutral:
+                del agent[part][name]
     doc = {'eval': asdict(cfg), 'agent': agent, 'agent_revision': AGENT_REVISION,
            'detection': asdict(DetectionConfig()),      # the mappers' rules
            'learned_detection': learned}
+    # The imaginer's own waypoint smoothing is what the goal policies use when the agent
+    # config names none: a new default there reruns the records (0, the old rule, is neutral).
+    smoothing = ImaginationConfig().waypoint_smoothing_m
+    if smoothing and imagines:
+        doc['imagination_waypoint_smoothing_m'] = smoothing
     if cfg.mode == 'learned':          # a retrained segmentation model reruns the records
         doc['segmentation'] = _segmentation_digest()
     doc = json.dumps(doc, sort_keys=True, default=str)
@@ -300,17 +317,19 @@ def record_matches(doc: dict, job: EpisodeJob, config: Optional[str] = None) -> 
 
 
 def pending_jobs(jobs: Iterable[EpisodeJob], out_dir,
-                 config: Optional[str] = None) -> List[EpisodeJob]:
+                 config: Union[None, str, Callable[[str], str]] = None) -> List[EpisodeJob]:
     """Jobs without a finished record on disk (a crashed episode's record, or one made for
-    another episode under the same id, is run again)."""
+    another episode under the same id, is run again). ``config``: the settings key every
+    record must carry, or a function of the policy name giving it."""
     todo = []
     for j in jobs:
+        key = config(j.policy) if callable(config) else config
         path = record_path(j.out_dir or out_dir, j.episode.episode_id)
         if not path.exists():
             todo.append(j)
             continue
         doc = json.loads(path.read_text())
-        if doc.get('error') or not record_matches(doc, j, config):
+        if doc.get('error') or not record_matches(doc, j, key):
             todo.append(j)
     return todo
 
@@ -327,7 +346,7 @@ def run_episodes(jobs: List[EpisodeJob], out_dir, cfg: EvalConfig = EvalConfig()
     ``deadline`` (a ``time.time()`` value) no new episode starts; running ones are dropped
     (they rerun next time).
     """
-    todo = pending_jobs(jobs, out_dir, config_key(cfg, agent_cfg))
+    todo = pending_jobs(jobs, out_dir, lambda policy: config_key(cfg, agent_cfg, policy))
     init = (cfg, agent_cfg, dict(checkpoints or {}))
     done: List[EpisodeRecord] = []
     tasks = [(j, str(out_dir)) for j in todo]

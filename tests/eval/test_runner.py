@@ -209,6 +209,29 @@ def test_a_setting_added_at_its_neutral_value_keeps_old_records_valid():
         exploration_for('gt3d')
 
 
+def test_waypoint_smoothing_enters_the_key_only_when_it_is_used(monkeypatch):
+    """None (the imaginer's own sigma, 0 by default) keeps the committed gt2d key; a sigma
+    in the agent config, or a nonzero default of the imaginer's, reruns the records."""
+    from dataclasses import replace
+    from functools import partial
+    from goal_core.agent.config import PolicyConfig
+    from goal_core.eval.config import agent_config_for
+    from goal_core.eval.runner import config_key
+    from goal_core.imagination import config as imagination_config
+    base = agent_config_for('gt2d')
+    assert base.policy.waypoint_smoothing_m is None
+    assert config_key(EvalConfig(mode='gt2d'), base) == 'af239f14'
+    smooth = replace(base, policy=PolicyConfig(waypoint_smoothing_m=1.25))
+    gt2d = EvalConfig(mode='gt2d')
+    assert config_key(gt2d, smooth) != 'af239f14'
+    assert config_key(gt2d, smooth, 'goal') == config_key(gt2d, smooth, 'oracle') != 'af239f14'
+    # Random and frontier never read the imagined map: their records stay valid.
+    assert config_key(gt2d, smooth, 'random') == config_key(gt2d, smooth, 'frontier') == 'af239f14'
+    new_default = partial(imagination_config.ImaginationConfig, waypoint_smoothing_m=1.25)
+    monkeypatch.setattr(imagination_config, 'ImaginationConfig', new_default)
+    assert config_key(gt2d, base) != 'af239f14' == config_key(gt2d, base, 'frontier')
+
+
 def test_a_new_agent_revision_reruns_old_records(monkeypatch):
     from goal_core.agent import config as agent_config
     from goal_core.agent.config import ObjectNavConfig

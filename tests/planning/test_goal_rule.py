@@ -165,3 +165,44 @@ def test_imagined_frontier_policy_goes_to_the_segment_with_the_imagined_target(p
     far = ImaginedFrontierPolicy(Peak((50, peak_col)), reach_m=0.5).propose(_band_ctx())
     blank = ImaginedFrontierPolicy(Peak(None)).propose(_band_ctx())
     assert far.cell == blank.cell          # out of reach: nothing to add, frontier's choice
+
+
+class SpikeAndBlob(FakeImaginer):
+    """One unknown cell at 0.9 on its own, and a 5 x 5 blob of 0.6 elsewhere (centre 0.7)."""
+
+    def __init__(self, cfg=None):
+        super().__init__((20, 15))
+        if cfg is not None:
+            self.cfg = cfg
+
+    def imagine(self, partial, target, n_steps=None, n_samples=1):
+        prob = np.zeros(partial.geometry.shape, np.float32)
+        prob[5, 25] = 0.9                                       # the lone spike
+        prob[18:23, 13:18] = 0.6
+        prob[20, 15] = 0.7                                      # the blob's centre
+        return FakeResult(partial, prob, (5, 25), True)
+
+
+def test_smoothed_waypoint_reads_the_blob_not_the_spike():
+    # Plain argmax: the spike. Sigma 0.1 m (2 cells): the blob's centre, whose own
+    # probability (0.7) is what the confidence threshold is checked on.
+    plain = ImaginationPolicy(SpikeAndBlob(), 'goal', PolicyConfig(confidence_threshold=0.5))
+    assert plain.propose(_ctx()).cell == (5, 25)
+    smooth = ImaginationPolicy(SpikeAndBlob(), 'goal', PolicyConfig(
+        confidence_threshold=0.5, waypoint_smoothing_m=0.1))
+    prop = smooth.propose(_ctx())
+    assert prop.cell == (20, 15) and prop.source == 'imagination'
+    strict = ImaginationPolicy(SpikeAndBlob(), 'goal', PolicyConfig(
+        confidence_threshold=0.8, waypoint_smoothing_m=0.1))
+    assert strict.propose(_ctx()).source == 'area_potential'   # 0.7 < 0.8 at the chosen cell
+
+
+def test_policy_smoothing_defaults_to_the_imaginers_setting():
+    from goal_core.imagination.config import ImaginationConfig
+    imaginer = SpikeAndBlob(ImaginationConfig(waypoint_smoothing_m=0.1))
+    policy = ImaginationPolicy(imaginer, 'goal', PolicyConfig(confidence_threshold=0.5))
+    assert policy.smoothing_m() == 0.1 and policy.propose(_ctx()).cell == (20, 15)
+    # An explicit 0 in the agent's config wins over the imaginer's sigma.
+    policy = ImaginationPolicy(imaginer, 'goal', PolicyConfig(confidence_threshold=0.5,
+                                                              waypoint_smoothing_m=0.0))
+    assert policy.propose(_ctx()).cell == (5, 25)

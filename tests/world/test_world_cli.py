@@ -54,3 +54,17 @@ def test_dataset_build_and_info(tmp_path, capsys):
     assert _run(dataset_cli, ['dataset', 'info', str(out), '--png', str(tmp_path / 's.png')]) == 0
     text = capsys.readouterr().out
     assert 'split:     val, seeds 1000000..1000001' in text and (tmp_path / 's.png').exists()
+
+
+def test_the_version_2_house_config_is_the_v2_generator():
+    """config/datasets/houses_v2.yaml rebuilds the first-stage data of the shipped
+    imagination model (scripts/train_ablations.sh): the v2 generator with its defaults."""
+    from pathlib import Path
+    from goal_core.config import load_config
+    from goal_core.world.config import DatasetConfig, HouseConfig
+    path = Path(__file__).resolve().parents[2] / 'config' / 'datasets' / 'houses_v2.yaml'
+    cfg = load_config(DatasetConfig, path)
+    v2 = HouseConfig.v2()
+    assert cfg.house.version == 2
+    assert tuple(cfg.house.rooms_range) == tuple(v2.rooms_range)
+    assert cfg.house.m2_per_room == v2.m2_per_room

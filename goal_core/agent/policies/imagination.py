@@ -5,7 +5,10 @@ other weights), the prior-only baseline and the oracle (an imaginer that returns
 map). Confidence is judged on the chosen cell: its imagined target probability must reach
 the threshold (``PolicyConfig.confidence_threshold``, else the imaginer's calibrated
 ``waypoint_threshold``). Otherwise the waypoint is the frontier segment with the highest
-PONI area potential computed on the imagined floor (the official GOAL fallback).
+PONI area potential computed on the imagined floor (the official GOAL fallback). With a
+smoothing sigma (``PolicyConfig.waypoint_smoothing_m``, else the imaginer's
+``waypoint_smoothing_m``) the argmax is taken on the Gaussian-smoothed target channel, as
+``Imaginer.imagine`` does for its own waypoint.
 """
 
 from __future__ import annotations
@@ -115,12 +118,21 @@ class ImaginationPolicy:
                 return float(value)
         return 0.5
 
+    def smoothing_m(self) -> float:
+        """Sigma (metres) of the Gaussian the argmax is taken after: the configured one, else
+        the imaginer's (0 = the plain argmax)."""
+        if self.cfg.waypoint_smoothing_m is not None:
+            return float(self.cfg.waypoint_smoothing_m)
+        cfg = getattr(self.imaginer, 'cfg', None)
+        return float(getattr(cfg, 'waypoint_smoothing_m', 0.0) or 0.0)
+
     def _confident(self, result, cell: Cell) -> bool:
         return float(result.target_prob[cell]) >= self.threshold()
 
     def choose_cell(self, target_prob: np.ndarray, ctx: PolicyContext) -> Optional[Cell]:
-        """Argmax of ``target_prob`` over reachable, unobserved, valid cells at least
-        ``cfg.frontier_min_distance_m`` away; None if there are none or it is too low."""
+        """Argmax of ``target_prob`` (Gaussian-smoothed when ``smoothing_m()`` > 0) over
+        reachable, unobserved, valid cells at least ``cfg.frontier_min_distance_m`` away;
+        None if there are none or the chosen cell's own probability is too low."""
         prob = np.asarray(target_prob, dtype=np.float64)
         if prob.shape != ctx.known.shape:
             raise ValueError(f'imagined target map {prob.shape} does not match the agent map '
@@ -135,7 +147,9 @@ class ImaginationPolicy:
         ok &= dist >= self.cfg.frontier_min_distance_m
         if not ok.any():
             return None
-        score = np.where(ok, prob - TIE_PER_M * dist, -np.inf)
+        sigma_cells = self.smoothing_m() / ctx.semantic.geometry.resolution_m
+        value = ndimage.gaussian_filter(prob, sigma_cells) if sigma_cells > 0 else prob
+        score = np.where(ok, value - TIE_PER_M * dist, -np.inf)
         k = int(np.argmax(score))
         if prob.flat[k] <= self.cfg.min_target_prob:
             return None
