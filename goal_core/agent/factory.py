@@ -24,9 +24,9 @@ POLICY_MODELS: Dict[str, str] = {
 }
 POLICIES = ('random', 'frontier', 'prior_only', 'goal_no_llm', 'independent_coupling', 'goal',
             'oracle', 'goal_frontier')
-#: The policies that read an imagined map (the others never call an imaginer).
-IMAGINATION_POLICIES = ('prior_only', 'goal_no_llm', 'independent_coupling', 'goal', 'oracle',
-                        'goal_frontier')
+#: The policies whose waypoint is the argmax of an imagined target channel
+#: (``ImaginationPolicy.choose_cell``); goal_frontier reads the channel per frontier segment.
+ARGMAX_POLICIES = ('prior_only', 'goal_no_llm', 'independent_coupling', 'goal', 'oracle')
 
 
 class UnknownPolicyError(ValueError):

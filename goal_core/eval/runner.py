@@ -253,9 +253,10 @@ _GT_KEY_LEARNED_DETECTION = {'max_object_height_m': 0.85, 'min_confidence': 0.7,
 _KEY_NEUTRAL = {'exploration': {'pocket_max_m2': 0.0},
                 'policy': {'waypoint_smoothing_m': None}}
 
-#: Policy settings only the imagination policies read: for any other policy they count as
-#: neutral, so a change of them reruns the imagination policies' records and no others.
-_IMAGINATION_ONLY = {'policy': {'waypoint_smoothing_m': None}}
+#: Policy settings only the argmax-of-imagination policies read (``factory.ARGMAX_POLICIES``):
+#: for any other policy they count as neutral, so a change of them reruns those policies'
+#: records and no others.
+_ARGMAX_ONLY = {'policy': {'waypoint_smoothing_m': None}}
 
 
 def _segmentation_digest() -> str:
@@ -277,27 +278,28 @@ def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig,
     again instead of being tabulated beside new ones. The learned detection rule counts in
     learned mode only (``_GT_KEY_LEARNED_DETECTION``), and so does the segmentation model
     (its file's digest). With ``policy`` named, settings that policy never reads
-    (``_IMAGINATION_ONLY`` for a policy without an imaginer) are left out."""
-    from goal_core.agent.factory import IMAGINATION_POLICIES
+    (``_ARGMAX_ONLY``, the imaginer's default smoothing) are left out."""
+    from goal_core.agent.factory import ARGMAX_POLICIES, POLICY_MODELS
     from goal_core.agent.config import AGENT_REVISION
     from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
     learned = (asdict(LEARNED_DETECTION) if cfg.mode == 'learned'
                else _GT_KEY_LEARNED_DETECTION)
     from goal_core.imagination.config import ImaginationConfig
-    imagines = policy is None or policy in IMAGINATION_POLICIES
+    argmax = policy is None or policy in ARGMAX_POLICIES
     agent = asdict(agent_cfg)
     for part, settings in _KEY_NEUTRAL.items():
         for name, neutral in settings.items():
-            unused = not imagines and name in _IMAGINATION_ONLY.get(part, {})
+            unused = not argmax and name in _ARGMAX_ONLY.get(part, {})
             if unused or agent[part].get(name) == neutral:
                 del agent[part][name]
     doc = {'eval': asdict(cfg), 'agent': agent, 'agent_revision': AGENT_REVISION,
            'detection': asdict(DetectionConfig()),      # the mappers' rules
            'learned_detection': learned}
-    # The imaginer's own waypoint smoothing is what the goal policies use when the agent
-    # config names none: a new default there reruns the records (0, the old rule, is neutral).
+    # A learned imaginer's own waypoint smoothing is what its argmax policy uses when the
+    # agent config names none: a new default there reruns those records (0 is neutral; the
+    # oracle's and the prior's imaginers have no such setting).
     smoothing = ImaginationConfig().waypoint_smoothing_m
-    if smoothing and imagines:
+    if smoothing and (policy is None or (argmax and policy in POLICY_MODELS)):
         doc['imagination_waypoint_smoothing_m'] = smoothing
     if cfg.mode == 'learned':          # a retrained segmentation model reruns the records
         doc['segmentation'] = _segmentation_digest()

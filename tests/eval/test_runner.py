@@ -225,11 +225,15 @@ def test_waypoint_smoothing_enters_the_key_only_when_it_is_used(monkeypatch):
     gt2d = EvalConfig(mode='gt2d')
     assert config_key(gt2d, smooth) != 'af239f14'
     assert config_key(gt2d, smooth, 'goal') == config_key(gt2d, smooth, 'oracle') != 'af239f14'
-    # Random and frontier never read the imagined map: their records stay valid.
-    assert config_key(gt2d, smooth, 'random') == config_key(gt2d, smooth, 'frontier') == 'af239f14'
+    # Random, frontier and goal_frontier never take an argmax: their records stay valid.
+    for policy in ('random', 'frontier', 'goal_frontier'):
+        assert config_key(gt2d, smooth, policy) == 'af239f14'
     new_default = partial(imagination_config.ImaginationConfig, waypoint_smoothing_m=1.25)
     monkeypatch.setattr(imagination_config, 'ImaginationConfig', new_default)
-    assert config_key(gt2d, base) != 'af239f14' == config_key(gt2d, base, 'frontier')
+    assert config_key(gt2d, base, 'goal') != 'af239f14'
+    # The oracle's and the prior's imaginers have no smoothing setting of their own.
+    for policy in ('frontier', 'oracle', 'prior_only'):
+        assert config_key(gt2d, base, policy) == 'af239f14'
 
 
 def test_a_new_agent_revision_reruns_old_records(monkeypatch):
