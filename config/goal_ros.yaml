@@ -97,6 +97,7 @@ imagination_node:
     n_steps: 0
     n_samples: 1
     crop_expand: 0.0
+    waypoint_smoothing_m: 1.25
     max_map_age_s: 0.0
     wait_for_map_s: 5.0
     torch_threads: 1

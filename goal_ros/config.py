@@ -15,6 +15,7 @@ from goal_core.perception.incremental import IncrementalConfig
 from goal_core.perception.config import MappingConfig, ProjectionConfig
 from goal_core.planning.config import PlannerConfig
 from goal_core.embodiment import AgentConfig, CameraConfig
+from goal_core.imagination.config import ImaginationConfig
 
 _CAMERA = CameraConfig()  # defaults come from the robot body, defined once
 _AGENT = AgentConfig()
@@ -152,6 +153,9 @@ class ImaginationNodeConfig:
         n_samples: imagined samples averaged per call.
         crop_expand: epsilon, the growth of the observed bounding box that sets the imagined
             window (GOAL: 1.4); 0 keeps the model's setting.
+        waypoint_smoothing_m: the waypoint is the argmax of the imagined target after a
+            Gaussian of this sigma in metres (``ImaginationConfig.waypoint_smoothing_m``;
+            0 = the plain argmax of the paper).
         max_map_age_s: refuse a semantic map older than this (0 = any age).
         wait_for_map_s: a call that comes before the first semantic map (and its
             OccupancyGrid) or before the goal category waits up to this long for them (the
@@ -170,6 +174,7 @@ class ImaginationNodeConfig:
     n_steps: int = 0
     n_samples: int = 1
     crop_expand: float = 0.0
+    waypoint_smoothing_m: float = ImaginationConfig.waypoint_smoothing_m
     max_map_age_s: float = 0.0
     wait_for_map_s: float = 5.0
     torch_threads: int = 1

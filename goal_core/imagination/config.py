@@ -130,8 +130,10 @@ class ImaginationConfig:
     trained as potentials of sigma 1 m, so a filter of about that scale reads the imagined
     blob's centre rather than its noisiest cell: on VAL 1.25 m was best of 0 / 0.25 / 0.5 /
     1 / 1.25 / 1.5 / 2 / 3 (argmax hit@2m 0.247 -> 0.288, 160 maps), on TEST +0.036 [+0.024,
-    +0.047] (docs/imagination.md). Not yet the default: the ObjectNav policies choose their
-    waypoint themselves, and that change is still to be checked on val episodes.
+    +0.047] (docs/imagination.md). The goal policies read it too
+    (``PolicyConfig.waypoint_smoothing_m`` None): on 150 VAL ObjectNav episodes it raised
+    goal's SPL by +5.6 [+1.3, +10.0] (benchmarks/results/goal_smoothing_val.md), so 1.25 is
+    the default; 0 gives the plain argmax of the paper.
     """
 
     n_steps: int = 96
@@ -141,4 +143,4 @@ class ImaginationConfig:
     device: str = 'cpu'
     bf16: bool = False
     seed: Optional[int] = 0
-    waypoint_smoothing_m: float = 0.0
+    waypoint_smoothing_m: float = 1.25

@@ -40,10 +40,12 @@ from goal_ros.nodes.common import LATCHED_QOS, RELIABLE_QOS, InputErrors, guarde
 from goal_ros.params import ConfigParameters
 
 RANGES = {'n_steps': (0, 1000), 'n_samples': (1, 16), 'max_map_age_s': (0.0, 1e6),
-          'crop_expand': (0.0, 10.0), 'wait_for_map_s': (0.0, 600.0),
+          'crop_expand': (0.0, 10.0), 'waypoint_smoothing_m': (0.0, 10.0),
+          'wait_for_map_s': (0.0, 600.0),
           'torch_threads': (0, 256)}
 MAX_IMAGINE_CELLS = 4_000_000     # a semantic map larger than 2000 x 2000 cells is refused
-RUNTIME = ('goal_category', 'n_steps', 'n_samples', 'max_map_age_s', 'crop_expand')
+RUNTIME = ('goal_category', 'n_steps', 'n_samples', 'max_map_age_s', 'crop_expand',
+           'waypoint_smoothing_m')
 
 
 class CannotServe(Exception):
@@ -72,6 +74,7 @@ class ImaginationNode(Node):
             f'imaginer: {loaded.description}')
         self.imaginer = loaded.component
         self._apply_epsilon(cfg.crop_expand)
+        self._apply_smoothing(cfg.waypoint_smoothing_m)
         self.grids: 'OrderedDict[int, OccupancyGrid]' = OrderedDict()    # by stamp
         self.semantic = None        # (stamp_ns, object cells or Image, received monotonic s)
         self.calls = 0
@@ -112,6 +115,13 @@ class ImaginationNode(Node):
         if cfg.goal_category != self.goal:
             self._set_goal(cfg.goal_category)
         self._apply_epsilon(cfg.crop_expand)
+        self._apply_smoothing(cfg.waypoint_smoothing_m)
+
+    def _apply_smoothing(self, value: float) -> None:
+        icfg = getattr(self.imaginer, 'cfg', None)
+        if icfg is not None and hasattr(icfg, 'waypoint_smoothing_m'):
+            from dataclasses import replace
+            self.imaginer.cfg = replace(icfg, waypoint_smoothing_m=float(value))
 
     def _apply_epsilon(self, value: float) -> None:
         icfg = getattr(self.imaginer, 'cfg', None)

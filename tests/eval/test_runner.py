@@ -201,17 +201,19 @@ def test_a_setting_added_at_its_neutral_value_keeps_old_records_valid():
     from goal_core.eval.runner import config_key
     assert 'pocket_max_m2' in asdict(ExplorationConfig())
     off = ObjectNavConfig(exploration=replace(ExplorationConfig(), pocket_max_m2=0.0))
-    assert config_key(EvalConfig(mode='gt'), off) == '49233141'
-    assert config_key(EvalConfig(mode='gt'), agent_config_for('gt')) != '49233141'
+    # (frontier's key: the imagination policies' keys also carry the waypoint smoothing)
+    assert config_key(EvalConfig(mode='gt'), off, 'frontier') == '49233141'
+    assert config_key(EvalConfig(mode='gt'), agent_config_for('gt'), 'frontier') != '49233141'
     assert exploration_for('gt2d').pocket_max_m2 == 0.0 < exploration_for('gt').pocket_max_m2
-    assert config_key(EvalConfig(mode='gt2d'), agent_config_for('gt2d')) == 'af239f14'
+    assert config_key(EvalConfig(mode='gt2d'), agent_config_for('gt2d'), 'frontier') == 'af239f14'
     with pytest.raises(ValueError, match='unknown mode'):
         exploration_for('gt3d')
 
 
 def test_waypoint_smoothing_enters_the_key_only_when_it_is_used(monkeypatch):
-    """None (the imaginer's own sigma, 0 by default) keeps the committed gt2d key; a sigma
-    in the agent config, or a nonzero default of the imaginer's, reruns the records."""
+    """The smoothed waypoint (the imaginer's default sigma 1.25 m since session 12, or a
+    sigma in the agent config) reruns the records of the learned argmax policies and no
+    others; at 0 (the rule before it) the committed gt2d key af239f14 is kept."""
     from dataclasses import replace
     from functools import partial
     from goal_core.agent.config import PolicyConfig
@@ -219,18 +221,20 @@ def test_waypoint_smoothing_enters_the_key_only_when_it_is_used(monkeypatch):
     from goal_core.eval.runner import config_key
     from goal_core.imagination import config as imagination_config
     base = agent_config_for('gt2d')
-    assert base.policy.waypoint_smoothing_m is None
-    assert config_key(EvalConfig(mode='gt2d'), base) == 'af239f14'
-    smooth = replace(base, policy=PolicyConfig(waypoint_smoothing_m=1.25))
     gt2d = EvalConfig(mode='gt2d')
+    assert base.policy.waypoint_smoothing_m is None
+    assert imagination_config.ImaginationConfig().waypoint_smoothing_m == 1.25
+    assert config_key(gt2d, base, 'goal') != 'af239f14' == config_key(gt2d, base, 'frontier')
+    plain = partial(imagination_config.ImaginationConfig, waypoint_smoothing_m=0.0)
+    monkeypatch.setattr(imagination_config, 'ImaginationConfig', plain)
+    assert config_key(gt2d, base) == config_key(gt2d, base, 'goal') == 'af239f14'
+    smooth = replace(base, policy=PolicyConfig(waypoint_smoothing_m=1.25))
     assert config_key(gt2d, smooth) != 'af239f14'
     assert config_key(gt2d, smooth, 'goal') == config_key(gt2d, smooth, 'oracle') != 'af239f14'
     # Random, frontier and goal_frontier never take an argmax: their records stay valid.
     for policy in ('random', 'frontier', 'goal_frontier'):
         assert config_key(gt2d, smooth, policy) == 'af239f14'
-    new_default = partial(imagination_config.ImaginationConfig, waypoint_smoothing_m=1.25)
-    monkeypatch.setattr(imagination_config, 'ImaginationConfig', new_default)
-    assert config_key(gt2d, base, 'goal') != 'af239f14'
+    monkeypatch.undo()
     # The oracle's and the prior's imaginers have no smoothing setting of their own.
     for policy in ('frontier', 'oracle', 'prior_only'):
         assert config_key(gt2d, base, policy) == 'af239f14'

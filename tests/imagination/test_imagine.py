@@ -35,7 +35,8 @@ def _partial():
 def test_observed_cells_unchanged_and_waypoint():
     m = _partial()
     ch = m.categories.channel('table')
-    im = Imaginer(ConstantVelocity(ch, 0.5), ImaginationConfig(n_steps=4))
+    # the plain argmax (the paper's rule; the default smooths first, tested elsewhere)
+    im = Imaginer(ConstantVelocity(ch, 0.5), ImaginationConfig(n_steps=4, waypoint_smoothing_m=0))
     r = im.imagine(m, 'table')
     obs = m.data.max(axis=0) > 0
     assert np.array_equal(r.imagined.data[:, obs], m.data[:, obs])
