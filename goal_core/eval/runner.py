@@ -297,9 +297,11 @@ def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig,
            'learned_detection': learned}
     # A learned imaginer's own waypoint smoothing is what its argmax policy uses when the
     # agent config names none: a new default there reruns those records (0 is neutral; the
-    # oracle's and the prior's imaginers have no such setting).
+    # oracle's and the prior's imaginers have no such setting; a sigma in the agent config
+    # overrides it).
     smoothing = ImaginationConfig().waypoint_smoothing_m
-    if smoothing and (policy is None or (argmax and policy in POLICY_MODELS)):
+    if (smoothing and agent_cfg.policy.waypoint_smoothing_m is None
+            and (policy is None or (argmax and policy in POLICY_MODELS))):
         doc['imagination_waypoint_smoothing_m'] = smoothing
     if cfg.mode == 'learned':          # a retrained segmentation model reruns the records
         doc['segmentation'] = _segmentation_digest()

@@ -229,12 +229,15 @@ def test_waypoint_smoothing_enters_the_key_only_when_it_is_used(monkeypatch):
     monkeypatch.setattr(imagination_config, 'ImaginationConfig', plain)
     assert config_key(gt2d, base) == config_key(gt2d, base, 'goal') == 'af239f14'
     smooth = replace(base, policy=PolicyConfig(waypoint_smoothing_m=1.25))
-    assert config_key(gt2d, smooth) != 'af239f14'
+    explicit = config_key(gt2d, smooth)
+    assert explicit != 'af239f14'
     assert config_key(gt2d, smooth, 'goal') == config_key(gt2d, smooth, 'oracle') != 'af239f14'
     # Random, frontier and goal_frontier never take an argmax: their records stay valid.
     for policy in ('random', 'frontier', 'goal_frontier'):
         assert config_key(gt2d, smooth, policy) == 'af239f14'
     monkeypatch.undo()
+    # A sigma in the agent config overrides the imaginer's: its key ignores their default.
+    assert config_key(gt2d, smooth) == explicit
     # The oracle's and the prior's imaginers have no smoothing setting of their own.
     for policy in ('frontier', 'oracle', 'prior_only'):
         assert config_key(gt2d, base, policy) == 'af239f14'
