@@ -95,7 +95,7 @@ imagination_node:
     prior_only: false
     goal_category: ''
     n_steps: 0
-    n_samples: 1
+    n_samples: 0
     crop_expand: 0.0
     waypoint_smoothing_m: 1.25
     max_map_age_s: 0.0

@@ -150,7 +150,8 @@ class ImaginationNodeConfig:
         prior_only: use the non-learned prior baseline instead of the flow model.
         goal_category: target category (also set by the goal_category topic).
         n_steps: Euler steps per imagination (0 = the model's default).
-        n_samples: imagined samples averaged per call.
+        n_samples: imagined draws averaged per call (0 = the model's: the file's
+            ``samples_per_call``, else 1).
         crop_expand: epsilon, the growth of the observed bounding box that sets the imagined
             window (GOAL: 1.4); 0 keeps the model's setting.
         waypoint_smoothing_m: the waypoint is the argmax of the imagined target after a
@@ -172,7 +173,7 @@ class ImaginationNodeConfig:
     prior_only: bool = False
     goal_category: str = ''
     n_steps: int = 0
-    n_samples: int = 1
+    n_samples: int = 0
     crop_expand: float = 0.0
     waypoint_smoothing_m: float = ImaginationConfig.waypoint_smoothing_m
     max_map_age_s: float = 0.0

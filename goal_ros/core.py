@@ -131,8 +131,8 @@ def load_imaginer(model_path: str = '', prior_only: bool = False) -> Loaded:
 
 
 def imagine(imaginer, partial, target: str, n_steps: int, n_samples: int):
-    """``ImaginationResult`` for ``target`` on ``partial`` (n_steps 0 = model default)."""
-    return imaginer.imagine(partial, target, n_steps=n_steps or None, n_samples=n_samples)
+    """``ImaginationResult`` for ``target`` on ``partial`` (n_steps / n_samples 0 = the model's)."""
+    return imaginer.imagine(partial, target, n_steps=n_steps or None, n_samples=n_samples or None)
 
 
 # ------------------------------------------------------------------ planning

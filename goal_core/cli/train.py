@@ -62,6 +62,9 @@ def _register_imagination(sub) -> None:
                    help='export the run\'s best.pt (best val hit@2m) instead of the last EMA')
     p.add_argument('--n-steps', type=int, default=None,
                    help='store this default number of Euler steps in the exported file')
+    p.add_argument('--samples-per-call', type=int, default=None,
+                   help='store this default number of draws averaged per imagination (e.g. 8 '
+                        'for the independent coupling, whose single draws are noise-driven)')
     p.add_argument('--no-progress', action='store_true')
     p.set_defaults(func=run_imagination)
 
@@ -169,6 +172,10 @@ def run_imagination(args) -> int:
             meta['waypoint_threshold'] = args.waypoint_threshold
         if args.n_steps is not None:
             meta['n_steps'] = args.n_steps
+        if args.samples_per_call is not None:
+            if args.samples_per_call < 1:
+                raise SystemExit('--samples-per-call must be >= 1')
+            meta['samples_per_call'] = args.samples_per_call
         save_weights(args.export, weights, to_dict(cfg), meta)
         print(f'wrote {args.export}')
     return 0

@@ -83,6 +83,7 @@ class Imaginer:
             raise ValueError(f"crop_mode must be 'expand' or 'metric', got {crop_mode!r}")
         self.crop_mode, self.crop_m = crop_mode, float(crop_m)
         self._gen = torch.Generator().manual_seed(self.cfg.seed or 0)
+        self.card_samples_per_call: Optional[int] = None   # the file's draws per call
 
     def reseed(self, seed: int) -> None:
         """Restart the noise generator (the policy does at each episode's start)."""
@@ -122,6 +123,8 @@ class Imaginer:
         out = cls(model, cfg, kind, src_std, name=w.meta.get('name', str(path)),
                   crop_mode=crop_mode, crop_m=crop_m)
         out.card_n_steps = int(w.meta['n_steps']) if 'n_steps' in w.meta else None
+        if 'samples_per_call' in w.meta:                  # draws averaged by default
+            out.card_samples_per_call = int(w.meta['samples_per_call'])
         return out
 
     def _velocity(self, cond):
@@ -158,8 +161,13 @@ class Imaginer:
         return sample(self._velocity(cond), x0, n_steps, mask)
 
     def imagine(self, partial: SemanticMap, target: str, n_steps: int = None,
-                n_samples: int = 1) -> ImaginationResult:
+                n_samples: Optional[int] = None) -> ImaginationResult:
+        """Imagine the full map from ``partial``: the mean of ``n_samples`` draws (None = the
+        file's ``samples_per_call``, else 1) after ``n_steps`` Euler steps (None = the
+        config's)."""
         t0 = time.monotonic()
+        if n_samples is None:
+            n_samples = self.card_samples_per_call or 1
         data = partial.data
         if data.shape[0] != self.channels:
             raise ValueError(f'the model imagines {self.channels} channels but the map has '
@@ -203,7 +211,7 @@ class PriorOnlyImaginer:
         self.name = name
 
     def imagine(self, partial: SemanticMap, target: str, n_steps: int = None,
-                n_samples: int = 1) -> ImaginationResult:
+                n_samples: Optional[int] = None) -> ImaginationResult:
         from goal_core.priors.field import prior_field
         t0 = time.monotonic()
         prior = self.prior

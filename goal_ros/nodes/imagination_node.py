@@ -39,7 +39,7 @@ from goal_ros.config import ImaginationNodeConfig
 from goal_ros.nodes.common import LATCHED_QOS, RELIABLE_QOS, InputErrors, guarded, spin_node
 from goal_ros.params import ConfigParameters
 
-RANGES = {'n_steps': (0, 1000), 'n_samples': (1, 16), 'max_map_age_s': (0.0, 1e6),
+RANGES = {'n_steps': (0, 1000), 'n_samples': (0, 16), 'max_map_age_s': (0.0, 1e6),
           'crop_expand': (0.0, 10.0), 'waypoint_smoothing_m': (0.0, 10.0),
           'wait_for_map_s': (0.0, 600.0),
           'torch_threads': (0, 256)}

@@ -68,3 +68,22 @@ def test_init_from_is_recorded_in_the_exported_file(tmp_path):
     a, b = read_checkpoint(first), read_checkpoint(second)
     assert b['config']['train']['init_from'] == str(first)
     assert all(torch.equal(a['ema_model'][k], b['ema_model'][k]) for k in a['ema_model'])
+
+
+def test_samples_per_call_is_stored_and_used_by_default(tmp_path):
+    """An independent-coupling file is scored as the mean of several draws: the exported
+    file carries the count and ``imagine`` averages that many when the caller names none."""
+    torch.set_num_threads(1)
+    pt = tmp_path / 'w.pt'
+    args = _parse(['train', 'imagination', '--config', 'config/models/imagination_tiny.yaml',
+                   '--out', str(tmp_path / 'run'), '--data', 'synthetic:8:32', '--no-progress',
+                   '--set', 'train.steps=1', '--export', str(pt), '--samples-per-call', '3'])
+    assert args.func(args) == 0
+    im = Imaginer.from_checkpoint(pt)
+    assert im.card_samples_per_call == 3
+    p = synthetic_pair(1, 32)
+    partial = SemanticMap(p.partial.astype(np.float32), p.geometry)
+    r = im.imagine(partial, 'chair', n_steps=1)
+    assert len(r.samples) == 3
+    assert np.allclose(r.imagined.data, np.mean(r.samples, axis=0), atol=1e-6)
+    assert im.imagine(partial, 'chair', n_steps=1, n_samples=1).samples == ()

@@ -28,7 +28,7 @@ class OracleImaginer:
         self.truth = truth
 
     def imagine(self, partial: SemanticMap, target: str, n_steps: int = None,
-                n_samples: int = 1) -> OracleImagination:
+                n_samples: Optional[int] = None) -> OracleImagination:
         data = resample_to(self.truth, partial)
         imagined = SemanticMap(data, partial.geometry, partial.categories)
         prob = imagined.category(target).copy()
