@@ -14,8 +14,13 @@
 #   ABLATION=independent bash scripts/train_ablations.sh    # Gaussian source + cross-attention
 #
 # Every stage resumes from its run directory after an interruption; a finished stage (its
-# exported file exists) is skipped. Output: runs/ablation_<name>/{a,b,c}.pt; copy c.pt to
-# models/imagination_<file name>.pt once its card is written. One thread (train.num_threads).
+# exported file exists) is skipped. Output: runs/ablation_<name>/{a,b,c}.pt. The shipped file
+# is exported from stage C's run with the card's settings chosen on VAL, e.g.
+#   goal train imagination --config config/models/imagination_goal_v3long.yaml \
+#       --set coupling.kind=independent --out runs/ablation_independent/c --export-only \
+#       --export models/imagination_independent.pt --name imagination_independent \
+#       --n-steps N --samples-per-call 8 --waypoint-threshold T
+# (the independent coupling is scored as the mean of 8 draws). One thread (train.num_threads).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 GOAL=${GOAL:-.venv/bin/goal}
