@@ -17,7 +17,9 @@
 # exported file exists) is skipped. Output: runs/ablation_<name>/{a,b,c}.pt. The shipped file
 # is exported from stage C's run with the card's settings chosen on VAL, e.g.
 #   goal train imagination --config config/models/imagination_goal_v3long.yaml \
-#       --set coupling.kind=independent --out runs/ablation_independent/c --export-only \
+#       --set coupling.kind=independent --set train.data=houses:data/imagination/houses_v3_train2400 \
+#       --set train.val_data=data/imagination/val40_v3 --set train.init_from=runs/ablation_independent/b.pt \
+#       --out runs/ablation_independent/c --export-only \
 #       --export models/imagination_independent.pt --name imagination_independent \
 #       --n-steps N --samples-per-call 8 --waypoint-threshold T
 # (the independent coupling is scored as the mean of 8 draws). One thread (train.num_threads).
