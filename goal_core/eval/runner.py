@@ -256,7 +256,7 @@ _KEY_NEUTRAL = {'exploration': {'pocket_max_m2': 0.0},
 #: Policy settings only the argmax-of-imagination policies read (``factory.ARGMAX_POLICIES``):
 #: for any other policy they count as neutral, so a change of them reruns those policies'
 #: records and no others.
-_ARGMAX_ONLY = {'policy': {'waypoint_smoothing_m': None}}
+_ARGMAX_ONLY = {'policy': {'waypoint_smoothing_m'}}
 
 
 def _segmentation_digest() -> str:
@@ -289,7 +289,7 @@ def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig,
     agent = asdict(agent_cfg)
     for part, settings in _KEY_NEUTRAL.items():
         for name, neutral in settings.items():
-            unused = not argmax and name in _ARGMAX_ONLY.get(part, {})
+            unused = not argmax and name in _ARGMAX_ONLY.get(part, set())
             if unused or agent[part].get(name) == neutral:
                 del agent[part][name]
     doc = {'eval': asdict(cfg), 'agent': agent, 'agent_revision': AGENT_REVISION,
