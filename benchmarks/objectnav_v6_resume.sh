@@ -23,7 +23,8 @@ cd "$(dirname "$0")/.."
 RUN=runs/objectnav_v6
 REC=benchmarks/results/objectnav_v6
 SET=benchmarks/results/objectnav_v5/test_episodes_300_48m.json   # the same episodes
-PIN=a0a0aba   # imagination_goal.pt of session 7 (104k samples); the two ablation files are those of fb71dac
+PIN=a0a0aba   # imagination_goal.pt of session 7 (104k samples); the independent file is that of fb71dac
+PIN_NO_LLM=6bb3a8d   # session 12: imagination_goal_no_llm.pt retrained with the shipped recipe (three stages)
 mkdir -p "$RUN"
 [ -e "$RUN/test_episodes_300_48m.json" ] || cp "$SET" "$RUN/"
 if [ -d "$REC" ]; then
@@ -34,7 +35,8 @@ fi
 for mode in test_gt2d test_gt test_learned; do
   mkdir -p "$RUN/$mode/weights"
   for w in imagination_goal imagination_goal_no_llm imagination_independent; do
-    [ -e "$RUN/$mode/weights/$w.pt" ] || git show "$PIN:models/$w.pt" > "$RUN/$mode/weights/$w.pt"
+    pin=$PIN; [ "$w" = imagination_goal_no_llm ] && pin=$PIN_NO_LLM
+    [ -e "$RUN/$mode/weights/$w.pt" ] || git show "$pin:models/$w.pt" > "$RUN/$mode/weights/$w.pt"
   done
 done
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
@@ -47,6 +49,7 @@ start gt2d_a.log --mode gt2d --policies random,frontier
 start gt2d_g.log --mode gt2d --policies goal,oracle
 [ "${ABLATIONS:-0}" = 1 ] && start gt2d_b.log --mode gt2d --policies prior_only,goal_no_llm,independent_coupling
 [ "${PRIOR:-0}" = 1 ] && start gt2d_p.log --mode gt2d --policies prior_only   # session 11: the weight-free ablation alone
+[ "${NO_LLM:-0}" = 1 ] && start gt2d_n.log --mode gt2d --policies goal_no_llm  # session 13: the retrained w/o-LLM file alone
 [ "${EXT:-0}" = 1 ] && start gt2d_x.log --mode gt2d --policies goal_frontier
 [ "${GT:-0}" = 1 ] && start gt_a.log --limit 150 --mode gt --policies random,frontier
 [ "${GT:-0}" = 1 ] && start gt_g.log --limit 150 --mode gt --policies goal,oracle

@@ -79,6 +79,7 @@ segmentation_node:
       min_confidence: 0.9
       min_sightings: 3
       window_frames: 3
+      tentative_confidence: 0.0
     incremental:
       cell_m: 0.5
       context_m: 0.5

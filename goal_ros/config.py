@@ -113,7 +113,8 @@ class SegmentationNodeConfig:
         projection: core project_to_map settings.
         detection: the detection rule every object cell of the published semantic map must
             pass, whatever the label source (``goal_core.agent.detection``; the defaults
-            are ``LEARNED_DETECTION``, the rule of ``goal eval --mode learned``).
+            are ``LEARNED_DETECTION``, the rule of ``goal eval --mode learned``;
+            ``tentative_confidence`` must stay 0: the nodes have no tentative targets).
         incremental: window sizes and budget of one segmentation pass.
     """
 

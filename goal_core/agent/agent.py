@@ -12,6 +12,7 @@ import numpy as np
 from scipy import ndimage
 
 from goal_core.agent.config import ObjectNavConfig
+from goal_core.agent.detection import category_cells
 from goal_core.agent.goal_rule import DEADLOCK, UNREACHABLE, GoalUpdateRule
 from goal_core.agent.observation import Mapper, Observation
 from goal_core.agent.policies.base import PolicyContext, Proposal, WaypointPolicy
@@ -42,6 +43,7 @@ class AgentStats:
     update_reasons: Dict[str, int] = field(default_factory=dict)
     imaginations: int = 0
     first_seen_step: Optional[int] = None   # step at which the target first entered the map
+    inspections: int = 0    # tentative targets looked at and forgotten (learned mode)
     timings: Dict[str, float] = field(default_factory=dict)
 
     def add_time(self, stage: str, seconds: float) -> None:
@@ -77,7 +79,8 @@ class ObjectNavAgent:
         self.rule.reset()
         self.collisions = CollisionTracker(geometry, self.cfg.planner)
         self._full = {name: np.zeros(geometry.shape, bool)
-                      for name in ('visited', 'assumed_free', 'invalid', 'target_invalid')}
+                      for name in ('visited', 'assumed_free', 'invalid', 'target_invalid',
+                                   'tentative_invalid')}
         self._bbox: Optional[Tuple[int, int, int, int]] = None
         self._win: Optional[Tuple[int, int, int, int]] = None
         self.waypoint: Optional[Tuple[int, int]] = None   # full-map (row, col)
@@ -88,6 +91,9 @@ class ObjectNavAgent:
         self.semantic: Optional[SemanticMap] = None
         self._queue: deque = deque()
         self._chasing_target = False
+        self._tentative: Optional[np.ndarray] = None   # full-map flat (K, H, W) indices
+        self._chasing_tentative = False
+        self._inspected = 0
         self._prev: Optional[Tuple[Pose2D, str]] = None
         self.stats = AgentStats()
         self.fields = DistanceFieldCache(self.cfg.field_refresh_steps)
@@ -137,6 +143,7 @@ class ObjectNavAgent:
         for stage, s in update.timings.items():
             self.stats.add_time(stage, s)
         self.full_semantic = update.semantic
+        self._tentative = update.tentative
         r0, r1, c0, c1 = self._win
         box = update.changed if update.changed is not None else self._win
         b0, b1, b2, b3 = box
@@ -195,7 +202,54 @@ class ObjectNavAgent:
             if plan is not None:
                 return plan
         self._chasing_target = False
+        tentative = self._tentative_mask(semantic)
+        if tentative is not None and tentative.any():
+            if not self._chasing_tentative:
+                self.rule.reset()
+                self._chasing_tentative, self._inspected = True, 0
+            plan = self._plan_to_tentative(grid, tentative, pose)
+            if plan is not None:
+                return plan
+        self._chasing_tentative = False
         return self._plan_to_waypoint(semantic, grid, pose)
+
+    def _tentative_mask(self, semantic: SemanticMap) -> Optional[np.ndarray]:
+        """Window mask of the target's tentative cells not yet inspected (None: none)."""
+        if self._tentative is None or self._tentative.size == 0:
+            return None
+        k = semantic.categories.channel(self.target) - FIRST_CATEGORY_CHANNEL
+        full = self.full_geometry
+        rows, cols = category_cells(self._tentative, (len(semantic.categories),) + full.shape, k)
+        r0, r1, c0, c1 = self._win
+        inside = (rows >= r0) & (rows < r1) & (cols >= c0) & (cols < c1)
+        if not inside.any():
+            return None
+        mask = np.zeros(self.geometry.shape, bool)
+        mask[rows[inside] - r0, cols[inside] - c0] = True
+        return mask & ~self.tentative_invalid & ~self.target_invalid
+
+    def _plan_to_tentative(self, grid: TraversibleMap, tentative: np.ndarray,
+                           pose: Pose2D) -> Optional[PlanResult]:
+        """Go and look at a tentative target (``ObjectNavConfig.inspect_steps``): never a
+        stop; once there and facing it, turn left and right in turn while the segmentation
+        takes the closer views; still tentative after ``inspect_steps`` such steps, or
+        unreachable, or deadlocked: forget those cells (None)."""
+        plan = self._plan(grid, tentative, pose, is_target=True, kind='tentative')
+        if plan.reachable and not self.rule.deadlocked():
+            if not plan.stop:
+                return plan
+            facing = self._face_before_stop(plan, tentative, pose)
+            if not facing.stop:
+                return facing                     # turn toward it first
+            self._inspected += 1
+            if self._inspected <= self.cfg.inspect_steps:
+                return _replace_action(plan, TURN_LEFT if self._inspected % 2 else TURN_RIGHT)
+        logger.debug('tentative target not confirmed: forgetting it')
+        self.tentative_invalid |= dilate(tentative, self.cfg.forget_target_radius_cells)
+        self.stats.inspections += 1
+        self.rule.reset()
+        self._inspected = 0
+        return None
 
     def _plan_to_target(self, grid: TraversibleMap, target: np.ndarray,
                         pose: Pose2D) -> Optional[PlanResult]:
@@ -297,11 +351,11 @@ class ObjectNavAgent:
         return m
 
     def _plan(self, grid: TraversibleMap, goal: np.ndarray, pose: Pose2D,
-              is_target: bool = False) -> PlanResult:
+              is_target: bool = False, kind: str = 'target') -> PlanResult:
         cell = agent_cell(pose, self.geometry)
         if is_target:
             rr, cc = np.nonzero(goal)
-            key = ('target', rr.size, int(rr[0]), int(cc[0]))
+            key = (kind, rr.size, int(rr[0]), int(cc[0]))
         else:
             key = ('waypoint', self.waypoint)
 
@@ -363,6 +417,7 @@ class ObjectNavAgent:
         self.assumed_free = self._full['assumed_free'][sl]
         self.invalid = self._full['invalid'][sl]
         self.target_invalid = self._full['target_invalid'][sl]
+        self.tentative_invalid = self._full['tentative_invalid'][sl]
         self._collision_view = sl
         self.fields.clear()
 

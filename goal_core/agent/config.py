@@ -143,6 +143,10 @@ class ObjectNavConfig:
             waypoint choices (not for collision checking). 0 disables.
         stop_facing_deg: before stopping, turn until the nearest observed target cell is
             within this of the heading (success needs the target in view).
+        inspect_steps: learned mode: a tentative target (``DetectionConfig.
+            tentative_confidence``) that the agent has reached and faces is looked at for
+            this many steps, turning left and right in turn; not detected by then, it is
+            forgotten (with ``forget_target_radius_cells``) and exploring goes on.
         sensor_range_m / window_margin_m / window_block_cells: the active window (see
             ``ObjectNavAgent.reset``): cells within sensor range of any pose so far, plus
             the margin, rounded out to blocks of this many cells.
@@ -159,6 +163,7 @@ class ObjectNavConfig:
     blind_zone_m: float = 1.45
     camera_hfov_deg: float = _CAMERA.hfov_deg
     stop_facing_deg: float = 30.0
+    inspect_steps: int = 6
     sensor_range_m: float = _CAMERA.max_depth_m
     window_margin_m: float = 3.0
     window_block_cells: int = 40

@@ -29,8 +29,8 @@ per-frame ``ObjectDetector`` (ground-truth labels) counts sightings of a cell in
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
-from typing import Deque, Optional
+from dataclasses import dataclass, field
+from typing import Deque, Optional, Tuple
 
 import numpy as np
 
@@ -50,6 +50,11 @@ class DetectionConfig:
             least this many frames; per-frame rule (``ObjectDetector``): a cell is confirmed
             once it was detected in at least this many of the last ``window_frames`` frames.
         window_frames: the per-frame rule's window (frames); the voxel rule does not use it.
+        tentative_confidence: voxel rule: a (category, cell) that passes every condition
+            with this lower confidence (but not with ``min_confidence``) is *tentative*: the
+            agent goes to look at it from close by, where the segmentation sees it with more
+            context, but never stops on it (0 = no tentative cells; must not exceed
+            ``min_confidence``; ``ObjectNavConfig.inspect_steps`` says how long it looks).
     """
 
     max_object_height_m: float = 0.85
@@ -59,6 +64,7 @@ class DetectionConfig:
     min_confidence: float = 0.0
     min_sightings: int = 1
     window_frames: int = 1
+    tentative_confidence: float = 0.0
 
     def __post_init__(self):
         if self.max_object_height_m <= self.min_object_height_m:
@@ -70,6 +76,9 @@ class DetectionConfig:
                              f'window_frames ({self.window_frames})')
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ValueError(f'min_confidence must be in [0, 1], got {self.min_confidence}')
+        if not 0.0 <= self.tentative_confidence <= self.min_confidence:
+            raise ValueError(f'tentative_confidence must be in [0, min_confidence '
+                             f'({self.min_confidence})], got {self.tentative_confidence}')
 
 
 #: The learned mode's rule (``goal eval --mode learned``, segmentation_node): the official
@@ -180,11 +189,14 @@ class VoxelDetections:
         candidates: sorted flat indices of every (category, cell) holding at least one voxel
             labelled with that category (whatever its confidence, height or sightings): the
             only cells a projection of the same voxels can have marked.
+        tentative: sorted flat indices of the (category, cell) pairs that pass the rule at
+            ``tentative_confidence`` but are not in ``cells`` (empty when it is 0).
     """
 
     shape: tuple
     cells: np.ndarray
     candidates: np.ndarray
+    tentative: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def mask(self) -> np.ndarray:
         """(K, H, W) bool of the detected cells."""
@@ -223,11 +235,25 @@ def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: n
     rows, cols = geometry.world_to_cell(pts[:, 0], pts[:, 1])
     labelled = geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
     flat = (category * H + rows) * W + cols
-    ok = (labelled & in_height_band(pts[:, 2], cfg) & (confidence >= cfg.min_confidence)
-          & (sightings >= cfg.min_sightings))
-    ids, counts = np.unique(flat[ok], return_counts=True)
-    return VoxelDetections(shape, ids[counts >= cfg.min_points_per_cell],
-                           np.unique(flat[labelled]))
+    base = labelled & in_height_band(pts[:, 2], cfg) & (sightings >= cfg.min_sightings)
+    ids, counts = np.unique(flat[base & (confidence >= cfg.min_confidence)], return_counts=True)
+    cells = ids[counts >= cfg.min_points_per_cell]
+    tentative = empty
+    if cfg.tentative_confidence > 0:
+        ids, counts = np.unique(flat[base & (confidence >= cfg.tentative_confidence)],
+                                return_counts=True)
+        tentative = np.setdiff1d(ids[counts >= cfg.min_points_per_cell], cells,
+                                 assume_unique=True)
+    return VoxelDetections(shape, cells, np.unique(flat[labelled]), tentative)
+
+
+def category_cells(flat: np.ndarray, shape, channel: int) -> Tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the cells of category ``channel`` (0-based among the categories)
+    among ``flat``, sorted flat indices into the (K, H, W) stack ``shape``."""
+    _, H, W = shape
+    flat = np.asarray(flat, np.int64)
+    lo, hi = np.searchsorted(flat, [channel * H * W, (channel + 1) * H * W])
+    return np.divmod(flat[lo:hi] - channel * H * W, W)
 
 
 def confirm_objects(semantic: SemanticMap, detections: VoxelDetections) -> SemanticMap:

@@ -14,8 +14,7 @@ import time
 from dataclasses import replace
 from typing import Optional
 
-from goal_core.agent.detection import (LEARNED_DETECTION, DetectionConfig, confirm_objects,
-                                       detect_voxel_cells)
+from goal_core.agent.detection import DetectionConfig, confirm_objects, detect_voxel_cells
 from goal_core.agent.observation import MapUpdate, Observation
 from goal_core.categories import CategorySet, get_category_set
 from goal_core.geometry import CameraIntrinsics
@@ -27,7 +26,7 @@ class LearnedMapper:
 
     def __init__(self, intrinsics: CameraIntrinsics, categories: CategorySet = None,
                  segmenter=None, checkpoint: Optional[str] = None, segment_every: int = 5,
-                 detection: DetectionConfig = LEARNED_DETECTION):
+                 detection: Optional[DetectionConfig] = None):
         from goal_core.perception.segmenter import Segmenter
         from goal_core.perception.semantic_mapper import SemanticMapper, SemanticMapperConfig
         self.intrinsics = intrinsics
@@ -38,7 +37,9 @@ class LearnedMapper:
                       category_set=self.categories.name)
         self.mapper = SemanticMapper(self.segmenter, cfg)
         self.segment_every = segment_every
-        self.detection = detection
+        # None: the module's rule as it is now (read at construction, not at import).
+        from goal_core.agent.detection import LEARNED_DETECTION
+        self.detection = detection or LEARNED_DETECTION
         self.geometry: Optional[MapGeometry] = None
         self._frames = 0
 
@@ -64,9 +65,11 @@ class LearnedMapper:
         sem = self.mapper.semantic_map(self.geometry).semantic
         if sem.categories != self.categories:
             sem = SemanticMap(sem.data, sem.geometry, self.categories)
-        confirm_objects(sem, self.detections(sem.geometry))
+        det = self.detections(sem.geometry)
+        confirm_objects(sem, det)
         timings['mapping'] += time.perf_counter() - t0
-        return MapUpdate(sem, timings)
+        return MapUpdate(sem, timings,
+                         tentative=det.tentative if self.detection.tentative_confidence else None)
 
     def detections(self, geometry: MapGeometry):
         """``VoxelDetections``: what the learned detection rule finds on the current cloud."""

@@ -41,11 +41,14 @@ class MapUpdate:
 
     ``changed``: (r0, r1, c0, c1) box holding every cell this update changed, if the
     mapper knows it (None = anything may have changed); lets the agent refresh its
-    per-cell summaries locally."""
+    per-cell summaries locally. ``tentative``: sorted flat indices into the (K, H, W)
+    category stack of ``semantic`` of the cells the detection rule holds tentative (learned
+    mode, ``DetectionConfig.tentative_confidence``; None = the mapper has none)."""
 
     semantic: SemanticMap
     timings: Dict[str, float] = field(default_factory=dict)
     changed: Optional[Tuple[int, int, int, int]] = None
+    tentative: Optional[np.ndarray] = None
 
 
 class Mapper(Protocol):

@@ -43,6 +43,8 @@ class EpisodeRecord:
             corner; None in records written before it existed.
         cpu_s / wall_s: process CPU seconds and wall seconds of the whole episode loop
             (CPU time is the load-independent speed figure on a shared machine).
+        inspections: tentative targets the agent went to look at and then forgot (learned
+            mode, ``ObjectNavConfig.inspect_steps``); None in records written before.
     """
 
     episode_id: str
@@ -73,6 +75,7 @@ class EpisodeRecord:
     episode_key: Optional[str] = None
     config_key: Optional[str] = None
     map_origin_xy_m: Optional[List[float]] = None
+    inspections: Optional[int] = None
 
     def to_dict(self) -> dict:
         d = asdict(self)

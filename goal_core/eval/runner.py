@@ -146,6 +146,7 @@ def run_episode(world: EpisodeWorld, episode: Episode, agent: ObjectNavAgent, cf
         visible_at_stop=check.visible, euclidean_m=float(eu) if math.isfinite(eu) else None,
         visible_after_turn=episode.visible_after_turn,
         map_origin_xy_m=[float(v) for v in geometry.origin_xy_m],
+        inspections=agent.stats.inspections,
         cpu_s=round(time.process_time() - cpu0, 3), wall_s=round(time.perf_counter() - wall0, 3))
 
 
@@ -259,6 +260,16 @@ _KEY_NEUTRAL = {'exploration': {'pocket_max_m2': 0.0},
 _ARGMAX_ONLY = {'policy': {'waypoint_smoothing_m'}}
 
 
+#: Detection-rule settings added after records existed, at the value that reproduces the
+#: older rule exactly (left out of the key there).
+_DETECTION_NEUTRAL = {'tentative_confidence': 0.0}
+
+
+def _without_neutral(rule: dict) -> dict:
+    return {k: v for k, v in rule.items()
+            if not (k in _DETECTION_NEUTRAL and v == _DETECTION_NEUTRAL[k])}
+
+
 def _segmentation_digest() -> str:
     """SHA-256 prefix of the shipped segmentation weights learned mode loads ('' if none)."""
     import hashlib
@@ -282,18 +293,20 @@ def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig,
     from goal_core.agent.factory import ARGMAX_POLICIES, POLICY_MODELS
     from goal_core.agent.config import AGENT_REVISION
     from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
-    learned = (asdict(LEARNED_DETECTION) if cfg.mode == 'learned'
+    learned = (_without_neutral(asdict(LEARNED_DETECTION)) if cfg.mode == 'learned'
                else _GT_KEY_LEARNED_DETECTION)
     from goal_core.imagination.config import ImaginationConfig
     argmax = policy is None or policy in ARGMAX_POLICIES
     agent = asdict(agent_cfg)
+    if cfg.mode != 'learned':
+        del agent['inspect_steps']          # only learned mode has tentative targets
     for part, settings in _KEY_NEUTRAL.items():
         for name, neutral in settings.items():
             unused = not argmax and name in _ARGMAX_ONLY.get(part, set())
             if unused or agent[part].get(name) == neutral:
                 del agent[part][name]
     doc = {'eval': asdict(cfg), 'agent': agent, 'agent_revision': AGENT_REVISION,
-           'detection': asdict(DetectionConfig()),      # the mappers' rules
+           'detection': _without_neutral(asdict(DetectionConfig())),   # the mappers' rules
            'learned_detection': learned}
     # A learned imaginer's own waypoint smoothing is what its argmax policy uses when the
     # agent config names none: a new default there reruns those records (0 is neutral; the

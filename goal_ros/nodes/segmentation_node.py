@@ -67,6 +67,10 @@ class SegmentationNode(Node):
         if cfg.semantic_encoding not in cv.SEMANTIC_KINDS:
             raise SystemExit(f'semantic_encoding must be one of {cv.SEMANTIC_KINDS}, '
                              f'got {cfg.semantic_encoding!r}')
+        if cfg.detection.tentative_confidence:
+            raise SystemExit('detection.tentative_confidence must stay 0 here: tentative '
+                             'targets are an in-process agent experiment (goal eval --mode '
+                             'learned); the nodes publish and plan on detected cells only')
         if cfg.label_source not in ('model', 'cloud', 'auto'):
             raise SystemExit(f'label_source must be model, cloud or auto, '
                              f'got {cfg.label_source!r}')

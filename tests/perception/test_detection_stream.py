@@ -210,3 +210,33 @@ def test_the_learned_agent_mapper_applies_the_same_rule():
     assert counts[0] == counts[1] == 0 and counts[2] > 0 and counts[3] == counts[2]
     det = mapper.detections(mapper.geometry)
     assert det.mask()[TABLE].sum() == counts[2]
+
+
+def test_tentative_cells_lie_between_the_two_confidences():
+    from dataclasses import replace
+    from goal_core.agent.detection import category_cells
+    cfg = replace(LEARNED_DETECTION, tentative_confidence=0.6)
+    sure, unsure, weak = column(0.52, 0.52, 6), column(1.02, 0.52, 6), column(1.52, 0.52, 6)
+    pts = np.concatenate([sure, unsure, weak])
+    conf = np.repeat([0.95, 0.7, 0.5], 6)
+    det = detect_voxel_cells(pts, np.full(18, TABLE), conf, np.full(18, 5), GEO, len(CATS), cfg)
+    shape = (len(CATS),) + GEO.shape
+    assert [tuple(np.unravel_index(i, shape)) for i in det.cells] == [(TABLE,) + cell(0.52, 0.52)]
+    assert [tuple(np.unravel_index(i, shape)) for i in det.tentative] == \
+        [(TABLE,) + cell(1.02, 0.52)]
+    rows, cols = category_cells(det.tentative, shape, TABLE)
+    assert list(zip(rows.tolist(), cols.tolist())) == [cell(1.02, 0.52)]
+    assert category_cells(det.tentative, shape, TABLE + 1)[0].size == 0
+    # The same voxels under the rule without tentative cells: none, and the same detections.
+    plain = detect_voxel_cells(pts, np.full(18, TABLE), conf, np.full(18, 5), GEO, len(CATS),
+                               LEARNED_DETECTION)
+    assert plain.tentative.size == 0 and plain.cells.tolist() == det.cells.tolist()
+    # A tentative cell still needs the sightings and the voxels per cell.
+    few = detect_voxel_cells(unsure, np.full(6, TABLE), np.full(6, 0.7), np.full(6, 2), GEO,
+                             len(CATS), cfg)
+    assert few.tentative.size == 0
+
+
+def test_a_tentative_confidence_above_the_detection_confidence_is_refused():
+    with pytest.raises(ValueError, match='tentative_confidence'):
+        DetectionConfig(min_confidence=0.7, tentative_confidence=0.8)
