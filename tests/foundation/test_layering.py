@@ -74,8 +74,9 @@ def test_detector_catches_a_violation(tmp_path):
     assert found == ['rclpy', 'sensor_msgs.msg', 'goal_ros', 'nav_msgs.msg']
 
 
-# Import cycles inside goal_core that are known and owned elsewhere (remove once untied).
-KNOWN_CYCLES = {frozenset({'goal_core.imagination.conditional', 'goal_core.imagination.dit'})}
+# Import cycles inside goal_core that are known and owned elsewhere (remove once untied);
+# none since dit <-> conditional was untied (models.py builds either).
+KNOWN_CYCLES = set()
 
 
 def _module_name(path: Path, root: Path) -> str:
