@@ -28,6 +28,7 @@ from goal_core.imagination.crop import (ModelGrid, crop_window, extract, paste, 
                                         to_model_grid)
 from goal_core.imagination.data import grid_side_cells
 from goal_core.imagination.models import build_model
+from goal_core.imagination.smoothing import smooth_sparse
 from goal_core.imagination.sampler import sample
 from goal_core.maps import SemanticMap
 
@@ -52,8 +53,7 @@ def _waypoint(prob: np.ndarray, threshold: float, smoothing_cells: float = 0.0,
     ``smoothing_cells`` > 0) and whether ``prob`` there reaches ``threshold``."""
     score = prob
     if smoothing_cells > 0:
-        from scipy import ndimage
-        score = ndimage.gaussian_filter(prob, smoothing_cells)
+        score = smooth_sparse(prob, smoothing_cells)
         if unknown is not None and unknown.any():
             score = np.where(unknown, score, -1.0)
     flat = int(np.argmax(score))

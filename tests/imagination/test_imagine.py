@@ -89,3 +89,18 @@ def test_smoothed_waypoint_reads_the_blob_not_the_noisiest_cell():
     cell, _ = _waypoint(prob, 0.0, 3.0, unknown)
     assert unknown[cell] and abs(cell[0] - 40) + abs(cell[1] - 20) < 15
     assert _waypoint(prob, 0.5, 3.0) == (None, False)            # raw 0.3 < 0.5 at the blob
+
+
+def test_sparse_smoothing_is_the_whole_map_gaussian_bit_for_bit():
+    from scipy import ndimage
+    from goal_core.imagination.smoothing import smooth_sparse
+    rng = np.random.default_rng(3)
+    for h, w, box, sigma in [(60, 90, (5, 30, 50, 88), 3.3), (200, 120, (0, 40, 0, 120), 12.5),
+                             (150, 150, (70, 80, 70, 80), 25.0), (40, 40, (39, 40, 0, 1), 0.7)]:
+        prob = np.zeros((h, w), np.float32)
+        r0, r1, c0, c1 = box
+        patch = rng.random((r1 - r0, c1 - c0)).astype(np.float32)
+        prob[r0:r1, c0:c1] = patch * (rng.random(patch.shape) < 0.4)
+        np.testing.assert_array_equal(smooth_sparse(prob, sigma),
+                                      ndimage.gaussian_filter(prob, sigma))
+    assert not smooth_sparse(np.zeros((8, 8), np.float32), 2.0).any()

@@ -24,6 +24,7 @@ from goal_core.agent.config import ExplorationConfig, PolicyConfig
 from goal_core.agent.policies.base import Cell, PolicyContext, Proposal
 from goal_core.agent.policies.frontier import (FrontierPolicy, area_potential, find_segments,
                                                frontier_near, pick_segment, random_reachable)
+from goal_core.imagination.smoothing import smooth_sparse
 from goal_core.maps import FREE_CHANNEL
 
 logger = logging.getLogger(__name__)
@@ -148,7 +149,7 @@ class ImaginationPolicy:
         if not ok.any():
             return None
         sigma_cells = self.smoothing_m() / ctx.semantic.geometry.resolution_m
-        value = ndimage.gaussian_filter(prob, sigma_cells) if sigma_cells > 0 else prob
+        value = smooth_sparse(prob, sigma_cells) if sigma_cells > 0 else prob
         score = np.where(ok, value - TIE_PER_M * dist, -np.inf)
         k = int(np.argmax(score))
         if prob.flat[k] <= self.cfg.min_target_prob:
