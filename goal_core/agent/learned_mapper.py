@@ -68,8 +68,7 @@ class LearnedMapper:
         det = self.detections(sem.geometry)
         confirm_objects(sem, det)
         timings['mapping'] += time.perf_counter() - t0
-        return MapUpdate(sem, timings,
-                         tentative=det.tentative if self.detection.tentative_confidence else None)
+        return MapUpdate(sem, timings, tentative=det.tentative)   # empty unless the rule has them
 
     def detections(self, geometry: MapGeometry):
         """``VoxelDetections``: what the learned detection rule finds on the current cloud."""

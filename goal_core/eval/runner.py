@@ -266,6 +266,7 @@ _DETECTION_NEUTRAL = {'tentative_confidence': 0.0}
 
 
 def _without_neutral(rule: dict) -> dict:
+    """``rule`` (a DetectionConfig as a dict) without its settings at ``_DETECTION_NEUTRAL``."""
     return {k: v for k, v in rule.items()
             if not (k in _DETECTION_NEUTRAL and v == _DETECTION_NEUTRAL[k])}
 

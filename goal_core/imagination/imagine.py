@@ -28,8 +28,8 @@ from goal_core.imagination.crop import (ModelGrid, crop_window, extract, paste, 
                                         to_model_grid)
 from goal_core.imagination.data import grid_side_cells
 from goal_core.imagination.models import build_model
-from goal_core.imagination.smoothing import smooth_sparse
 from goal_core.imagination.sampler import sample
+from goal_core.imagination.smoothing import smooth_sparse
 from goal_core.maps import SemanticMap
 
 logger = logging.getLogger(__name__)

@@ -23,7 +23,7 @@ DECOY_XY = (2.6, 2.4)     # in the first room; the real chair is at (7.4, 2.5) i
 
 class DecoyMapper(EvidenceMapper):
     """EvidenceMapper whose updates also hold tentative chair cells around ``DECOY_XY``
-    (``confirmed``: from that step on the decoy becomes a real chair detection instead)."""
+    (from update ``confirm_at_step`` on, the decoy is a real chair detection instead)."""
 
     def __init__(self, confirm_at_step=None):
         super().__init__()
