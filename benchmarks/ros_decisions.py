@@ -35,6 +35,7 @@ def main(argv=None) -> int:
     ap.add_argument('--actions', default='', help='write the actions to this JSON file')
     ap.add_argument('--profile', default='', choices=('', 'mapping', 'segmentation',
                                                       'planner', 'imagine'))
+    ap.add_argument('--profile-lines', type=int, default=30, help='rows of the listing')
     args = ap.parse_args(argv)
     os.environ.setdefault('OMP_NUM_THREADS', '1')
     import rclpy
@@ -144,7 +145,7 @@ def main(argv=None) -> int:
     if args.actions:
         Path(args.actions).write_text(json.dumps(actions))
     if prof is not None:
-        pstats.Stats(prof).sort_stats('cumulative').print_stats(30)
+        pstats.Stats(prof).sort_stats('cumulative').print_stats(args.profile_lines)
     for node in (mp, sg, pn, im):
         node.destroy_node()
     rclpy.try_shutdown()

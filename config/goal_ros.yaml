@@ -117,6 +117,7 @@ planner_node:
     cmd_vel_stamped: false
     base_frame: base_link
     pose_max_age_s: 0.2
+    field_refresh_steps: 10
     planner:
       agent_radius_m: 0.18
       inflation_margin_m: 0.05

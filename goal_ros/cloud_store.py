@@ -20,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from goal_core.perception.projection import xy_extent
 from goal_core.perception.voxel_map import KeyIndex
 
 _OFFSET = 1 << 20
@@ -70,6 +71,8 @@ class CloudStore:
 
     def clear(self) -> None:
         self._n = 0
+        self.generation = getattr(self, 'generation', -1) + 1   # row order starts over
+        self._extent = None
         self._index = KeyIndex(1024)
         self._keys = np.zeros(0, np.int64)
         self._points = np.zeros((0, 3), np.float32)
@@ -101,6 +104,15 @@ class CloudStore:
     @property
     def sightings(self) -> np.ndarray:
         return self._sightings[:self._n]
+
+    def xy_extent(self):
+        """((2,) min, (2,) max) float64 metres of the x, y the store's points have held since
+        the last whole cloud or clear, or ``None``: O(1), kept up to date per message. A
+        voxel's position is the mean of its points and moves only inside its 5 cm cell, so
+        this is the exact extent of the rows after a whole cloud and at most one voxel
+        wider after updates. ``generation`` counts the times rows started over (a clear or
+        a rebuild), so row ``i`` names the same voxel while it stays the same."""
+        return self._extent
 
     @staticmethod
     def _defaults(n, colors, labels):
@@ -182,6 +194,7 @@ class CloudStore:
         sightings = np.minimum(sightings, 2 ** 16 - 1).astype(np.uint16)
         if rebuild:                         # stored voxels the cloud lacks are dropped
             self._n = 0
+            self.generation += 1
             self._index.clear()
             hit[:] = False
             rows = np.full(len(keys), -1, np.int64)
@@ -197,6 +210,12 @@ class CloudStore:
         self._sighted_ns[rows] = sighted_ns
         if self._labels is not None:
             self._labels[rows] = labels
+        written = xy_extent(pts)            # a whole cloud names every row: its own extent
+        if replace or self._extent is None:
+            self._extent = written
+        elif written is not None:
+            self._extent = (np.minimum(self._extent[0], written[0]),
+                            np.maximum(self._extent[1], written[1]))
         return Changes(pts[changed], colors[changed], int(sight.sum()))
 
     def _holds_store_once(self, keys: np.ndarray, rows: np.ndarray) -> bool:
@@ -214,3 +233,38 @@ class CloudStore:
         labels = self.labels
         return CloudSnapshot(self.points.copy(), self.colors.copy(),
                              None if labels is None else labels.copy(), self.sightings.copy())
+
+
+class RowLabels:
+    """Labels and confidences of a ``CloudStore``'s rows from an incremental segmenter
+    (``IncrementalSegmenter.lookup``), looked up again only where they may have changed: the
+    rows added since the previous call, or every row after the segmenter's
+    ``label_version`` or the store's ``generation`` moved. Exact when the two share a voxel
+    size (a row then stays inside one segmenter voxel); otherwise every call looks every row
+    up. Returns new arrays whenever anything changed, so a caller may keep the previous ones.
+    """
+
+    def __init__(self):
+        self._key = None
+        self.labels = np.zeros(0, np.int64)
+        self.conf = np.zeros(0, np.float32)
+        self.full_lookups = 0
+        self.rows_looked_up = 0
+
+    def get(self, store: CloudStore, segmenter, points: np.ndarray):
+        """(labels (N,) int64, confidence (N,) float32) of the store's N rows, whose points
+        (N, 3) metres (``store.points`` or a snapshot of it) are given."""
+        n, m = len(points), len(self.labels)
+        key = (store.generation, id(segmenter), segmenter.label_version)  # read before lookup
+        same_voxels = abs(segmenter.voxels.voxel_size_m - store.voxel_m) < 1e-12
+        if key != self._key or not same_voxels or n < m:
+            self.labels, self.conf = segmenter.lookup(points)
+            self.full_lookups += 1
+            self.rows_looked_up += n
+        elif n > m:
+            labels, conf = segmenter.lookup(points[m:])
+            self.labels = np.concatenate([self.labels, labels])
+            self.conf = np.concatenate([self.conf, conf])
+            self.rows_looked_up += n - m
+        self._key = key
+        return self.labels, self.conf

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Tuple
 
-from goal_core.agent.config import GoalUpdateConfig, PolicyConfig
+from goal_core.agent.config import GoalUpdateConfig, ObjectNavConfig, PolicyConfig
 from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig
 from goal_core.perception.incremental import IncrementalConfig
 from goal_core.perception.config import MappingConfig, ProjectionConfig
@@ -207,6 +207,9 @@ class PlannerNodeConfig:
         base_frame: frame_id of a stamped cmd_vel.
         pose_max_age_s: the robot pose at a map's stamp is interpolated from odometry; the
             nearest sample within this age is used otherwise, else the newest.
+        field_refresh_steps: a goal's distance field is reused while the path down it
+            stays open, and recomputed at least every this many decisions (the in-process
+            agent's rule, ``ObjectNavConfig.field_refresh_steps``; 1 = every decision).
         planner: core FMM planner settings.
         goal_update: core adaptive re-imagination rule.
         policy: core waypoint-policy settings.
@@ -225,6 +228,7 @@ class PlannerNodeConfig:
     cmd_vel_stamped: bool = False
     base_frame: str = 'base_link'
     pose_max_age_s: float = 0.2
+    field_refresh_steps: int = ObjectNavConfig.field_refresh_steps
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     goal_update: GoalUpdateConfig = field(default_factory=GoalUpdateConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)

@@ -67,6 +67,12 @@ def map_geometry_for(points: np.ndarray, previous, margin_m: float, min_size_m: 
     return core_geometry(points, previous, margin_m=margin_m, min_size_m=min_size_m)
 
 
+def geometry_for_extent(extent, previous, margin_m: float, min_size_m: float):
+    """``map_geometry_for`` from a known xy extent (``projection.geometry_for_extent``)."""
+    from goal_core.perception.projection import geometry_for_extent as core_geometry
+    return core_geometry(extent, previous, margin_m=margin_m, min_size_m=min_size_m)
+
+
 def project(points, labels, confidence, geometry, cfg, categories):
     """Labelled map-frame points -> ``ProjectedMap`` (``.semantic`` SemanticMap)."""
     from goal_core.perception.projection import project_to_map
@@ -169,20 +175,21 @@ def plan_step(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls
 
 
 def plan_step_field(trav, goal_mask, pose, geometry, cfg, goal_is_target, focus, walls,
-                    memo=None):
+                    memo=None, banded: bool = False, band_hint_m: float = 0.0):
     """``plan_step`` that also returns the distance field it descended (``FieldPlan``);
-    ``memo`` (``FieldMemo``) reuses the FMM of identical inputs."""
+    ``memo`` (``FieldMemo``) reuses the FMM of identical inputs; ``banded``: the field is
+    exact below the agent's distance only (the same step: ``banded_distance_field``)."""
     from goal_core.planning.planner import plan_step_field as core_plan_step_field
     try:
         return core_plan_step_field(trav, goal_mask, pose, geometry, cfg,
                                     goal_is_target=goal_is_target, focus=focus, walls=walls,
-                                    memo=memo)
+                                    memo=memo, banded=banded, band_hint_m=band_hint_m)
     except ValueError as exc:
         logger.warning('plan_step failed (%s); planning without the crop', exc)
     try:
         return core_plan_step_field(trav, goal_mask, pose, geometry, cfg,
                                     goal_is_target=goal_is_target, focus=None, walls=walls,
-                                    memo=memo)
+                                    memo=memo, banded=banded, band_hint_m=band_hint_m)
     except ValueError:
         from goal_core.planning.actions import VelocityCommand
         from goal_core.planning.local import ShortTermGoal

@@ -119,12 +119,33 @@ def full_path(g: Grids, goal_mask: np.ndarray, cfg, max_cells: int = 4000) -> np
     return np.stack([x, y], -1)
 
 
-def field_path(g: Grids, field: np.ndarray, max_cells: int = 4000) -> np.ndarray:
-    """(K, 2) world metres from the agent down ``field`` (the field the action descends)."""
+def field_path(g: Grids, field: np.ndarray, max_cells: int = 4000,
+               spacing_cells: int = 1) -> np.ndarray:
+    """(K, 2) world metres from the agent down ``field`` (the field the action descends).
+    ``spacing_cells`` > 1 keeps only the cells where the path turns, its two ends, and one
+    cell every ``spacing_cells`` steps along straight runs (``path_corners``): drawn as a
+    polyline it is the same line, in a fraction of the poses."""
     from goal_core.planning.local import descend
-    cells = descend(field, g.agent_cell, max_cells)
+    cells = path_corners(descend(field, g.agent_cell, max_cells), spacing_cells)
     x, y = g.geometry.cell_to_world(cells[:, 0], cells[:, 1])
     return np.stack([x, y], -1)
+
+
+def path_corners(cells: np.ndarray, spacing_cells: int) -> np.ndarray:
+    """The rows of an 8-connected (K, 2) int cell path where it changes direction, its
+    first and last cells, and every ``spacing_cells``-th cell after a kept one along a
+    straight run (1: every cell)."""
+    cells = np.asarray(cells)
+    if spacing_cells <= 1 or len(cells) <= 2:
+        return cells
+    step = np.diff(cells, axis=0)
+    keep = np.zeros(len(cells), bool)
+    keep[[0, -1]] = True
+    keep[1:-1] = (step[1:] != step[:-1]).any(axis=1)       # the path turns at this cell
+    idx = np.arange(len(cells))
+    since = idx - np.maximum.accumulate(np.where(keep, idx, 0))
+    keep |= (since > 0) & (since % spacing_cells == 0)
+    return cells[keep]
 
 
 class MapView:

@@ -216,7 +216,9 @@ class IncrementalSegmenter:
 
     Every point gets its voxel's fused label and confidence (-1 / 0 for voxels still
     waiting for a pass). ``n_passes`` / ``n_segmented`` count the passes and the voxels fed
-    to the network so far.
+    to the network so far. ``label_version`` goes up whenever a voxel that had a label may
+    have a different one (a pass, an eviction, a reset): between two changes of it, a voxel's
+    label and confidence stay what ``lookup`` gave.
     """
 
     def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig(),
@@ -231,12 +233,14 @@ class IncrementalSegmenter:
         self.calls = 0
         self.n_passes = 0
         self.n_segmented = 0
+        self.label_version = 0
         self._lock = threading.Lock()
 
     def reset(self) -> None:
         with self._lock:
             self.voxels.clear()
             self.calls = 0
+            self.label_version += 1
 
     def __len__(self) -> int:
         return self.voxels.n
@@ -251,8 +255,10 @@ class IncrementalSegmenter:
         finite = np.isfinite(points).all(axis=1)
         with self._lock:
             if finite.any():
-                self.voxels.merge(points[finite], colors[finite].astype(np.float64),
-                                  self.calls)
+                merged = self.voxels.merge(points[finite], colors[finite].astype(np.float64),
+                                           self.calls)
+                if merged.n_evicted:
+                    self.label_version += 1     # rows moved and evicted voxels lost labels
             self.calls += 1
             return int(np.count_nonzero(self.voxels.seg_count[:self.voxels.n] == 0))
 
@@ -281,6 +287,7 @@ class IncrementalSegmenter:
             best = fused.max(axis=1)
             vox.seg_label[rows] = np.where(best > 0, fused.argmax(axis=1), -1).astype(np.int16)
             vox.seg_conf[rows] = best
+            self.label_version += 1
             self.n_passes += 1
             self.n_segmented += len(pts)
         return PassStats(len(pts), len(rows), win.n_dirty_left, time.perf_counter() - t0, rows)

@@ -260,8 +260,15 @@ def map_geometry_for(points: np.ndarray, previous: Optional[MapGeometry] = None,
                      min_size_m: float = 4.0) -> MapGeometry:
     """A grid covering the xy extent of ``points`` plus ``margin_m``, never smaller than
     ``previous`` (it grows, keeping the same cell lattice so old cells keep their place)."""
+    return geometry_for_extent(xy_extent(points), previous, margin_m, resolution_m, min_size_m)
+
+
+def geometry_for_extent(extent, previous: Optional[MapGeometry] = None, margin_m: float = 1.0,
+                        resolution_m: float = CELL_SIZE_M,
+                        min_size_m: float = 4.0) -> MapGeometry:
+    """``map_geometry_for`` from an extent already known (``xy_extent``'s ((2,) min, (2,)
+    max) metres, or ``None`` for no points), e.g. one a cloud store keeps up to date."""
     res = previous.resolution_m if previous is not None else resolution_m
-    extent = xy_extent(points)
     if extent is not None:
         lo, hi = extent[0] - margin_m, extent[1] + margin_m
     else:

@@ -50,7 +50,7 @@ class FieldMemo:
         if size < 1:
             raise ValueError(f'FieldMemo size must be >= 1, got {size}')
         self.size = int(size)
-        self._fields: 'OrderedDict[tuple, np.ndarray]' = OrderedDict()
+        self._fields: 'OrderedDict[tuple, Tuple[np.ndarray, object]]' = OrderedDict()
         self.hits = 0
         self.misses = 0
 
@@ -65,19 +65,29 @@ class FieldMemo:
         return tuple(mask_digest(p) if isinstance(p, np.ndarray) else p for p in parts)
 
     def get(self, parts: tuple, compute: Callable[[], np.ndarray]) -> np.ndarray:
+        return self.get_checked(parts, lambda: (compute(), None), None)[0]
+
+    def get_checked(self, parts: tuple, compute: Callable[[], Tuple[np.ndarray, object]],
+                    serves: Optional[Callable[[np.ndarray, object], bool]]):
+        """``get`` for fields that carry a note (e.g. how far a banded field reaches):
+        ``compute()`` returns (field, note); a stored pair is reused only while
+        ``serves(field, note)`` holds (always when ``serves`` is None), else it is computed
+        again and replaced. Returns (field, note)."""
         key = self.key(parts)
-        field = self._fields.get(key)
-        if field is not None:
+        stored = self._fields.get(key)
+        if stored is not None and (serves is None or serves(*stored)):
             self._fields.move_to_end(key)
             self.hits += 1
-            return field
-        field = np.asarray(compute())
+            return stored
+        field, note = compute()
+        field = np.asarray(field)
         field.setflags(write=False)
-        self._fields[key] = field
+        self._fields[key] = (field, note)
+        self._fields.move_to_end(key)
         while len(self._fields) > self.size:
             self._fields.popitem(last=False)
         self.misses += 1
-        return field
+        return field, note
 
 
 class DistanceFieldCache:
@@ -93,6 +103,23 @@ class DistanceFieldCache:
 
     def clear(self) -> None:
         self._key, self._field, self._age = None, None, 0
+
+    def reframe(self, row_offset: int, col_offset: int, shape: Tuple[int, int]) -> bool:
+        """Move the cached field into a grown grid on the same lattice (its cell (0, 0) at
+        ``(row_offset, col_offset)`` of a ``shape`` grid; new cells ``inf``), so a map that
+        grew keeps its goal's field; the usual checks then decide whether it still serves.
+        False (and the cache cleared) when the old grid does not fit inside the new one."""
+        if self._field is None:
+            return False
+        h, w = self._field.shape
+        if row_offset < 0 or col_offset < 0 or row_offset + h > shape[0] or \
+                col_offset + w > shape[1]:
+            self.clear()
+            return False
+        out = np.full(shape, np.inf)
+        out[row_offset:row_offset + h, col_offset:col_offset + w] = self._field
+        self._field = out
+        return True
 
     def get(self, key: Hashable, traversible: np.ndarray, agent: Tuple[int, int],
             compute: Callable[[], np.ndarray]) -> np.ndarray:

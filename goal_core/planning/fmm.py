@@ -7,13 +7,16 @@ cannot be reached through traversible cells.
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from goal_core.maps import CELL_SIZE_M
 
 
 def geodesic_distance(traversible: np.ndarray, goal_mask: np.ndarray,
-                      cell_size_m: float = CELL_SIZE_M) -> np.ndarray:
+                      cell_size_m: float = CELL_SIZE_M,
+                      band_cells: Optional[float] = None) -> np.ndarray:
     """Distance in metres from every cell to the nearest goal cell, moving through
     ``traversible`` cells.
 
@@ -21,6 +24,9 @@ def geodesic_distance(traversible: np.ndarray, goal_mask: np.ndarray,
         traversible: (H, W) bool, True where the agent may be.
         goal_mask: (H, W) bool, True on goal cells (goal cells count as traversible).
         cell_size_m: metres per cell.
+        band_cells: march only this far (cells; scikit-fmm's narrow band): cells nearer
+            than ``band_cells - 1`` get the very values of the whole march, farther ones
+            may be ``inf``. None: the whole grid.
 
     Returns:
         (H, W) float64 metres; ``inf`` on non-traversible or unreachable cells, and
@@ -42,7 +48,8 @@ def geodesic_distance(traversible: np.ndarray, goal_mask: np.ndarray,
     # skfmm measures from the zero level set; a goal cell's centre has phi < 0.
     phi = np.ma.MaskedArray(np.where(goal_mask, -0.5, 0.5), mask=~free)
     try:
-        dist = skfmm.distance(phi, dx=1.0)
+        dist = skfmm.distance(phi, dx=1.0) if band_cells is None else \
+            skfmm.distance(phi, dx=1.0, narrow=float(band_cells))
     except ValueError:  # every goal cell is walled in by blocked cells: nothing reaches it
         out[goal_mask] = 0.0
         return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Tuple
 
@@ -9,6 +10,8 @@ import numpy as np
 
 _NEIGHBOURS = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)])
 _STEP_LEN = np.hypot(_NEIGHBOURS[:, 0], _NEIGHBOURS[:, 1])
+_STEPS = tuple((int(dr), int(dc)) for dr, dc in _NEIGHBOURS)
+_STEP_LENGTHS = tuple(float(v) for v in _STEP_LEN)
 
 
 @dataclass(frozen=True)
@@ -31,25 +34,31 @@ class ShortTermGoal:
 def descend(distance_m: np.ndarray, start: Tuple[int, int], n_steps: int) -> np.ndarray:
     """Follow the steepest 8-neighbour descent of ``distance_m`` for up to ``n_steps`` cells.
 
-    The slope of a diagonal move is its drop divided by sqrt(2), so paths do not zig-zag.
-    Stops early at a local minimum (the goal). Returns (K+1, 2) int cells, start first.
+    The slope of a diagonal move is its drop divided by sqrt(2), so paths do not zig-zag;
+    of equal slopes the first neighbour in ``_NEIGHBOURS`` order wins. Stops early at a
+    local minimum (the goal). Returns (K+1, 2) int cells, start first. (Plain Python per
+    step, ~3 us: the planner descends whole paths several times a decision.)
     """
     h, w = distance_m.shape
-    path = [(int(start[0]), int(start[1]))]
-    r, c = path[0]
+    r, c = int(start[0]), int(start[1])
+    path = [(r, c)]
+    value = distance_m.item
     for _ in range(n_steps):
-        here = distance_m[r, c]
+        here = value(r, c)
         if here <= 0:
             break
-        nb = _NEIGHBOURS + (r, c)
-        ok = (nb[:, 0] >= 0) & (nb[:, 0] < h) & (nb[:, 1] >= 0) & (nb[:, 1] < w)
-        vals = np.full(len(nb), np.inf)
-        vals[ok] = distance_m[nb[ok, 0], nb[ok, 1]]
-        slope = np.where(np.isfinite(vals), (vals - here) / _STEP_LEN, np.inf)
-        k = int(np.argmin(slope))
-        if not slope[k] < 0:
+        best, k = math.inf, -1
+        for j, (dr, dc) in enumerate(_STEPS):
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < h and 0 <= cc < w:
+                v = value(rr, cc)
+                if v - v == 0.0:                    # finite (NaN and inf are not)
+                    slope = (v - here) / _STEP_LENGTHS[j]
+                    if slope < best:
+                        best, k = slope, j
+        if k < 0 or not best < 0:
             break
-        r, c = int(nb[k, 0]), int(nb[k, 1])
+        r, c = r + _STEPS[k][0], c + _STEPS[k][1]
         path.append((r, c))
     return np.asarray(path, dtype=np.int64)
 

@@ -120,6 +120,73 @@ def distance_field(traversible: np.ndarray, region: np.ndarray, geometry: MapGeo
     return out
 
 
+@dataclass(frozen=True)
+class Band:
+    """How far a banded field is exact: every cell nearer the goal region than
+    ``exact_below_m`` has the value of the whole field (``banded_distance_field``)."""
+
+    exact_below_m: float
+
+
+def banded_distance_field(traversible: np.ndarray, region: np.ndarray, geometry: MapGeometry,
+                          agent: Tuple[int, int], cfg: PlannerConfig = PlannerConfig(),
+                          focus: Optional[np.ndarray] = None,
+                          memo: Optional[FieldMemo] = None,
+                          hint_m: float = 0.0) -> np.ndarray:
+    """``distance_field`` exact wherever it is below the agent's own distance, ``inf``
+    farther out: what the step and the path down the field read (a descent only visits
+    smaller values), for a fraction of the march when the goal is near.
+
+    The march stops at a band about 1.5 times the straight-line distance from the agent
+    to the region plus 2 m, or 1.2 times ``hint_m`` (e.g. the agent's distance one step
+    ago) plus 1 m if that is farther, and runs on the box of the region grown by that band
+    (a cell nearer than the band, and its whole shortest path, lies in it), inside the
+    ``focus`` crop. When the agent is not well inside the band, the whole field is computed
+    (``distance_field``), so the answer never depends on the guess. With ``memo``, a
+    field of identical inputs is reused while the agent stays inside its band.
+    """
+    res = geometry.resolution_m
+    r, c = int(agent[0]), int(agent[1])
+
+    def serves(field, band) -> bool:
+        d = field[r, c]
+        return band is None or (np.isfinite(d) and d < band.exact_below_m)
+
+    def compute():
+        return _banded(traversible, region, geometry, (r, c), cfg, focus, hint_m)
+
+    if memo is None:
+        return compute()[0]
+    return memo.get_checked((traversible, region, focus, float(res), int(cfg.crop_margin_cells),
+                             'banded'), compute, serves)[0]
+
+
+def _banded(traversible, region, geometry, agent, cfg, focus, hint_m):
+    """(field, ``Band`` or None for a whole field)."""
+    res = geometry.resolution_m
+    rr, cc = np.nonzero(region)
+    if rr.size == 0:
+        return distance_field(traversible, region, geometry, cfg, focus), None
+    straight = float(np.sqrt(((rr - agent[0]) ** 2 + (cc - agent[1]) ** 2).min()))
+    hint = hint_m / res if np.isfinite(hint_m) else 0.0
+    band = int(np.ceil(max(1.5 * straight + 2.0 / res, 1.2 * hint + 1.0 / res))) + 2
+    h, w = traversible.shape
+    (r0, r1), (c0, c1) = _bbox(region, band)
+    if focus is not None and cfg.crop_margin_cells > 0:
+        (f0, f1), (g0, g1) = _bbox(region | focus, cfg.crop_margin_cells)
+        r0, r1, c0, c1 = max(r0, f0), min(r1, f1), max(c0, g0), min(c1, g1)
+    if r1 - r0 >= h and c1 - c0 >= w and band * band * 4 >= h * w:
+        return distance_field(traversible, region, geometry, cfg, focus), None
+    out = np.full(traversible.shape, np.inf)
+    out[r0:r1, c0:c1] = geodesic_distance(traversible[r0:r1, c0:c1], region[r0:r1, c0:c1],
+                                          res, band_cells=band)
+    limit = (band - 1.5) * res
+    d = out[agent]
+    if not (np.isfinite(d) and d < limit):      # the agent is beyond the band: all of it
+        return distance_field(traversible, region, geometry, cfg, focus), None
+    return out, Band(limit)
+
+
 def _bbox(mask: np.ndarray, margin: int):
     rows = np.flatnonzero(mask.any(axis=1))
     cols = np.flatnonzero(mask.any(axis=0))
@@ -151,15 +218,22 @@ def plan_step_field(traversible: np.ndarray, goal_mask: np.ndarray, pose: Pose2D
                     geometry: MapGeometry, cfg: PlannerConfig = PlannerConfig(),
                     goal_is_target: bool = False, focus: Optional[np.ndarray] = None,
                     walls: Optional[np.ndarray] = None,
-                    memo: Optional[FieldMemo] = None) -> FieldPlan:
+                    memo: Optional[FieldMemo] = None, banded: bool = False,
+                    band_hint_m: float = 0.0) -> FieldPlan:
     """``plan_step`` that also returns the field; ``memo`` reuses the FMM of identical
-    inputs (same answer, bit for bit)."""
+    inputs (same answer, bit for bit). ``banded``: the field is exact only below the
+    agent's distance (``banded_distance_field``, ``band_hint_m`` its ``hint_m``): the same
+    step, usually for less."""
     agent = agent_cell(pose, geometry)
     region = goal_region(goal_mask, traversible, geometry, cfg, goal_is_target, walls)
     if focus is not None:
         focus = np.asarray(focus, dtype=bool).copy()
         focus[agent] = True
-    field = distance_field(traversible, region, geometry, cfg, focus, memo)
+    if banded:
+        field = banded_distance_field(traversible, region, geometry, agent, cfg, focus, memo,
+                                      band_hint_m)
+    else:
+        field = distance_field(traversible, region, geometry, cfg, focus, memo)
     return FieldPlan(plan_from_field(field, goal_mask, pose, geometry, cfg, goal_is_target),
                      field)
 

@@ -7,6 +7,7 @@ import functools
 import os
 import signal
 import sys
+import time
 import traceback
 from collections import OrderedDict
 from typing import Callable, Dict, Optional, Sequence, Tuple
@@ -115,6 +116,23 @@ class AdaptiveSubscription:
         self._node.get_logger().info(
             f"{self._topic}: {'reliable' if reliable else 'best-effort'} subscription "
             f"(matching {len(infos)} publisher(s))")
+
+
+class Every:
+    """True at most once per ``period_s`` of steady time: a throttled log for callbacks that
+    run every frame, gated before the message is built. (rclpy's ``throttle_duration_sec``
+    looks the caller's frame up first, 0.4-1.6 ms a call here, even when it logs nothing.)"""
+
+    def __init__(self, period_s: float):
+        self.period_s = float(period_s)
+        self._next = 0.0
+
+    def __call__(self) -> bool:
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + self.period_s
+        return True
 
 
 def steady_timer(node, period_s: float, callback, callback_group=None):

@@ -30,8 +30,8 @@ from goal_core.timesync import ApproximateSync, PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros.config import MappingNodeConfig
-from goal_ros.nodes.common import (CAMERA_PUB_QOS, AdaptiveSubscription, InputErrors,
-                                   guarded, spin_node)
+from goal_ros.nodes.common import (CAMERA_PUB_QOS, AdaptiveSubscription, Every,
+                                   InputErrors, guarded, spin_node)
 from goal_ros.params import ConfigParameters
 
 RANGES = {'publish_period_s': (0.0, 3600.0), 'sync_queue': (1, 1000),
@@ -62,6 +62,7 @@ class MappingNode(Node):
             mapping = replace(mapping, n_label_classes=NUM_CLASSES)
         self.mapper = core.make_mapper(mapping)
         self.frames = 0
+        self.log_cloud = Every(10.0)
         self.skipped = 0
         self.resets = 0
         self.no_pose = 0
@@ -284,8 +285,8 @@ class MappingNode(Node):
         self.last_cloud = (self.pub, cv.arrays_to_cloud(points, self.pose_frame, stamp,
                                                         colors=colors, labels=labels))
         self.pub.publish(self.last_cloud[1])
-        self.get_logger().info(f'frame {self.frames}: cloud of {len(points)} points',
-                               throttle_duration_sec=10.0)
+        if self.log_cloud():
+            self.get_logger().info(f'frame {self.frames}: cloud of {len(points)} points')
 
     def close(self) -> None:
         c = self.sync.counts

@@ -31,20 +31,24 @@ from std_msgs.msg import String
 from goal_core.categories import get_category_set
 from goal_core.geometry import Pose2D
 from goal_core.maps import OBSTACLE_CHANNEL
-from goal_core.planning.field_cache import FieldMemo
+from goal_core.planning.field_cache import DistanceFieldCache, FieldMemo, mask_digest
+from goal_core.planning.planner import FieldPlan, agent_cell, plan_from_field
 from goal_core.timesync import PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros import planning as pl
 from goal_ros.config import PlannerNodeConfig
-from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, InputErrors,
+from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, Every, InputErrors,
                                    StampSync, guarded, spin_node, steady_timer)
 from goal_ros.nodes.planner_imagine import ImagineClientMixin, serialized
 from goal_ros.params import ConfigParameters
 
 RANGES = {'imagine_timeout_s': (0.1, 3600.0), 'control_period_s': (0.01, 60.0),
-          'retry_imagine_steps': (0, 100_000), 'pose_max_age_s': (0.0, 60.0)}
+          'retry_imagine_steps': (0, 100_000), 'pose_max_age_s': (0.0, 60.0),
+          'field_refresh_steps': (1, 100_000)}
 RUNTIME = ('goal_category', 'imagine_timeout_s', 'policy_name')
+# goal/plan: the path's corners and a pose at least every 5 cells (0.25 m) of a straight run
+PATH_SPACING_CELLS = 5
 
 
 class PlannerNode(ImagineClientMixin, Node):
@@ -68,9 +72,9 @@ class PlannerNode(ImagineClientMixin, Node):
         self._set_goal(cfg.goal_category)
         self.latest = None              # (stamp, grid msg, semantic msg)
         self.view = None                # (grid msg, semantic msg, pl.MapView) of one map
-        self.memo = FieldMemo(8)        # FMM fields of identical inputs (ticks on one map)
         self.waypoints: 'OrderedDict[int, tuple]' = OrderedDict()
         self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0}
+        self.log_step = Every(5.0)
         self.reset_episode()
         self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
         self.pub_cmd = self.create_publisher(TwistStamped if cfg.cmd_vel_stamped else Twist,
@@ -128,6 +132,12 @@ class PlannerNode(ImagineClientMixin, Node):
         self.last_stamp = -1
         self.acted_stamp = -1
         self.decided_stamp = -1
+        # a goal's field, reused while its path stays open (the in-process agent's rule)
+        self.fields = DistanceFieldCache(self.params.config.field_refresh_steps)
+        self.memo = FieldMemo(4)        # fields of identical inputs (an unreachable goal's)
+        self.marches = getattr(self, 'marches', 0)
+        self.field_geometry = None      # the grid the cached field is on
+        self.last_distance_m = 0.0      # the last plan's distance: the next FMM band's hint
 
     @staticmethod
     def _check(cfg) -> None:
@@ -339,7 +349,7 @@ class PlannerNode(ImagineClientMixin, Node):
             goal = plan = None
             if self.waypoint_xy is not None:
                 goal = pl.disk_mask(g.geometry, self.waypoint_xy, 0.0)
-                plan = self._plan(g, pose, goal, False)
+                plan = self._plan(g, pose, goal, False, 'waypoint')
             if allow_imagine and self._needs_new_waypoint(
                     pose, None if plan is None else plan.result, g.geometry):
                 if self._call_imagine(stamp):
@@ -397,15 +407,45 @@ class PlannerNode(ImagineClientMixin, Node):
             cmd = out
         self.pub_cmd.publish(cmd)
 
-    def _plan(self, g, pose, goal_mask, is_target: bool):
-        """``FieldPlan``: the step and the field it descends (FMM reused on identical inputs)."""
-        return core.plan_step_field(g.traversible, goal_mask, pose, g.geometry,
-                                    self.params.config.planner, is_target, g.known,
-                                    g.goal_walls, self.memo)
+    def _reframe_field(self, old, new) -> None:
+        """The cached field follows a map that grew on the same lattice."""
+        res = new.resolution_m
+        dc = (old.origin_xy_m[0] - new.origin_xy_m[0]) / res
+        dr = (old.origin_xy_m[1] - new.origin_xy_m[1]) / res
+        if old.resolution_m != res or abs(dc - round(dc)) > 1e-6 or abs(dr - round(dr)) > 1e-6:
+            self.fields.clear()
+        else:
+            self.fields.reframe(int(round(dr)), int(round(dc)), new.shape)
+
+    def _plan(self, g, pose, goal_mask, is_target: bool, mode: str = ''):
+        """``FieldPlan``: the step and the field it descends. As in the in-process agent,
+        a goal's field is reused while the path down it stays open (``DistanceFieldCache``,
+        at most ``field_refresh_steps`` decisions); a new one is marched only as far as
+        the agent (exact where the step and the path read it), and one of identical
+        inputs (an unreachable goal on an unchanged map) is not marched again."""
+        cfg = self.params.config
+        geo = g.geometry
+        if self.field_geometry is not None and self.field_geometry != geo:
+            self._reframe_field(self.field_geometry, geo)
+        self.field_geometry = geo
+        # a waypoint is the same goal on a grown map; other goals are their cells
+        key = ('waypoint', self.waypoint_xy) if mode == 'waypoint' else \
+            (mode, mask_digest(goal_mask), bool(is_target), geo)
+
+        def compute():
+            self.marches += 1
+            return core.plan_step_field(g.traversible, goal_mask, pose, g.geometry, cfg.planner,
+                                        is_target, g.known, g.goal_walls, self.memo,
+                                        banded=True, band_hint_m=self.last_distance_m).field
+
+        field = self.fields.get(key, g.traversible, agent_cell(pose, g.geometry), compute)
+        result = plan_from_field(field, goal_mask, pose, g.geometry, cfg.planner, is_target)
+        self.last_distance_m = result.distance_m
+        return FieldPlan(result, field)
 
     def _act(self, stamp, g, pose, goal_mask, is_target: bool, mode: str, plan=None) -> None:
         if plan is None:
-            plan = self._plan(g, pose, goal_mask, is_target)
+            plan = self._plan(g, pose, goal_mask, is_target, mode)
         result = plan.result
         self.acted_stamp = stamp
         if result.stop and not self._target_still_detected(pose):
@@ -416,13 +456,14 @@ class PlannerNode(ImagineClientMixin, Node):
         if result.stop:
             self.stats['stops'] += 1
         # the path the action follows: down the same field to the goal region
-        xy = pl.field_path(g, plan.field) if goal_mask.any() else np.zeros((0, 2))
+        xy = pl.field_path(g, plan.field, spacing_cells=PATH_SPACING_CELLS) \
+            if goal_mask.any() else np.zeros((0, 2))
         self.pub_plan.publish(cv.xy_to_path(xy, self.frame, stamp))
         self._publish_cmd(stamp, result.velocity.linear_mps, result.velocity.angular_rps)
         self.pub_action.publish(String(data=result.action))
-        self.get_logger().info(
-            f'step {self.stats["actions"]}: {result.action} toward {mode} '
-            f'({result.distance_m:.2f} m)', throttle_duration_sec=5.0)
+        if self.log_step():
+            self.get_logger().info(f'step {self.stats["actions"]}: {result.action} toward '
+                                   f'{mode} ({result.distance_m:.2f} m)')
 
     def _target_still_detected(self, pose) -> bool:
         """The stop re-check (the in-process agent's rule: a stop needs the target on the
@@ -477,7 +518,8 @@ class PlannerNode(ImagineClientMixin, Node):
         s = self.stats
         self.get_logger().info(
             f"summary: {s['actions']} actions ({s['stops']} stop), {s['imagine_calls']} imagine "
-            f"calls ({s['imagine_failed']} without a result), "
+            f"calls ({s['imagine_failed']} without a result), {self.marches} distance fields "
+            f"marched ({self.fields.hits} reused), "
             f'{self.input_errors.total()} bad messages dropped')
 
 

@@ -41,10 +41,10 @@ from goal_core.maps import channel_names
 from goal_core.timesync import StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
-from goal_ros.cloud_store import CloudStore
+from goal_ros.cloud_store import CloudStore, RowLabels
 from goal_ros.config import SegmentationNodeConfig
 from goal_ros.nodes.common import (CAMERA_PUB_QOS, LATCHED_QOS, AdaptiveSubscription,
-                                   InputErrors, guarded, spin_node, steady_timer)
+                                   Every, InputErrors, guarded, spin_node, steady_timer)
 from goal_ros.params import ConfigParameters
 from goal_ros.viz import semantic_map_picture
 
@@ -116,6 +116,8 @@ class SegmentationNode(Node):
         self.pub_map = self.create_publisher(OccupancyGrid, 'goal/map', LATCHED_QOS)
         self.pub_pic = self.create_publisher(Image, 'goal/semantic_map/image', LATCHED_QOS)
         self.store = CloudStore(0.05)
+        self.row_labels = RowLabels()
+        self.log_map = Every(10.0)
         self.live = core.live_projection(cfg.projection, self.categories)
         self.reset()
         self.cloud_subs = [
@@ -209,7 +211,8 @@ class SegmentationNode(Node):
     def _build_and_publish(self, header) -> None:
         cfg = self.params.config
         snap = self.store.snapshot()
-        keep = self._inside_cap(snap.points)
+        extent = self.store.xy_extent()     # O(1): the store keeps it per message
+        keep = self._inside_cap(snap.points, extent)
         if keep is None:                    # the usual case: every point is inside the cap
             cloud = cv.CloudArrays(snap.points, snap.colors, snap.labels)
             sightings = snap.sightings
@@ -217,6 +220,7 @@ class SegmentationNode(Node):
             cloud = cv.CloudArrays(snap.points[keep], snap.colors[keep],
                                    None if snap.labels is None else snap.labels[keep])
             sightings = snap.sightings[keep]
+            extent = core.xy_extent(cloud.points)
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)
@@ -231,9 +235,12 @@ class SegmentationNode(Node):
                     self._segment_in_background()
                 else:
                     self._segment(self.incremental)
-            labels, conf = self.incremental.lookup(cloud.points)
-        self.geometry = core.map_geometry_for(cloud.points, self.geometry, cfg.map_margin_m,
-                                              cfg.min_map_size_m)
+            # only the rows added since the last map, unless the labels moved (a pass)
+            labels, conf = self.row_labels.get(self.store, self.incremental, snap.points)
+            if keep is not None:
+                labels, conf = labels[keep], conf[keep]
+        self.geometry = core.geometry_for_extent(extent, self.geometry, cfg.map_margin_m,
+                                                 cfg.min_map_size_m)
         if self.live.cfg != cfg.projection:         # a new projection parameter
             self.live = core.live_projection(cfg.projection, self.categories)
         # The map of the whole cloud, updated where rows changed. It stays as projected: the
@@ -243,11 +250,10 @@ class SegmentationNode(Node):
         found = core.detect_objects(live, cloud.points, labels, conf, sightings, cfg.detection)
         self._publish(header, cloud, labels, live, found)
 
-    def _inside_cap(self, pts) -> Optional[np.ndarray]:
+    def _inside_cap(self, pts, extent) -> Optional[np.ndarray]:
         """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median;
-        ``None`` when that is every point."""
+        ``None`` when that is every point (``extent``: the store's xy extent)."""
         cap = self.params.config.max_map_size_m
-        extent = core.xy_extent(pts)
         if extent is None or (extent[1] - extent[0]).max() <= cap:
             return None
         lo, hi = extent
@@ -314,10 +320,11 @@ class SegmentationNode(Node):
         for pub, out in outs.values():
             pub.publish(out)
         self.last_outputs = {name: out for name, (_, out) in outs.items()}
-        geo = live.geometry
-        self.get_logger().info(
-            f'cloud {self.clouds}: {len(cloud.points)} points -> {geo.width}x{geo.height} map, '
-            f'{int((values > 0.5).sum())} detected object cells', throttle_duration_sec=10.0)
+        if self.log_map():
+            geo = live.geometry
+            self.get_logger().info(
+                f'cloud {self.clouds}: {len(cloud.points)} points -> {geo.width}x{geo.height} '
+                f'map, {int((values > 0.5).sum())} detected object cells')
 
     def close(self) -> None:
         if self.worker is not None:

@@ -97,3 +97,82 @@ def test_digest_tells_shape_and_content_apart():
     assert mask_digest(a) != mask_digest(b)
     assert mask_digest(a) != mask_digest(np.zeros((6, 4), bool))
     assert mask_digest(a) == mask_digest(a.copy())
+
+
+def walled_grid(seed, h=120, w=160):
+    rng = np.random.default_rng(seed)
+    trav = np.ones((h, w), bool)
+    for _ in range(25):
+        r, c = rng.integers(0, h), rng.integers(0, w)
+        if rng.random() < 0.5:
+            trav[r:r + rng.integers(5, 60), c:c + 2] = False
+        else:
+            trav[r:r + 2, c:c + rng.integers(5, 60)] = False
+    return trav, rng
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_banded_field_is_the_field_below_the_agent_and_plans_the_same(seed):
+    """The banded FMM equals the whole FMM on every cell nearer the goal than the agent
+    (what a descent reads), and the step, distance and path are the same; far goals fall
+    back to the whole field."""
+    from goal_core.planning.planner import banded_distance_field
+    trav, rng = walled_grid(seed)
+    geo = MapGeometry(*trav.shape, (0.0, 0.0), RES)
+    cfg = PlannerConfig()
+    known = np.zeros(trav.shape, bool)
+    known[10:100, 20:140] = True
+    for _ in range(5):
+        goal = np.zeros(trav.shape, bool)
+        goal[rng.integers(0, trav.shape[0]), rng.integers(0, trav.shape[1])] = True
+        agent = tuple(int(v) for v in np.argwhere(trav)[rng.integers(0, trav.sum())])
+        pose = Pose2D(*geo.cell_to_world(*agent), 0.3)
+        full = distance_field(trav, goal, geo, cfg, known)
+        band = banded_distance_field(trav, goal, geo, agent, cfg, known)
+        d = full[agent]
+        assert band[agent] == d or (np.isinf(d) and np.isinf(band[agent]))
+        below = full <= d
+        assert np.array_equal(band[below], full[below])
+        assert (band[np.isfinite(band)] == full[np.isfinite(band)]).all()
+        a = plan_step_field(trav, goal, pose, geo, cfg, False, known)
+        b = plan_step_field(trav, goal, pose, geo, cfg, False, known, memo=FieldMemo(2),
+                            banded=True, band_hint_m=float(rng.uniform(0, 3)))
+        ra, rb = a.result, b.result
+        assert (ra.action, ra.distance_m, ra.reachable, ra.stop, ra.stg.cell) == \
+            (rb.action, rb.distance_m, rb.reachable, rb.stop, rb.stg.cell)
+        assert np.array_equal(ra.stg.path_cells, rb.stg.path_cells)
+
+
+def test_banded_memo_serves_only_inside_its_band():
+    from goal_core.planning.planner import banded_distance_field
+    trav = np.ones((100, 400), bool)
+    geo = MapGeometry(100, 400, (0.0, 0.0), RES)
+    goal = np.zeros(trav.shape, bool)
+    goal[50, 10] = True
+    memo = FieldMemo(2)
+    near = banded_distance_field(trav, goal, geo, (50, 30), memo=memo)
+    assert np.isinf(near[50, 399])                      # marched only a band: 1 m away
+    again = banded_distance_field(trav, goal, geo, (50, 32), memo=memo)
+    assert again is near and memo.hits == 1             # still inside the band
+    far = banded_distance_field(trav, goal, geo, (50, 390), memo=memo)
+    assert memo.misses == 2 and np.isfinite(far[50, 390])
+    np.testing.assert_array_equal(far[50, :391], distance_field(trav, goal, geo)[50, :391])
+
+
+def test_distance_field_cache_follows_a_grown_grid():
+    from goal_core.planning.field_cache import DistanceFieldCache
+    trav = np.ones((40, 60), bool)
+    goal = np.zeros(trav.shape, bool)
+    goal[20, 50] = True
+    geo = MapGeometry(40, 60, (0.0, 0.0), RES)
+    cache = DistanceFieldCache(10)
+    field = cache.get('w', trav, (20, 5), lambda: distance_field(trav, goal, geo))
+    assert cache.reframe(3, 7, (50, 70))                  # the map grew by 3 rows, 7 columns
+    big = np.ones((50, 70), bool)
+    moved = cache.get('w', big, (23, 12), lambda: pytest.fail('recomputed'))
+    assert moved.shape == (50, 70) and moved[23, 12] == field[20, 5]
+    assert np.isinf(moved[0, 0]) and cache.hits == 1
+    assert not cache.reframe(0, 0, (10, 10))              # does not fit: forgotten
+    calls = []
+    cache.get('w', big, (23, 12), lambda: calls.append(1) or np.zeros((50, 70)))
+    assert calls == [1]

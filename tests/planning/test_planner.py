@@ -224,3 +224,48 @@ def test_frontiers_and_nearest():
     dist[0, 4] = 0.5
     assert nearest_cell(front, dist, min_distance_m=1.0) == (1, 4)
     assert nearest_cell(front, np.full((10, 10), np.inf)) is None
+
+
+def _reference_descend(distance_m, start, n_steps):
+    """The steepest-descent rule written with numpy per step (the planner's first version)."""
+    nbrs = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)])
+    lengths = np.hypot(nbrs[:, 0], nbrs[:, 1])
+    h, w = distance_m.shape
+    path = [tuple(start)]
+    r, c = start
+    for _ in range(n_steps):
+        here = distance_m[r, c]
+        if here <= 0:
+            break
+        nb = nbrs + (r, c)
+        ok = (nb[:, 0] >= 0) & (nb[:, 0] < h) & (nb[:, 1] >= 0) & (nb[:, 1] < w)
+        vals = np.full(8, np.inf)
+        vals[ok] = distance_m[nb[ok, 0], nb[ok, 1]]
+        with np.errstate(invalid='ignore'):
+            slope = np.where(np.isfinite(vals), (vals - here) / lengths, np.inf)
+        k = int(np.argmin(slope))
+        if not slope[k] < 0:
+            break
+        r, c = int(nb[k, 0]), int(nb[k, 1])
+        path.append((r, c))
+    return np.asarray(path, dtype=np.int64)
+
+
+def test_descend_follows_the_steepest_neighbour_like_the_reference():
+    from goal_core.planning.fmm import geodesic_distance
+    from goal_core.planning.local import descend
+    rng = np.random.default_rng(1)
+    for k in range(12):
+        h, w = (int(v) for v in rng.integers(20, 90, 2))
+        trav = rng.random((h, w)) > 0.25
+        goal = np.zeros((h, w), bool)
+        goal[rng.integers(0, h), rng.integers(0, w)] = True
+        field = geodesic_distance(trav, goal)
+        if k % 3 == 0:
+            field = np.round(field, 1)                     # ties: the first neighbour wins
+        if k % 4 == 0:
+            field[rng.random((h, w)) < 0.05] = np.nan
+        for _ in range(8):
+            start = (int(rng.integers(0, h)), int(rng.integers(0, w)))
+            assert np.array_equal(descend(field, start, 4000),
+                                  _reference_descend(field, start, 4000))

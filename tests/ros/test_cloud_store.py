@@ -59,3 +59,60 @@ def test_update_rows_equal_the_rows_of_the_whole_cloud():
     assert partial >= 4                               # later frames change part of the cloud
     empty = core.cloud_rows(mapper, np.zeros(0, np.int64))
     assert empty[0].shape == (0, 3) and empty[1].shape == (0, 3)
+
+
+def test_store_keeps_the_xy_extent_of_what_it_holds():
+    from goal_core.perception.projection import xy_extent
+    store = CloudStore(0.05)
+    assert store.xy_extent() is None
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-2, 3, (500, 3)).astype(np.float32)
+    store.update(a)
+    lo, hi = store.xy_extent()
+    np.testing.assert_array_equal(lo, xy_extent(a)[0])
+    np.testing.assert_array_equal(hi, xy_extent(a)[1])
+    b = np.array([[7.5, -4.25, 0.3], [0.0, 0.0, 0.0]], np.float32)
+    store.update(b)
+    lo, hi = store.xy_extent()
+    assert hi[0] == 7.5 and lo[1] == -4.25 and lo[0] == xy_extent(a)[0][0]
+    # a whole cloud names every row: the extent becomes exactly its own
+    gen = store.generation
+    store.replace(a[:10])
+    np.testing.assert_array_equal(store.xy_extent()[0], xy_extent(a[:10])[0])
+    assert store.generation == gen + 1                 # rows were dropped: rebuilt
+    store.clear()
+    assert store.xy_extent() is None and store.generation == gen + 2
+
+
+def test_row_labels_look_up_only_new_rows_and_match_a_full_lookup():
+    """RowLabels gives what IncrementalSegmenter.lookup of every row gives, after updates,
+    passes and a rebuild, while looking up only the added rows between passes."""
+    from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
+    from goal_core.perception.segmenter import Segmentation
+    from goal_ros.cloud_store import RowLabels
+
+    class ByHeight:
+        def segment(self, points, colors):
+            lab = np.where(points[:, 2] > 0.3, 0, 1).astype(np.int16)
+            return Segmentation(lab, np.full(len(points), 0.9, np.float32))
+
+    seg = IncrementalSegmenter(ByHeight(), IncrementalConfig(cell_m=0.5, context_m=0.5,
+                                                             min_new_voxels=1))
+    store, cache = CloudStore(0.05), RowLabels()
+    rng = np.random.default_rng(5)
+    for k in range(8):
+        pts = rng.uniform([k, 0, 0], [k + 1, 1, 1], (300, 3)).astype(np.float32)
+        ch = store.update(pts, np.zeros((300, 3), np.uint8), stamp_ns=k + 1)
+        seg.observe(ch.points, ch.colors)
+        if k % 3 == 2:
+            seg.run_pass(force=True)
+        labels, conf = cache.get(store, seg, store.points)
+        want_l, want_c = seg.lookup(store.points)
+        np.testing.assert_array_equal(labels, want_l)
+        np.testing.assert_array_equal(conf, want_c)
+    assert (labels >= 0).any() and (labels == -1).any()  # passes labelled part of it
+    assert cache.full_lookups <= 4                       # the first call and after each pass
+    assert cache.rows_looked_up < 3 * len(store)
+    store.replace(store.points[:100], store.colors[:100])   # fewer rows: a rebuild
+    labels, _ = cache.get(store, seg, store.points)
+    np.testing.assert_array_equal(labels, seg.lookup(store.points)[0])

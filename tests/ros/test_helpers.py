@@ -145,3 +145,15 @@ def test_domain_claims_are_exclusive_across_processes():
         b.release()
     again = DomainClaim()
     again.release()
+
+
+def test_every_says_yes_once_per_period(monkeypatch):
+    from goal_ros.nodes import common
+    now = [100.0]
+    monkeypatch.setattr(common.time, 'monotonic', lambda: now[0])
+    gate = common.Every(5.0)
+    seen = []
+    for t in (100.0, 101.0, 104.9, 105.0, 106.0, 111.0):
+        now[0] = t
+        seen.append(gate())
+    assert seen == [True, False, False, True, False, True]

@@ -132,3 +132,19 @@ def test_field_path_descends_the_action_field_to_the_region():
     assert plan.field[int(end[0]), int(end[1])] == 0.0               # ends in the goal region
     assert np.hypot(xy[-1, 0] - 1.2, xy[-1, 1] - 0.5) <= cfg.goal_radius_m + 0.05
     assert len(xy) > 10
+
+
+def test_path_corners_keep_the_line_in_fewer_poses():
+    cells = np.array([(0, 0)] + [(0, k) for k in range(1, 13)] +          # east 12
+                     [(k, 12 + k) for k in range(1, 4)] +                  # north-east 3
+                     [(3 + k, 15) for k in range(1, 3)])                   # north 2
+    kept = pl.path_corners(cells, 5)
+    assert kept.tolist() == [[0, 0], [0, 5], [0, 10], [0, 12], [3, 15], [5, 15]]
+    # every cell of the path lies on the segment between the kept cells around it
+    pos = [int(np.flatnonzero((cells == k).all(axis=1))[0]) for k in kept]
+    for a, b in zip(pos[:-1], pos[1:]):
+        assert b - a <= 5
+        for i in range(a, b + 1):
+            u = (i - a) / (b - a)
+            np.testing.assert_allclose(cells[i], cells[a] + u * (cells[b] - cells[a]))
+    assert pl.path_corners(cells, 1) is cells or np.array_equal(pl.path_corners(cells, 1), cells)
