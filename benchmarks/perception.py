@@ -171,17 +171,33 @@ def save_figure(path, r, unet_map):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from goal_core.atomic import atomic_path
+    from matplotlib.patches import Patch
     geom = r['gt'].semantic.geometry
     explored = unet_map.explored
     panels = [('ground truth (explored cells)', r['gt'].semantic),
               ('sparse UNet', unet_map.semantic),
               ('per-frame baseline', r['baseline'].semantic_map(geom).semantic)]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.5))
+    rows = np.flatnonzero(np.flipud(explored).any(axis=1))   # the explored box, + 10 cells
+    cols = np.flatnonzero(explored.any(axis=0))
+    if rows.size:
+        r0, r1 = max(rows[0] - 10, 0), rows[-1] + 11
+        c0, c1 = max(cols[0] - 10, 0), cols[-1] + 11
+    else:
+        r0, r1, c0, c1 = 0, explored.shape[0], 0, explored.shape[1]
+    aspect = (c1 - c0) / max(r1 - r0, 1)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 15 / 3 / aspect + 1.6))
     for ax, (title, sem) in zip(axes, panels):
-        ax.imshow(map_picture(sem, explored), interpolation='nearest')
+        ax.imshow(map_picture(sem, explored)[r0:r1, c0:c1], interpolation='nearest')
         ax.set_title(title)
         ax.axis('off')
-    fig.tight_layout()
+    gt = r['gt'].semantic
+    cmap = matplotlib.colormaps['tab20'].resampled(gt.data.shape[0] - 2)
+    shown = [c for c in range(2, gt.data.shape[0])
+             if any(((sem.data[c] > 0.5) & explored).any() for _, sem in panels)]
+    handles = [Patch(color=(0.9,) * 3, label='free'), Patch(color=(0.3,) * 3, label='obstacle')]
+    handles += [Patch(color=cmap(c - 2)[:3], label=gt.channel_names[c]) for c in shown]
+    fig.legend(handles=handles, loc='lower center', ncol=min(len(handles), 8), frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     with atomic_path(path, suffix='.png') as tmp:
         fig.savefig(tmp, dpi=90)
     plt.close(fig)
