@@ -201,7 +201,9 @@ class PlannerNodeConfig:
         retry_imagine_steps: after an imagine call that gave no waypoint, explore frontiers
             for this many steps before asking again.
         lockstep: act once per new map stamp (simulation, bags); false acts on a timer.
-        control_period_s: timer period when not in lockstep.
+        control_period_s: timer period when not in lockstep: every new map is decided on
+            at once, and the timer acts again on the latest map when no decision came
+            within this long.
         cmd_vel_stamped: publish cmd_vel as geometry_msgs/TwistStamped (Jazzy
             diff_drive_controller) instead of Twist.
         base_frame: frame_id of a stamped cmd_vel.

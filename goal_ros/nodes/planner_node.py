@@ -109,12 +109,13 @@ class PlannerNode(ImagineClientMixin, Node):
         # The imagine call is asynchronous; its answer waits for the decision group.
         self.imagine = self.create_client(GetMap, 'goal/imagine')
         self.create_service(GetPlan, 'goal/plan_to', self.on_plan_to)
-        steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_tick,
+        steady_timer(self, 0.02 if cfg.lockstep else cfg.control_period_s, self._on_timer,
                      callback_group=decisions)
         # A new map pair is decided on at once (not at the next tick): frame -> action
         # latency does not wait up to a control period.
         self.new_map = self.create_guard_condition(self._on_tick, callback_group=decisions)
         self.started = time.monotonic()
+        self.last_decision_t = 0.0      # monotonic time of the last decision
         self.first_map_s = None
         steady_timer(self, 0.5, self._check_pending, callback_group=decisions)
 
@@ -244,6 +245,16 @@ class PlannerNode(ImagineClientMixin, Node):
         self.latest = (stamp, grid, sem)
         self.new_map.trigger()
 
+    def _on_timer(self) -> None:
+        """Timer mode: act again on the latest map only when no decision came within the
+        last control period (a new map is decided on at once, ``new_map``), so the timer
+        fills the gaps between maps instead of adding decisions to them."""
+        cfg = self.params.config
+        if not cfg.lockstep and time.monotonic() - self.last_decision_t < \
+                0.9 * cfg.control_period_s:
+            return
+        self._on_tick()
+
     @serialized
     def _on_tick(self) -> None:
         """(decision group) A new map pair: reset on a jump back, then decide."""
@@ -281,6 +292,7 @@ class PlannerNode(ImagineClientMixin, Node):
             return
         if allow_imagine:
             self.decided_stamp = stamp
+        self.last_decision_t = time.monotonic()
         self._decide(stamp, grid, sem, pose, allow_imagine)
 
     def _imagine_not_ready(self) -> bool:

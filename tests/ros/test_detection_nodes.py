@@ -225,3 +225,32 @@ def test_planner_withdraws_a_stop_when_the_newest_map_lost_the_target(ros):
         assert turn.velocity.angular_rps > 0
     finally:
         node.destroy_node()
+
+
+def test_planner_timer_only_fills_the_gaps_between_maps(ros, monkeypatch):
+    """Timer mode: a new map is decided on at once; the timer acts again only when no
+    decision came within the control period (it does not add decisions on top of maps)."""
+    from rclpy.parameter import Parameter
+    from goal_ros.nodes import planner_node as pn
+    node = pn.PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('lockstep', value=False), Parameter('control_period_s', value=0.5)])
+    try:
+        ticks, now = [], [100.0]
+        monkeypatch.setattr(pn.time, 'monotonic', lambda: now[0])
+        monkeypatch.setattr(node, '_on_tick', lambda: ticks.append(now[0]))
+        node.last_decision_t = 100.0                    # a map was just decided on
+        for t in (100.1, 100.3, 100.5, 100.7):
+            now[0] = t
+            node._on_timer()
+        assert ticks == [100.5, 100.7]                  # 0.5 s after it, each period
+        node2 = pn.PlannerNode(context=ros.context, parameter_overrides=[
+            Parameter('lockstep', value=True)])
+        try:
+            monkeypatch.setattr(node2, '_on_tick', lambda: ticks.append('lockstep'))
+            node2.last_decision_t = now[0]
+            node2._on_timer()                           # lock-step polls every tick
+            assert ticks[-1] == 'lockstep'
+        finally:
+            node2.destroy_node()
+    finally:
+        node.destroy_node()
