@@ -135,7 +135,9 @@ def banded_distance_field(traversible: np.ndarray, region: np.ndarray, geometry:
                           hint_m: float = 0.0) -> np.ndarray:
     """``distance_field`` exact wherever it is below the agent's own distance, ``inf``
     farther out: what the step and the path down the field read (a descent only visits
-    smaller values), for a fraction of the march when the goal is near.
+    smaller values), for a fraction of the march when the goal is near. An agent cut off
+    from the region (not 8-connected to it, so ``inf`` in the whole field) gets an all-inf
+    field without a march.
 
     The march stops at a band about 1.5 times the straight-line distance from the agent
     to the region plus 2 m, or 1.2 times ``hint_m`` (e.g. the agent's distance one step
@@ -167,14 +169,19 @@ def _banded(traversible, region, geometry, agent, cfg, focus, hint_m):
     rr, cc = np.nonzero(region)
     if rr.size == 0:
         return distance_field(traversible, region, geometry, cfg, focus), None
+    h, w = traversible.shape
+    (f0, f1), (g0, g1) = _bbox(region | focus, cfg.crop_margin_cells) \
+        if focus is not None and cfg.crop_margin_cells > 0 else ((0, h), (0, w))
+    if not _connected(traversible[f0:f1, g0:g1] | region[f0:f1, g0:g1], region[f0:f1, g0:g1],
+                      (agent[0] - f0, agent[1] - g0)):
+        # The whole field is inf on the agent's component too: no march. (Band 0: never
+        # served to another agent cell.)
+        return np.full(traversible.shape, np.inf), Band(0.0)
     straight = float(np.sqrt(((rr - agent[0]) ** 2 + (cc - agent[1]) ** 2).min()))
     hint = hint_m / res if np.isfinite(hint_m) else 0.0
     band = int(np.ceil(max(1.5 * straight + 2.0 / res, 1.2 * hint + 1.0 / res))) + 2
-    h, w = traversible.shape
     (r0, r1), (c0, c1) = _bbox(region, band)
-    if focus is not None and cfg.crop_margin_cells > 0:
-        (f0, f1), (g0, g1) = _bbox(region | focus, cfg.crop_margin_cells)
-        r0, r1, c0, c1 = max(r0, f0), min(r1, f1), max(c0, g0), min(c1, g1)
+    r0, r1, c0, c1 = max(r0, f0), min(r1, f1), max(c0, g0), min(c1, g1)
     if r1 - r0 >= h and c1 - c0 >= w and band * band * 4 >= h * w:
         return distance_field(traversible, region, geometry, cfg, focus), None
     out = np.full(traversible.shape, np.inf)
@@ -185,6 +192,16 @@ def _banded(traversible, region, geometry, agent, cfg, focus, hint_m):
     if not (np.isfinite(d) and d < limit):      # the agent is beyond the band: all of it
         return distance_field(traversible, region, geometry, cfg, focus), None
     return out, Band(limit)
+
+
+def _connected(free: np.ndarray, region: np.ndarray, cell) -> bool:
+    """Whether ``cell`` is 8-connected to ``region`` through ``free`` (the connectivity
+    ``geodesic_distance`` keeps finite values on)."""
+    r, c = int(cell[0]), int(cell[1])
+    if not (0 <= r < free.shape[0] and 0 <= c < free.shape[1]) or not free[r, c]:
+        return False
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
+    return bool((labels[region] == labels[r, c]).any())
 
 
 def _bbox(mask: np.ndarray, margin: int):

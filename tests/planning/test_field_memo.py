@@ -122,6 +122,7 @@ def test_banded_field_is_the_field_below_the_agent_and_plans_the_same(seed):
     cfg = PlannerConfig()
     known = np.zeros(trav.shape, bool)
     known[10:100, 20:140] = True
+    unreachable = 0
     for _ in range(5):
         goal = np.zeros(trav.shape, bool)
         goal[rng.integers(0, trav.shape[0]), rng.integers(0, trav.shape[1])] = True
@@ -131,7 +132,10 @@ def test_banded_field_is_the_field_below_the_agent_and_plans_the_same(seed):
         band = banded_distance_field(trav, goal, geo, agent, cfg, known)
         d = full[agent]
         assert band[agent] == d or (np.isinf(d) and np.isinf(band[agent]))
-        below = full <= d
+        if np.isinf(d):         # cut off from the goal: no march, nothing to read
+            assert np.isinf(band).all()
+            unreachable += 1
+        below = full <= d if np.isfinite(d) else np.zeros(full.shape, bool)
         assert np.array_equal(band[below], full[below])
         assert (band[np.isfinite(band)] == full[np.isfinite(band)]).all()
         a = plan_step_field(trav, goal, pose, geo, cfg, False, known)
@@ -176,3 +180,21 @@ def test_distance_field_cache_follows_a_grown_grid():
     calls = []
     cache.get('w', big, (23, 12), lambda: calls.append(1) or np.zeros((50, 70)))
     assert calls == [1]
+
+
+def test_banded_field_of_a_cut_off_agent_is_all_inf():
+    from goal_core.planning.planner import banded_distance_field
+    trav = np.ones((60, 80), bool)
+    trav[:, 40] = False                                  # a wall across the whole map
+    geo = MapGeometry(60, 80, (0.0, 0.0), RES)
+    goal = np.zeros(trav.shape, bool)
+    goal[30, 70] = True
+    full = distance_field(trav, goal, geo)
+    assert np.isinf(full[30, 10]) and np.isfinite(full[30, 60])
+    band = banded_distance_field(trav, goal, geo, (30, 10))
+    assert np.isinf(band).all()
+    plan_a = plan_step_field(trav, goal, Pose2D(*geo.cell_to_world(30, 10), 0.0), geo)
+    plan_b = plan_step_field(trav, goal, Pose2D(*geo.cell_to_world(30, 10), 0.0), geo,
+                             banded=True)
+    assert (plan_a.result.action, plan_a.result.reachable) == \
+        (plan_b.result.action, plan_b.result.reachable) and not plan_b.result.reachable
