@@ -230,15 +230,15 @@ class PointCloudMapper:
             batch = self._points(depth_m, intrinsics, T, rgb)
             if len(batch.points) == 0:
                 reason = 'no valid depth in range'
-        if reason is not None:
-            logger.warning('skipping frame %d: %s', self.frame_index, reason)
+        if reason is not None:       # the caller has the reason (``skipped``) to report
+            logger.debug('frame skipped after %d integrated: %s', self.frame_index, reason)
             return IntegrationResult(0, 0, reason)
         lab = None if labels is None else np.asarray(labels)[batch.pixels[:, 0], batch.pixels[:, 1]]
         try:   # merge validates everything before it touches the map
             stats = self.voxels.merge(batch.points.astype(np.float64),
                                       batch.colors.astype(np.float64), self.frame_index, lab)
         except VoxelRangeError as exc:
-            logger.warning('skipping frame %d: %s', self.frame_index, exc)
+            logger.debug('frame skipped after %d integrated: %s', self.frame_index, exc)
             return IntegrationResult(0, 0, str(exc))
         self._last_pose = T
         self.frame_index += 1
