@@ -168,10 +168,15 @@ def test_image_size_mismatch_raises_and_map_untouched():
 
 
 def test_all_nan_depth_is_skipped(caplog):
+    """The result says why; the library only logs it at debug (a robot facing a wall skips
+    many frames in a row; the nodes report skips throttled)."""
     m = PointCloudMapper()
     with caplog.at_level(logging.WARNING):
         r = m.integrate(None, np.full((48, 64), np.nan, np.float32), K, np.eye(4))
     assert r.skipped and 'no valid depth' in r.skipped_reason and len(m) == 0
+    assert caplog.text == ''
+    with caplog.at_level(logging.DEBUG, logger='goal_core.perception.pointcloud'):
+        m.integrate(None, np.full((48, 64), np.nan, np.float32), K, np.eye(4))
     assert 'no valid depth' in caplog.text
 
 
