@@ -2,9 +2,12 @@
 
 Voxels are keyed by their integer grid index ``(i, j, k) = floor(p / voxel_size)``, packed
 into one int64 (21 bits per axis, offset so negative indices fit: +-52 km at 5 cm). The
-key -> row lookup is an open-addressing hash table (linear probing, Fibonacci hashing)
-sized once from ``max_voxels`` to a load of at most 1/2, probed for a whole batch of keys at
-a time. A frame therefore costs O(points in the frame), independent of the map size.
+key -> row lookup is an open-addressing hash table (linear probing, Fibonacci hashing) at a
+load of at most 1/2, probed for a whole batch of keys at a time. A frame therefore costs
+O(points in the frame), independent of the map size. The table starts small and doubles
+with the voxels (one O(n) rehash each time, so O(1) amortised per voxel): memory follows
+the voxels stored, not ``max_voxels`` (a table sized for the default 1.5 M voxels holds 4 M
+slots, 48 MiB, before the first frame).
 
 Per-voxel rows (compact, ``0..n-1``): key, observation count (points), running mean
 position (metres) and colour, the frame indices it was first and last observed in, the
@@ -154,7 +157,8 @@ class KeyIndex:
 
 
 class VoxelHashMap:
-    """Voxel storage with a fixed-capacity hash index; see the module docstring."""
+    """Voxel storage with a growing hash index, at most ``max_voxels`` rows; see the
+    module docstring."""
 
     def __init__(self, voxel_size_m: float, max_voxels: int, evict_fraction: float = 0.1,
                  mean_window: int = 64, n_label_classes: int = 0, n_prob_classes: int = 0):
@@ -164,7 +168,7 @@ class VoxelHashMap:
         self.mean_window = int(mean_window)
         self.n_label_classes = int(n_label_classes)
         self.n_prob_classes = int(n_prob_classes)
-        self._index = KeyIndex(self.max_voxels)
+        self._index = KeyIndex(min(self.max_voxels, 4096))   # doubles as voxels arrive
         self.n = 0
         self._alloc(min(self.max_voxels, 4096))
 

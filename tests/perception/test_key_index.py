@@ -27,3 +27,22 @@ def test_key_index_grows_and_finds_every_key():
     np.testing.assert_array_equal(small.lookup(same[::-1]), np.arange(5)[::-1])
     index.clear()
     assert index.size == 0 and (index.lookup(keys[:10]) == -1).all()
+
+
+def test_voxel_map_index_follows_the_voxels_not_max_voxels():
+    from goal_core.perception.voxel_map import VoxelHashMap
+    vox = VoxelHashMap(0.05, max_voxels=1_500_000)
+    assert vox._index.capacity <= 8192          # not 1.5 M keys reserved up front
+    rng = np.random.default_rng(1)
+    cells = np.unique(rng.integers(-400, 400, (30_000, 3)), axis=0)
+    pts = (cells + 0.5) * 0.05
+    for k, part in enumerate(np.array_split(np.arange(len(pts)), 5)):
+        vox.merge(pts[part], np.full((len(part), 3), 100.0), k)
+    assert vox.n == len(cells)
+    assert len(cells) <= vox._index.capacity < 4 * len(cells)
+    rows = vox.lookup(vox.keys[:vox.n])
+    np.testing.assert_array_equal(rows, np.arange(vox.n))
+    from goal_core.perception.voxel_map import pack_keys
+    found = vox.lookup(pack_keys(np.floor(pts / 0.05).astype(np.int64)))
+    assert (found >= 0).all() and len(np.unique(found)) == len(pts)
+    np.testing.assert_allclose(vox.xyz[found], pts, atol=1e-6)   # each point its own voxel
