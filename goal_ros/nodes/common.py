@@ -264,12 +264,65 @@ def tune_allocator() -> bool:
         return False
 
 
-def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
+#: Environment override of the executor every node picks (``spin_node``): ``events`` or
+#: ``wait_set``; unset = each node's own choice.
+EXECUTOR_ENV = 'GOAL_ROS_EXECUTOR'
+EXECUTOR_CHOICES = ('events', 'wait_set')
+#: An idle EventsExecutor wakes this often to see a shutdown signal (seconds).
+EVENTS_POLL_S = 0.1
+
+
+def executor_kind(events: bool, env=None) -> str:
+    """``'events'`` or ``'wait_set'``: the node's own choice unless ``GOAL_ROS_EXECUTOR``
+    names one; any other value is a ``StartupError``."""
+    env = os.environ if env is None else env
+    value = env.get(EXECUTOR_ENV, '').strip()
+    if not value:
+        return 'events' if events else 'wait_set'
+    if value not in EXECUTOR_CHOICES:
+        raise StartupError(f'{EXECUTOR_ENV}={value!r}: must be one of {EXECUTOR_CHOICES}')
+    return value
+
+
+class Wakeup:
+    """Runs ``callback`` once, soon, as a callback of its own after ``trigger()`` (several
+    triggers before it runs give one run), on either executor: a guard condition on a
+    wait-set executor; on the EventsExecutor, which has no guard conditions, a timer that
+    ``trigger`` starts and the callback stops. Trigger from a callback of the node (the
+    EventsExecutor's timers are not for other threads)."""
+
+    def __init__(self, node, callback, callback_group=None, events: bool = False):
+        self._callback = callback
+        if events:
+            self._timer = node.create_timer(1e-4, self._fire, callback_group=callback_group,
+                                            autostart=False)
+            self.trigger = self._timer.reset
+        else:
+            self._timer = None
+            guard = node.create_guard_condition(callback, callback_group=callback_group)
+            self.trigger = guard.trigger
+
+    def _fire(self) -> None:
+        self._timer.cancel()
+        self._callback()
+
+
+def spin_node(make_node: Callable, args=None, threads: int = 0,
+              events: bool = False) -> int:
     """The Jazzy ``main()``: init, spin, clean shutdown on SIGINT/SIGTERM. Exit code 0, or 2
     when the node cannot start (a bad parameter, a missing file), with the reason. The
     signals are taken by ``SignalShutdown`` (goal_ros/nodes/signals.py), not by rclpy's
     handlers, whose wake-up can come before the shutdown it announces; the context is shut
-    down here, after the node's ``close()``."""
+    down here, after the node's ``close()``.
+
+    ``make_node`` may take ``events`` (bool: the executor is the EventsExecutor). The
+    executor (``executor_kind``): with ``events``, rclpy's EventsExecutor: callbacks on one
+    thread, taken from an event queue kept in C++ instead of a wait set rebuilt in Python on
+    every spin (in the four-node pipeline the wait set was 15-25 % of a node's CPU;
+    benchmarks/results/ros_pipeline.md, session 15); it has no guard conditions, so the
+    loop wakes every ``EVENTS_POLL_S`` to see a signal. Otherwise a MultiThreadedExecutor
+    of ``threads`` threads (> 1) or a SingleThreadedExecutor, woken by a guard condition.
+    ``GOAL_ROS_EXECUTOR=events|wait_set`` overrides the node's choice."""
     import rclpy
     from rclpy.callback_groups import ReentrantCallbackGroup
     from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
@@ -289,7 +342,9 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
     signals.install()
     try:
         try:
-            node = make_node()
+            kind = executor_kind(events)
+            node = make_node(events=True) if _takes_events(make_node) and kind == 'events' \
+                else make_node()
         except (KeyboardInterrupt, ExternalShutdownException):
             return 0
         except SystemExit as exc:
@@ -300,16 +355,23 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
             if signals.received is not None:      # cut short by SIGINT/SIGTERM
                 return 0
             return startup_failure(name, exc)
-        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else \
-            SingleThreadedExecutor()
+        if kind == 'events':
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+            spin_once = functools.partial(executor.spin_once, timeout_sec=EVENTS_POLL_S)
+        else:
+            executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else \
+                SingleThreadedExecutor()
+            spin_once = executor.spin_once
+            # A guard condition of its own group (always in the wait set, even while the
+            # default group is busy) ends the wait on a signal; the loop then sees
+            # `received`.
+            stop = node.create_guard_condition(lambda: None, ReentrantCallbackGroup())
+            signals.add_waker(stop.trigger)
         executor.add_node(node)
-        # A guard condition of its own group (always in the wait set, even while the
-        # default group is busy) ends the wait on a signal; the loop then sees `received`.
-        stop = node.create_guard_condition(lambda: None, ReentrantCallbackGroup())
-        signals.add_waker(stop.trigger)
         try:
             while rclpy.ok() and signals.received is None:
-                executor.spin_once()
+                spin_once()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except SystemExit as exc:
@@ -330,3 +392,12 @@ def spin_node(make_node: Callable, args=None, threads: int = 0) -> int:
         rclpy.try_shutdown()
         signals.uninstall()
     return 0
+
+
+def _takes_events(make_node) -> bool:
+    """Whether ``make_node`` (a Node class or a factory) accepts ``events=``."""
+    import inspect
+    try:
+        return 'events' in inspect.signature(make_node).parameters
+    except (TypeError, ValueError):
+        return False

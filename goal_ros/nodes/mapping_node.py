@@ -298,7 +298,7 @@ class MappingNode(Node):
 
 
 def main(args=None):
-    return spin_node(MappingNode, args)
+    return spin_node(MappingNode, args, events=True)
 
 
 if __name__ == '__main__':

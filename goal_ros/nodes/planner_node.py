@@ -39,7 +39,7 @@ from goal_ros import core
 from goal_ros import planning as pl
 from goal_ros.config import PlannerNodeConfig
 from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, Every, InputErrors,
-                                   StampSync, guarded, spin_node, steady_timer)
+                                   StampSync, Wakeup, guarded, spin_node, steady_timer)
 from goal_ros.nodes.planner_imagine import ImagineClientMixin, serialized
 from goal_ros.params import ConfigParameters
 
@@ -52,7 +52,8 @@ PATH_SPACING_CELLS = 5
 
 
 class PlannerNode(ImagineClientMixin, Node):
-    def __init__(self, **kwargs):
+    def __init__(self, events: bool = False, **kwargs):
+        """``events``: the node runs on the EventsExecutor (``spin_node``)."""
         super().__init__('planner_node', **kwargs)
         self.decision_lock = threading.RLock()
         self.input_errors = InputErrors(self.get_logger())
@@ -113,7 +114,7 @@ class PlannerNode(ImagineClientMixin, Node):
                      callback_group=decisions)
         # A new map pair is decided on at once (not at the next tick): frame -> action
         # latency does not wait up to a control period.
-        self.new_map = self.create_guard_condition(self._on_tick, callback_group=decisions)
+        self.new_map = Wakeup(self, self._on_tick, decisions, events)
         self.started = time.monotonic()
         self.last_decision_t = 0.0      # monotonic time of the last decision
         self.first_map_s = None
@@ -536,7 +537,7 @@ class PlannerNode(ImagineClientMixin, Node):
 
 
 def main(args=None):
-    return spin_node(PlannerNode, args, threads=2)
+    return spin_node(PlannerNode, args, threads=2, events=True)
 
 
 if __name__ == '__main__':

@@ -346,7 +346,7 @@ def _read_only(description: str):
 
 
 def main(args=None):
-    return spin_node(SegmentationNode, args, threads=2)
+    return spin_node(SegmentationNode, args, threads=2, events=True)
 
 
 if __name__ == '__main__':

@@ -83,7 +83,8 @@ PROBE = textwrap.dedent('''
                 self.get_logger().info('close hangs')
                 time.sleep(600)
 
-    sys.exit(spin_node(SignalProbe, [], threads=int(sys.argv[1])))
+    t = int(sys.argv[1])                # -1: the EventsExecutor
+    sys.exit(spin_node(SignalProbe, [], threads=max(t, 0), events=t < 0))
 ''')
 
 
@@ -122,7 +123,8 @@ def _wait(p, log, timeout_s=20):
 
 
 @pytest.mark.parametrize('threads, sig', [(2, signal.SIGTERM), (2, signal.SIGINT),
-                                          (0, signal.SIGTERM)])
+                                          (0, signal.SIGTERM), (-1, signal.SIGTERM),
+                                          (-1, signal.SIGINT)])
 def test_an_idle_node_stops_on_one_signal(tmp_path, domain_id, threads, sig):
     p, log = _probe(tmp_path, domain_id, threads)
     p.send_signal(sig)
@@ -151,13 +153,15 @@ def test_a_second_signal_ends_a_hanging_clean_up(tmp_path, domain_id):
     assert 'second signal (SIGINT): exiting without clean-up' in log.read_text()
 
 
-def test_callbacks_still_running_finish_before_the_node_is_destroyed(tmp_path, domain_id):
+@pytest.mark.parametrize('threads', [2, -1])
+def test_callbacks_still_running_finish_before_the_node_is_destroyed(tmp_path, domain_id,
+                                                                     threads):
     """A worker thread's callback cut off by destroy_node met a destroyed publisher and
     logged an InvalidHandle traceback (segmentation_node, once in four tests/ros runs). The
     probe destroys its publisher 0.6 s before the rest, so a callback still sleeping when
     the spin ends publishes into that window unless spin_node waits for it."""
     for _ in range(3):
-        p, log = _probe(tmp_path, domain_id, busy=True)
+        p, log = _probe(tmp_path, domain_id, threads, busy=True)
         deadline = time.monotonic() + 10
         while 'busy starts' not in log.read_text() and time.monotonic() < deadline:
             time.sleep(0.05)
