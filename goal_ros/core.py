@@ -148,10 +148,19 @@ def goal_update_rule(cfg):
     return GoalUpdateRule(cfg)
 
 
-def traversible(occupied, known, cfg, agent_cell, resolution_m, collision_mask=None):
+def traversible(occupied, known, cfg, agent_cell, resolution_m, collision_mask=None,
+                dilation=None):
     from goal_core.planning.traversible import traversible_from_occupancy
     return traversible_from_occupancy(occupied, known, cfg, collision_mask=collision_mask,
-                                      agent_cell=agent_cell, resolution_m=resolution_m)
+                                      agent_cell=agent_cell, resolution_m=resolution_m,
+                                      dilation=dilation)
+
+
+def dilation_cache():
+    """``DilationCache``: the obstacle dilation of successive maps, recomputed where they
+    changed."""
+    from goal_core.planning.traversible import DilationCache
+    return DilationCache()
 
 
 def wall_mask(semantic, cfg) -> np.ndarray:

@@ -33,14 +33,15 @@ class Grids:
 
 
 def grids_from_values(values: np.ndarray, geometry: MapGeometry, pose, cfg,
-                      collision_mask: Optional[np.ndarray] = None) -> Grids:
-    """OccupancyGrid values (-1/0..100) + agent pose -> planning grids."""
+                      collision_mask: Optional[np.ndarray] = None, dilation=None) -> Grids:
+    """OccupancyGrid values (-1/0..100) + agent pose -> planning grids (``dilation``: see
+    ``traversible_from_occupancy``)."""
     occupied = values >= OCCUPIED_FROM
     known = values >= 0
     free = known & ~occupied
     cell = agent_cell(pose, geometry)
     trav = core.traversible(occupied, known, cfg, cell, geometry.resolution_m,
-                            collision_mask).traversible
+                            collision_mask, dilation).traversible
     return Grids(geometry, occupied, known, free, trav, cell)
 
 
@@ -160,9 +161,10 @@ class MapView:
     """
 
     def __init__(self, values: np.ndarray, geometry: MapGeometry, convert_semantic,
-                 wall_mask_of):
+                 wall_mask_of, dilation=None):
         self.values = values
         self.geometry = geometry
+        self._dilation = dilation          # e.g. a DilationCache shared by successive maps
         self._convert = convert_semantic
         self._wall_mask_of = wall_mask_of
         self._walls = None
@@ -195,7 +197,7 @@ class MapView:
         g = self._grids.get(key)
         if g is None:
             g = grids_from_values(self.values, self.geometry, pose, cfg,
-                                  invalid_mask(self.geometry, blocked))
+                                  invalid_mask(self.geometry, blocked), self._dilation)
             g.walls = walls & g.occupied
             for a in (g.occupied, g.known, g.free, g.traversible, g.walls):
                 a.setflags(write=False)         # shared by every decision on this map

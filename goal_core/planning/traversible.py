@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 from scipy import ndimage
@@ -36,6 +36,58 @@ def dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
     sub = ndimage.distance_transform_edt(~mask[r0:r1, c0:c1])
     out[r0:r1, c0:c1] = sub * sub <= radius_cells * radius_cells + 1e-9
     return out
+
+
+class DilationCache:
+    """``dilate`` of a mask that changes a little from one call to the next (the planner's
+    obstacles, map after map): the same answer, recomputed only on the window the changed
+    cells can reach.
+
+    A cell's dilated value depends only on the mask within ``radius_cells`` of it, so when
+    the mask differs from the previous call's in a bounding box B, only B grown by the
+    radius can change, and it is computed from the mask on that window grown by the radius
+    once more. A new shape or radius, or a window over half the grid, recomputes it all.
+    ``windowed`` / ``full`` count the two kinds of call."""
+
+    def __init__(self):
+        self._mask = None
+        self._out = None
+        self._radius = None
+        self.windowed = 0
+        self.full = 0
+
+    def __call__(self, mask: np.ndarray, radius_cells: float) -> np.ndarray:
+        mask = np.asarray(mask, dtype=bool)
+        out = None
+        if self._mask is not None and self._mask.shape == mask.shape and \
+                self._radius == radius_cells:
+            out = self._update(mask, radius_cells)
+        if out is None:
+            out = dilate(mask, radius_cells)
+            self.full += 1
+        self._mask, self._out, self._radius = mask.copy(), out, radius_cells
+        return out.copy()
+
+    def _update(self, mask: np.ndarray, radius_cells: float) -> Optional[np.ndarray]:
+        diff = mask != self._mask
+        rows = np.flatnonzero(diff.any(axis=1))
+        if not len(rows):
+            self.windowed += 1
+            return self._out
+        cols = np.flatnonzero(diff.any(axis=0))
+        h, w = mask.shape
+        pad = int(np.ceil(radius_cells)) + 1
+        r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, h)     # cells that may change
+        c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, w)
+        if (r1 - r0) * (c1 - c0) > h * w // 2:
+            return None
+        R0, R1 = max(r0 - pad, 0), min(r1 + pad, h)                     # the mask they see
+        C0, C1 = max(c0 - pad, 0), min(c1 + pad, w)
+        sub = dilate(mask[R0:R1, C0:C1], radius_cells)
+        out = self._out.copy()
+        out[r0:r1, c0:c1] = sub[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
+        self.windowed += 1
+        return out
 
 
 @dataclass
@@ -110,11 +162,15 @@ def traversible_from_occupancy(occupied: np.ndarray, known: np.ndarray,
                                visited_mask: Optional[np.ndarray] = None,
                                agent_cell: Optional[Tuple[int, int]] = None,
                                resolution_m: float = 0.05,
-                               free: Optional[np.ndarray] = None) -> TraversibleMap:
-    """Same as ``traversible_map`` from plain (H, W) bool occupancy and known masks."""
+                               free: Optional[np.ndarray] = None,
+                               dilation: Optional[Callable] = None) -> TraversibleMap:
+    """Same as ``traversible_map`` from plain (H, W) bool occupancy and known masks.
+    ``dilation``: a callable ``(mask, radius_cells) -> dilated mask`` to use instead of
+    ``dilate`` (e.g. a ``DilationCache`` kept across maps); the answer is the same."""
     occupied = np.asarray(occupied, dtype=bool)
     known = np.asarray(known, dtype=bool)
-    trav = ~dilate(occupied, (cfg.agent_radius_m + cfg.inflation_margin_m) / resolution_m)
+    trav = ~(dilation or dilate)(occupied,
+                                 (cfg.agent_radius_m + cfg.inflation_margin_m) / resolution_m)
     if not cfg.unknown_is_free:
         observed_free = known & ~occupied if free is None else (free & ~occupied)
         trav &= observed_free

@@ -73,6 +73,7 @@ class PlannerNode(ImagineClientMixin, Node):
         self._set_goal(cfg.goal_category)
         self.latest = None              # (stamp, grid msg, semantic msg)
         self.view = None                # (grid msg, semantic msg, pl.MapView) of one map
+        self.dilation = core.dilation_cache()   # obstacles dilated where maps changed
         self.waypoints: 'OrderedDict[int, tuple]' = OrderedDict()
         self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0}
         self.log_step = Every(5.0)
@@ -341,7 +342,8 @@ class PlannerNode(ImagineClientMixin, Node):
                 arrays.values, arrays.geometry,
                 lambda: cv.semantic_view(sem, arrays.values, arrays.geometry, self.categories),
                 lambda s: core.walls_from(s.channel(OBSTACLE_CHANNEL), s.objects_max(),
-                                          cfg.planner)))
+                                          cfg.planner),
+                self.dilation))
         return self.view[2]
 
     def _decide(self, stamp, grid, sem, pose, allow_imagine: bool = True) -> None:

@@ -352,3 +352,24 @@ def test_occupancy_msg_data_type():
     # the fast path leaves an int8 array.array behind
     msg = cv.array_to_grid(np.zeros((2, 2)), MapGeometry(2, 2))
     assert isinstance(msg, OccupancyGrid) and msg.data.typecode == 'b'
+
+
+def test_path_headings_match_the_pose_by_pose_rule():
+    """Each pose heads to the next point; a repeated point keeps the heading before it."""
+    rng = np.random.default_rng(5)
+    xy = np.round(rng.normal(size=(40, 2)), 1)
+    xy[[3, 4, 10, 20, 21, 22, 39]] = xy[[2, 3, 9, 19, 20, 21, 38]]     # repeats
+    xy[0:2] = xy[0]                                   # a repeat before any move: heading 0
+    msg = cv.xy_to_path(xy, 'odom', stamp=7)
+    expect, yaw = [], 0.0
+    for i in range(len(xy)):
+        if i + 1 < len(xy) and (xy[i + 1] != xy[i]).any():
+            yaw = math.atan2(*(xy[i + 1] - xy[i])[::-1])
+        expect.append(yaw)
+    got = [cv.pose_to_pose2d(p.pose).yaw for p in msg.poses]
+    np.testing.assert_allclose(got, expect, atol=1e-12)
+    np.testing.assert_array_equal(cv.path_to_xy(msg), xy)
+    assert all(p.header.frame_id == 'odom' and p.header.stamp == msg.header.stamp
+               for p in msg.poses)
+    assert len(cv.xy_to_path(np.zeros((0, 2))).poses) == 0
+    assert len(cv.xy_to_path([[1.0, 2.0]]).poses) == 1
