@@ -25,7 +25,7 @@ from goal_core.planning.actions import heading_error
 from goal_core.planning.field_cache import DistanceFieldCache
 from goal_core.planning.fmm import coarse_geodesic_distance
 from goal_core.planning.planner import agent_cell, distance_field, goal_region, plan_from_field
-from goal_core.planning.traversible import (TraversibleMap, dilate, disk,
+from goal_core.planning.traversible import (DilationCache, TraversibleMap, dilate, disk,
                                             traversible_from_occupancy)
 
 logger = logging.getLogger(__name__)
@@ -97,6 +97,7 @@ class ObjectNavAgent:
         self._prev: Optional[Tuple[Pose2D, str]] = None
         self.stats = AgentStats()
         self.fields = DistanceFieldCache(self.cfg.field_refresh_steps)
+        self._dilation = DilationCache()      # obstacles dilated where they changed
         self._objmax = np.zeros(geometry.shape, np.float32)  # max over category channels
         self._set_window(self._window_for(geometry.world_to_cell(0.0, 0.0), initial=True))
 
@@ -179,7 +180,8 @@ class ObjectNavAgent:
         grid = traversible_from_occupancy(occupied, known, pc,
                                           self.collisions.mask[self._collision_view],
                                           self.visited, self._cell(pose),
-                                          self.geometry.resolution_m, free=free)
+                                          self.geometry.resolution_m, free=free,
+                                          dilation=self._dilation)
         grid.walls = obstacle & ~objects
         return grid
 
