@@ -24,6 +24,24 @@
       <receiveBufferSize>4194304</receiveBufferSize>
     </transport_descriptor>
   </transport_descriptors>
+  <!--
+    Services: a response waits up to 5 s (not Fast DDS's 100 ms) for the client's response
+    reader to be matched. A call made right after wait_for_service() can reach the server
+    before the server has discovered the client's reader; under load that took > 100 ms and
+    the response was dropped ("failed to send response (timeout): client will not receive
+    response"; seen once in tests/ros, session 15). rmw_fastrtps takes this limit from the
+    publisher profile named "service" (ros2/rmw_fastrtps#704). A client that has gone is
+    answered at once, so only a client still being discovered makes the service wait.
+  -->
+  <publisher profile_name="service">
+    <qos>
+      <reliability>
+        <max_blocking_time>
+          <sec>5</sec>
+        </max_blocking_time>
+      </reliability>
+    </qos>
+  </publisher>
   <participant profile_name="goal_ros_participant" is_default_profile="true">
     <rtps>
       <userTransports>
