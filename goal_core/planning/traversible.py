@@ -58,36 +58,32 @@ class DilationCache:
 
     def __call__(self, mask: np.ndarray, radius_cells: float) -> np.ndarray:
         mask = np.asarray(mask, dtype=bool)
-        out = None
-        if self._mask is not None and self._mask.shape == mask.shape and \
-                self._radius == radius_cells:
-            out = self._update(mask, radius_cells)
-        if out is None:
-            out = dilate(mask, radius_cells)
+        if self._mask is None or self._mask.shape != mask.shape or \
+                self._radius != radius_cells or not self._update(mask, radius_cells):
+            self._out = dilate(mask, radius_cells)
             self.full += 1
-        self._mask, self._out, self._radius = mask.copy(), out, radius_cells
-        return out.copy()
+        self._mask, self._radius = mask.copy(), radius_cells
+        return self._out.copy()
 
-    def _update(self, mask: np.ndarray, radius_cells: float) -> Optional[np.ndarray]:
+    def _update(self, mask: np.ndarray, radius_cells: float) -> bool:
+        """Brings the kept dilation up to ``mask`` in place; False when the window would
+        cover over half the grid (a whole recompute is then as cheap)."""
         diff = mask != self._mask
         rows = np.flatnonzero(diff.any(axis=1))
-        if not len(rows):
-            self.windowed += 1
-            return self._out
-        cols = np.flatnonzero(diff.any(axis=0))
-        h, w = mask.shape
-        pad = int(np.ceil(radius_cells)) + 1
-        r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, h)     # cells that may change
-        c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, w)
-        if (r1 - r0) * (c1 - c0) > h * w // 2:
-            return None
-        R0, R1 = max(r0 - pad, 0), min(r1 + pad, h)                     # the mask they see
-        C0, C1 = max(c0 - pad, 0), min(c1 + pad, w)
-        sub = dilate(mask[R0:R1, C0:C1], radius_cells)
-        out = self._out.copy()
-        out[r0:r1, c0:c1] = sub[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
+        if len(rows):
+            cols = np.flatnonzero(diff.any(axis=0))
+            h, w = mask.shape
+            pad = int(np.ceil(radius_cells)) + 1
+            r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, h)   # cells that may change
+            c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, w)
+            if (r1 - r0) * (c1 - c0) > h * w // 2:
+                return False
+            R0, R1 = max(r0 - pad, 0), min(r1 + pad, h)                   # the mask they see
+            C0, C1 = max(c0 - pad, 0), min(c1 + pad, w)
+            sub = dilate(mask[R0:R1, C0:C1], radius_cells)
+            self._out[r0:r1, c0:c1] = sub[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
         self.windowed += 1
-        return out
+        return True
 
 
 @dataclass
