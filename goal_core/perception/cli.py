@@ -21,6 +21,10 @@ def register_train(sub) -> None:
     p.add_argument('--data-dir', default='data/segmentation', help='labelled cloud shards')
     p.add_argument('--train-houses', type=int, default=30, help="houses from the 'train' seeds")
     p.add_argument('--val-houses', type=int, default=4, help="houses from the 'val' seeds")
+    p.add_argument('--first-house', type=int, default=0,
+                   help="index of the first 'train' house: with --build-only, builds of disjoint "
+                        'seed ranges into one --data-dir run side by side (one process or host '
+                        'each); the training call (first house 0) then finds every shard built')
     p.add_argument('--steps-per-trajectory', type=int, default=60)
     p.add_argument('--trajectories', type=int, default=3, help='trajectories (clouds) per train house')
     p.add_argument('--image-size', default='160x120', help='rendered WxH of the training frames')
@@ -97,13 +101,20 @@ def run_train(args) -> int:
     common = dict(steps_per_trajectory=args.steps_per_trajectory, image_width=width,
                   image_height=height)
     splits = {'val': SegDataConfig('val', args.val_houses, **common),
-              'train': SegDataConfig('train', args.train_houses,
+              'train': SegDataConfig('train', args.train_houses, seed_offset=args.first_house,
                                      trajectories_per_house=args.trajectories, **common)}
+    if args.first_house < 0:
+        raise SystemExit(f'--first-house must be >= 0, got {args.first_house}')
+    if args.first_house and not args.build_only:
+        raise SystemExit('--first-house is for sharded --build-only runs; train with the '
+                         'whole range (--train-houses FIRST+N from house 0)')
     mapping = MappingConfig(pixel_stride=args.pixel_stride)
     shards = {}
     for name, cfg in splits.items():   # val first: --eval-checkpoint needs only val
         if name == 'train' and args.eval_checkpoint:
             break
+        if name == 'val' and args.first_house:
+            continue                   # a later shard of a sharded build: train houses only
         shards[name] = build_rendered_clouds(data / name, cfg, mapping, progress)
     if args.build_only:
         logger.warning('built %d clouds under %s', sum(map(len, shards.values())), data)

@@ -142,11 +142,17 @@ def rendered_clouds_for_seed(seed: int, cfg: SegDataConfig,
 
 def build_rendered_clouds(out_dir: Path, cfg: SegDataConfig, mapping: MappingConfig,
                           progress=None) -> List[Path]:
-    """Render and save the clouds of ``cfg`` into ``out_dir`` (resumable, atomic per shard)."""
+    """Render and save the clouds of ``cfg`` into ``out_dir`` (resumable, atomic per shard).
+
+    Builds of disjoint seed ranges (``cfg.seed_offset``) may share ``out_dir`` and run at the
+    same time: a shard's name holds its seed, and a build that does not start at the first
+    seed keeps its config and manifest under names of its own (``config_<first>-<end>.json``).
+    """
     from goal_core.seeds import split_seeds
     out_dir = Path(out_dir)
     seeds = list(split_seeds(cfg.split, cfg.n_houses, cfg.seed_offset))
-    atomic_write_json(out_dir / 'config.json', {'data': to_dict(cfg), 'mapping': to_dict(mapping)})
+    tag = '' if cfg.seed_offset == 0 else f'_{cfg.seed_offset}-{cfg.seed_offset + cfg.n_houses}'
+    atomic_write_json(out_dir / f'config{tag}.json', {'data': to_dict(cfg), 'mapping': to_dict(mapping)})
     paths = []
     it = progress(seeds, desc=f'render {cfg.split} clouds') if progress else seeds
     for seed in it:
@@ -156,6 +162,6 @@ def build_rendered_clouds(out_dir: Path, cfg: SegDataConfig, mapping: MappingCon
                 save_cloud(p, cloud)
             logger.info('house %d: %s voxels', seed, [len(load_cloud(p)) for p in targets])
         paths += targets
-    atomic_write_json(out_dir / 'manifest.json', {'shards': [p.name for p in paths],
+    atomic_write_json(out_dir / f'manifest{tag}.json', {'shards': [p.name for p in paths],
                                                   'complete': True})
     return paths
