@@ -28,7 +28,12 @@ _OFFSET = 1 << 20
 
 def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
     """(N,) int64 keys of the cells of (N, 3) points (+-52 km range at 5 cm)."""
-    q = np.floor(np.asarray(points, np.float64) / voxel_m).astype(np.int64) + _OFFSET
+    return cell_keys(np.floor(np.asarray(points, np.float64) / voxel_m).astype(np.int64))
+
+
+def cell_keys(ijk: np.ndarray) -> np.ndarray:
+    """(N,) int64 keys of (N, 3) integer cell indices (``floor(point / voxel_m)``)."""
+    q = np.asarray(ijk, np.int64).reshape(-1, 3) + _OFFSET
     return (q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2]
 
 
@@ -104,6 +109,20 @@ class CloudStore:
     @property
     def sightings(self) -> np.ndarray:
         return self._sightings[:self._n]
+
+    def rows_of_cells(self, ijk: np.ndarray) -> np.ndarray:
+        """(N,) int64 rows holding the voxels of (N, 3) integer cell indices, -1 where none
+        (cells outside the key range are none)."""
+        ijk = np.asarray(ijk, np.int64).reshape(-1, 3)
+        rows = np.full(len(ijk), -1, np.int64)
+        ok = np.flatnonzero((np.abs(ijk) < _OFFSET).all(axis=1))
+        if len(ok):
+            rows[ok] = self._index.lookup(cell_keys(ijk[ok]))
+        return rows
+
+    def view(self) -> CloudSnapshot:
+        """The stored rows as views, not copies (valid until the next update or clear)."""
+        return CloudSnapshot(self.points, self.colors, self.labels, self.sightings)
 
     def xy_extent(self):
         """((2,) min, (2,) max) float64 metres of the x, y the store's points have held since
@@ -238,14 +257,16 @@ class CloudStore:
 class RowLabels:
     """Labels and confidences of a ``CloudStore``'s rows from an incremental segmenter
     (``IncrementalSegmenter.lookup``), looked up again only where they may have changed: the
-    rows added since the previous call, or every row after the segmenter's
-    ``label_version`` or the store's ``generation`` moved. Exact when the two share a voxel
-    size (a row then stays inside one segmenter voxel); otherwise every call looks every row
-    up. Returns new arrays whenever anything changed, so a caller may keep the previous ones.
+    rows added since the previous call and the rows of the voxels the segmenter's passes
+    relabelled since then (``relabelled_since``); every row after the store's
+    ``generation`` moved, another segmenter, or a change the segmenter cannot name per voxel
+    (a reset, an eviction). Exact when the two share a voxel size (a row then stays inside
+    one segmenter voxel); otherwise every call looks every row up. Returns new arrays
+    whenever anything changed, so a caller may keep the previous ones.
     """
 
     def __init__(self):
-        self._key = None
+        self._key, self._version = None, -1
         self.labels = np.zeros(0, np.int64)
         self.conf = np.zeros(0, np.float32)
         self.full_lookups = 0
@@ -255,16 +276,28 @@ class RowLabels:
         """(labels (N,) int64, confidence (N,) float32) of the store's N rows, whose points
         (N, 3) metres (``store.points`` or a snapshot of it) are given."""
         n, m = len(points), len(self.labels)
-        key = (store.generation, id(segmenter), segmenter.label_version)  # read before lookup
+        version = segmenter.label_version               # read before any lookup
+        key = (store.generation, id(segmenter))
         same_voxels = abs(segmenter.voxels.voxel_size_m - store.voxel_m) < 1e-12
-        if key != self._key or not same_voxels or n < m:
+        relabelled = None
+        if key == self._key and same_voxels and n >= m:
+            relabelled = segmenter.relabelled_since(self._version)
+        if relabelled is None:
             self.labels, self.conf = segmenter.lookup(points)
             self.full_lookups += 1
             self.rows_looked_up += n
-        elif n > m:
-            labels, conf = segmenter.lookup(points[m:])
-            self.labels = np.concatenate([self.labels, labels])
-            self.conf = np.concatenate([self.conf, conf])
-            self.rows_looked_up += n - m
-        self._key = key
+        else:
+            rows = store.rows_of_cells(relabelled)
+            rows = np.unique(rows[(rows >= 0) & (rows < m)])
+            if len(rows) or n > m:
+                labels = np.empty(n, np.int64)
+                conf = np.empty(n, np.float32)
+                labels[:m], conf[:m] = self.labels, self.conf
+                if len(rows):
+                    labels[rows], conf[rows] = segmenter.lookup(points[rows])
+                if n > m:
+                    labels[m:], conf[m:] = segmenter.lookup(points[m:])
+                self.labels, self.conf = labels, conf
+                self.rows_looked_up += len(rows) + n - m
+        self._key, self._version = key, version
         return self.labels, self.conf

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Optional
 
@@ -218,8 +219,11 @@ class IncrementalSegmenter:
     waiting for a pass). ``n_passes`` / ``n_segmented`` count the passes and the voxels fed
     to the network so far. ``label_version`` goes up whenever a voxel that had a label may
     have a different one (a pass, an eviction, a reset): between two changes of it, a voxel's
-    label and confidence stay what ``lookup`` gave.
+    label and confidence stay what ``lookup`` gave. ``relabelled_since(version)`` names the
+    voxels whose labels the passes after ``version`` set, so a reader can look up only those.
     """
+
+    LOG_PASSES = 32      # passes whose relabelled voxels ``relabelled_since`` remembers
 
     def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig(),
                  voxel_size_m: float = 0.05, max_voxels: int = 1_500_000, max_passes: int = 1):
@@ -235,12 +239,38 @@ class IncrementalSegmenter:
         self.n_segmented = 0
         self.label_version = 0
         self._lock = threading.Lock()
+        # (label_version after a change, (K,3) int64 voxel indices it relabelled, or None
+        # when the change cannot be named per voxel: a reset or an eviction)
+        self._log = deque(maxlen=self.LOG_PASSES)
+
+    def _bump(self, relabelled: Optional[np.ndarray]) -> None:
+        """A label change (under the lock): ``label_version`` up, logged."""
+        self.label_version += 1
+        self._log.append((self.label_version, relabelled))
 
     def reset(self) -> None:
         with self._lock:
             self.voxels.clear()
             self.calls = 0
-            self.label_version += 1
+            self._bump(None)
+
+    def relabelled_since(self, version: int) -> Optional[np.ndarray]:
+        """(K, 3) int64 voxel indices (``floor(point / voxel_size_m)``) of every voxel whose
+        label or confidence a change after ``version`` may have set (a voxel may appear more
+        than once), up to the current ``label_version``; ``None`` when that cannot be said
+        (a reset or an eviction came since, or the change is older than the last
+        ``LOG_PASSES``): then every voxel may differ. Empty when nothing changed."""
+        with self._lock:
+            now = self.label_version
+            if version == now:
+                return np.zeros((0, 3), np.int64)
+            if version > now:
+                return None
+            entries = [(v, ijk) for v, ijk in self._log if v > version]
+        if len(entries) != now - version or \
+                any(ijk is None for _, ijk in entries):
+            return None
+        return np.concatenate([ijk for _, ijk in entries])
 
     def __len__(self) -> int:
         return self.voxels.n
@@ -258,12 +288,13 @@ class IncrementalSegmenter:
                 merged = self.voxels.merge(points[finite], colors[finite].astype(np.float64),
                                            self.calls)
                 if merged.n_evicted:
-                    self.label_version += 1     # rows moved and evicted voxels lost labels
+                    self._bump(None)            # rows moved and evicted voxels lost labels
             self.calls += 1
             return int(np.count_nonzero(self.voxels.seg_count[:self.voxels.n] == 0))
 
     def run_pass(self, force: bool = False) -> Optional[PassStats]:
         """One bounded pass (``segment_pass``'s window rule); None when nothing is due."""
+        from goal_core.perception.voxel_map import unpack_keys
         t0 = time.perf_counter()
         with self._lock:
             vox = self.voxels
@@ -287,7 +318,7 @@ class IncrementalSegmenter:
             best = fused.max(axis=1)
             vox.seg_label[rows] = np.where(best > 0, fused.argmax(axis=1), -1).astype(np.int16)
             vox.seg_conf[rows] = best
-            self.label_version += 1
+            self._bump(unpack_keys(vox.keys[rows]))
             self.n_passes += 1
             self.n_segmented += len(pts)
         return PassStats(len(pts), len(rows), win.n_dirty_left, time.perf_counter() - t0, rows)

@@ -210,7 +210,7 @@ class SegmentationNode(Node):
 
     def _build_and_publish(self, header) -> None:
         cfg = self.params.config
-        snap = self.store.snapshot()
+        snap = self.store.view()            # views: the store does not change in this callback
         extent = self.store.xy_extent()     # O(1): the store keeps it per message
         keep = self._inside_cap(snap.points, extent)
         if keep is None:                    # the usual case: every point is inside the cap

@@ -172,3 +172,35 @@ def test_incremental_segmenter_for_cloud_streams():
     assert inner.sizes[-1] == 100 and (res.labels[len(room):] == FLOOR_LABEL).all()
     bad = seg.segment(np.full((2, 3), np.nan), np.zeros((2, 3), np.uint8))
     assert (bad.labels == -1).all()
+
+
+def test_relabelled_since_names_the_voxels_of_each_pass_and_gives_up_on_evictions():
+    from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
+    from goal_core.perception.segmenter import Segmentation
+    from goal_core.perception.voxel_map import unpack_keys
+
+    class Flat:
+        def segment(self, points, colors):
+            return Segmentation(np.zeros(len(points), np.int16),
+                                np.full(len(points), 0.8, np.float32))
+
+    rng = np.random.default_rng(2)
+    seg = IncrementalSegmenter(Flat(), IncrementalConfig(min_new_voxels=1), max_voxels=2000)
+    assert seg.relabelled_since(0).shape == (0, 3)
+    assert seg.relabelled_since(5) is None                 # a version not reached yet
+    seg.observe(rng.uniform(0, 1, (500, 3)), np.zeros((500, 3), np.uint8))
+    first = seg.run_pass(force=True)
+    v1 = seg.label_version
+    seg.observe(rng.uniform(3, 4, (500, 3)), np.zeros((500, 3), np.uint8))
+    second = seg.run_pass(force=True)
+    cells = lambda rows: {tuple(c) for c in unpack_keys(seg.voxels.keys[rows])}  # noqa: E731
+    assert {tuple(c) for c in seg.relabelled_since(v1)} == cells(second.updated)
+    assert {tuple(c) for c in seg.relabelled_since(0)} == cells(first.updated) | \
+        cells(second.updated)
+    assert seg.relabelled_since(seg.label_version).shape == (0, 3)
+    v2 = seg.label_version
+    seg.observe(rng.uniform(6, 9, (4000, 3)), np.zeros((4000, 3), np.uint8))  # evicts
+    assert seg.label_version > v2 and seg.relabelled_since(v2) is None
+    v3 = seg.label_version
+    seg.reset()
+    assert seg.relabelled_since(v3) is None

@@ -84,9 +84,10 @@ def test_store_keeps_the_xy_extent_of_what_it_holds():
     assert store.xy_extent() is None and store.generation == gen + 2
 
 
-def test_row_labels_look_up_only_new_rows_and_match_a_full_lookup():
+def test_row_labels_look_up_only_new_and_relabelled_rows_and_match_a_full_lookup():
     """RowLabels gives what IncrementalSegmenter.lookup of every row gives, after updates,
-    passes and a rebuild, while looking up only the added rows between passes."""
+    passes, an eviction and a rebuild, while looking up only the added rows and the rows a
+    pass relabelled."""
     from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
     from goal_core.perception.segmenter import Segmentation
     from goal_ros.cloud_store import RowLabels
@@ -111,8 +112,13 @@ def test_row_labels_look_up_only_new_rows_and_match_a_full_lookup():
         np.testing.assert_array_equal(labels, want_l)
         np.testing.assert_array_equal(conf, want_c)
     assert (labels >= 0).any() and (labels == -1).any()  # passes labelled part of it
-    assert cache.full_lookups <= 4                       # the first call and after each pass
-    assert cache.rows_looked_up < 3 * len(store)
+    assert cache.full_lookups == 1                       # the first call only
+    # every row once as it was added, plus the rows of the three passes' windows
+    relabelled = len(seg.relabelled_since(0))
+    assert cache.rows_looked_up <= len(store) + relabelled < 3 * len(store)
+    seg.reset()                      # a change not named per voxel: every row again
+    labels, _ = cache.get(store, seg, store.points)
+    assert cache.full_lookups == 2 and (labels == -1).all()
     store.replace(store.points[:100], store.colors[:100])   # fewer rows: a rebuild
     labels, _ = cache.get(store, seg, store.points)
     np.testing.assert_array_equal(labels, seg.lookup(store.points)[0])
