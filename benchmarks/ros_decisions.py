@@ -6,7 +6,9 @@ on the new map, the rest on the same map, as a 10 Hz timer does while maps come 
 when the planner asks, imagination_node's ``imagine``. Publishers are replaced by recorders,
 so the figures are the nodes' own CPU time per callback, with no transport. Prints a
 markdown table; ``--actions FILE`` writes the planner's actions (JSON) to compare two
-versions decision for decision; ``--profile NODE`` adds a cProfile listing.
+versions decision for decision; ``--profile NODE`` adds a cProfile listing; ``--memory`` lists the numpy arrays each node
+holds (by attribute path) after the first fifth of the frames and at the end, the growth a
+longer run would show in RSS.
 
   .venv/bin/python benchmarks/ros_decisions.py --frames 150 --ticks 3
 """
@@ -36,6 +38,8 @@ def main(argv=None) -> int:
     ap.add_argument('--profile', default='', choices=('', 'mapping', 'segmentation',
                                                       'planner', 'imagine'))
     ap.add_argument('--profile-lines', type=int, default=30, help='rows of the listing')
+    ap.add_argument('--memory', action='store_true',
+                    help='list the numpy arrays each node holds, early and at the end')
     args = ap.parse_args(argv)
     os.environ.setdefault('OMP_NUM_THREADS', '1')
     import rclpy
@@ -101,7 +105,10 @@ def main(argv=None) -> int:
         for m in outbox.pop('updates', []):
             sg.on_update(m)
 
+    held_early = None
     for k in range(args.frames):
+        if args.memory and k == args.frames // 5:
+            held_early = {n.get_name(): held_arrays(n) for n in (mp, sg, pn, im)}
         stamp = cv.ns_to_stamp(1_000_000_000 + k * 100_000_000)
         frame = sim.observe()
         odom = cv.pose2d_to_odometry(sim.pose, stamp=stamp)
@@ -144,12 +151,68 @@ def main(argv=None) -> int:
     print(f'\nplanner: {pn.stats}; {len(actions)} actions')
     if args.actions:
         Path(args.actions).write_text(json.dumps(actions))
+    if args.memory:
+        report_memory(held_early, {n.get_name(): held_arrays(n) for n in (mp, sg, pn, im)},
+                      args.frames)
     if prof is not None:
         pstats.Stats(prof).sort_stats('cumulative').print_stats(args.profile_lines)
     for node in (mp, sg, pn, im):
         node.destroy_node()
     rclpy.try_shutdown()
     return 0
+
+
+def held_arrays(root, max_depth: int = 6) -> dict:
+    """{attribute path: bytes} of the numpy arrays reachable from ``root`` through
+    attributes, dict values, lists and tuples (each array counted once, at its first path;
+    views count their base's bytes once)."""
+    out, seen = {}, set()
+
+    def walk(obj, path, depth):
+        if id(obj) in seen or depth > max_depth:
+            return
+        seen.add(id(obj))
+        if isinstance(obj, np.ndarray):
+            base = obj if obj.base is None else obj.base
+            if isinstance(base, np.ndarray) and id(base) not in seen:
+                seen.add(id(base))
+                out[path] = out.get(path, 0) + base.nbytes
+            elif base is obj:
+                out[path] = out.get(path, 0) + obj.nbytes
+            return
+        if isinstance(obj, (str, bytes, int, float, bool, type(None))):
+            return
+        if isinstance(obj, dict):
+            for key, value in list(obj.items())[:10000]:
+                walk(value, f'{path}[{key!r}]', depth + 1)
+            return
+        if isinstance(obj, (list, tuple)) or type(obj).__name__ == 'deque':
+            for i, value in enumerate(list(obj)[:10000]):
+                walk(value, f'{path}[{i}]', depth + 1)
+            return
+        mod = type(obj).__module__ or ''
+        if not (mod.startswith('goal') or mod.startswith('__main__')):
+            return              # rclpy handles, torch modules (weights are not growth)
+        for name, value in getattr(obj, '__dict__', {}).items():
+            walk(value, f'{path}.{name}', depth + 1)
+    walk(root, type(root).__name__, 0)
+    return out
+
+
+def report_memory(early: dict, late: dict, frames: int) -> None:
+    print(f'\n## numpy arrays held per node: after {frames // 5} frames -> after {frames} '
+          '(MiB; top rows by size at the end)\n')
+    print('| node | array (attribute path) | early | end | growth |')
+    print('|---|---|---:|---:|---:|')
+    mib = 1 / 2 ** 20
+    for node, paths in late.items():
+        before = (early or {}).get(node, {})
+        total_e, total_l = sum(before.values()) * mib, sum(paths.values()) * mib
+        for path, size in sorted(paths.items(), key=lambda kv: -kv[1])[:8]:
+            e = before.get(path, 0) * mib
+            print(f'| {node} | `{path}` | {e:.1f} | {size * mib:.1f} | {size * mib - e:+.1f} |')
+        print(f'| {node} | **all arrays** | {total_e:.1f} | {total_l:.1f} | '
+              f'{total_l - total_e:+.1f} |')
 
 
 if __name__ == '__main__':

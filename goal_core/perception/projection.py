@@ -27,6 +27,7 @@ from goal_core.maps import (CELL_SIZE_M, FIRST_CATEGORY_CHANNEL, FREE_CHANNEL, O
                             MapGeometry, SemanticMap)
 from goal_core.perception.config import ProjectionConfig
 from goal_core.perception.labels import FLOOR_LABEL, IGNORE_LABEL, NUM_CATEGORIES, OTHER_LABEL
+from goal_core.perception.voxel_map import KeyIndex
 
 
 @dataclass
@@ -138,9 +139,10 @@ class LiveProjection:
     ``project_to_map`` of the same arguments. Rows are compared with the last call's (an
     O(N) vectorised comparison); only the differing and new rows are taken out and put back.
     A new geometry, fewer rows than before, another float precision or ``reset()`` rebuild
-    it from scratch. Per-cell counts (points, obstacle and floor points (H, W); category
-    points (C, H, W)) are uint16, widened to int32 if one ever overflows. The returned map is
-    the live one: copy it before changing it.
+    it from scratch. Per-cell counts of points, obstacle and floor points (H, W) are uint16,
+    widened to int32 if one ever overflows; category points are counted sparsely per
+    (channel, cell) pair that ever held one (``SparseCounts``). The returned map is the live
+    one: copy it before changing it.
     """
 
     def __init__(self, cfg: ProjectionConfig = ProjectionConfig(), categories: CategorySet = None):
@@ -162,7 +164,7 @@ class LiveProjection:
         self._count = np.zeros(H * W, np.uint16)
         self._obstacle = np.zeros(H * W, np.uint16)
         self._floor = np.zeros(H * W, np.uint16)
-        self._cat = np.zeros(self.map.data.size, np.uint16)
+        self._cat = SparseCounts()       # (channel, cell) pairs holding category points
         self._points = np.zeros((0, 3), point_dtype)
         self._labels = np.zeros(0, np.int64)
         self._conf = np.zeros(0, conf_dtype)
@@ -217,7 +219,7 @@ class LiveProjection:
         keys = c.cat_key[c.cat_key >= 0]
         if keys.size:
             u, k = np.unique(keys, return_counts=True)
-            self.map.data.reshape(-1)[u] = _category_value(self._add('_cat', u, sign * k),
+            self.map.data.reshape(-1)[u] = _category_value(self._cat.add(u, sign * k),
                                                            self.cfg)
 
     def _add(self, name: str, index: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -231,6 +233,41 @@ class LiveProjection:
             setattr(self, name, counts)
         counts[index] = new
         return new
+
+
+class SparseCounts:
+    """int32 counts of int64 keys (>= 0) held in a ``KeyIndex``: memory grows with the keys
+    ever counted, not with the key range (a category count per channel and cell of a dense
+    (C, H, W) grid would be C*H*W entries for the few cells objects occupy)."""
+
+    def __init__(self, capacity: int = 1024):
+        self._index = KeyIndex(capacity)
+        self._counts = np.zeros(max(1, capacity), np.int32)
+
+    def __len__(self) -> int:
+        return self._index.size
+
+    def add(self, keys: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """counts[keys] += delta for distinct (N,) ``keys``; returns the new counts (int64)."""
+        keys = np.asarray(keys, np.int64).reshape(-1)
+        rows = self._index.lookup(keys)
+        new = np.flatnonzero(rows < 0)
+        if len(new):
+            n = self._index.size
+            rows[new] = np.arange(n, n + len(new))
+            if n + len(new) > len(self._counts):
+                grown = np.zeros(max(2 * len(self._counts), n + len(new)), np.int32)
+                grown[:n] = self._counts[:n]
+                self._counts = grown
+            self._index.insert_absent(keys[new], rows[new])
+        counts = self._counts[rows].astype(np.int64) + delta
+        self._counts[rows] = counts
+        return counts
+
+    def get(self, keys: np.ndarray) -> np.ndarray:
+        """(N,) int64 counts of ``keys`` (0 for keys never counted)."""
+        rows = self._index.lookup(np.asarray(keys, np.int64).reshape(-1))
+        return np.where(rows >= 0, self._counts[np.maximum(rows, 0)], 0).astype(np.int64)
 
 
 def _snap_down(v: float, res: float) -> float:

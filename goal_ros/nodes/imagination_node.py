@@ -249,9 +249,10 @@ class ImaginationNode(Node):
         self.total_elapsed_s += self.last_elapsed_s
         frame = msg.header.frame_id
         geo = partial.geometry
-        with self._imagined_lock:
-            self._imagined = (result.imagined, frame, stamp)
-        self.publish_imagined.trigger()
+        if self.pub_imagined.get_subscription_count() > 0:   # a whole float map: kept
+            with self._imagined_lock:                         # only for a listener
+                self._imagined = (result.imagined, frame, stamp)
+            self.publish_imagined.trigger()
         cell = result.waypoint_cell
         if cell is None and result.target_prob.size and result.target_prob.max() > 0:
             # Not confident: the most likely cell still beats none (GOAL's fallback).

@@ -90,3 +90,20 @@ def test_counts_widen_past_uint16():
     lab2 = lab.copy()
     lab2[:10_000] = IGNORE_LABEL                              # 60,000 left: below 66,000
     assert live.sync(pts, lab2, np.ones(n), GEOM).semantic.data[2 + 3, r, c] == 0.0
+
+
+def test_sparse_counts_match_a_dense_count_across_growth():
+    from goal_core.perception.projection import SparseCounts
+    rng = np.random.default_rng(4)
+    dense = np.zeros(50_000, np.int64)
+    sparse = SparseCounts(capacity=4)                # grows many times
+    ever = set()
+    for _ in range(30):
+        keys = np.unique(rng.integers(0, 50_000, 400))
+        ever.update(keys.tolist())
+        delta = rng.integers(-3, 6, len(keys))
+        dense[keys] += delta
+        np.testing.assert_array_equal(sparse.add(keys, delta), dense[keys])
+    probe = rng.integers(0, 50_000, 5000)
+    np.testing.assert_array_equal(sparse.get(probe), dense[probe])
+    assert len(sparse) == len(ever)                  # one entry per key ever counted
