@@ -23,7 +23,7 @@ mapping_node:
     publish_period_s: 0.0
     max_published_points: 0
     incremental_cloud: true
-    full_cloud_every: 20
+    full_cloud_every: 50
     sync_queue: 10
     input_qos: auto
     max_image_pixels: 16777216

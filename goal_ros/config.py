@@ -67,7 +67,7 @@ class MappingNodeConfig:
     publish_period_s: float = 0.0
     max_published_points: int = 0
     incremental_cloud: bool = True
-    full_cloud_every: int = 20
+    full_cloud_every: int = 50
     sync_queue: int = 10
     input_qos: str = 'auto'
     max_image_pixels: int = 4096 * 4096

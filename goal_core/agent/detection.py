@@ -216,11 +216,11 @@ def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: n
     category channels (-1: no object category), ``confidence`` (N,) in [0, 1], ``sightings``
     (N,) frames each voxel was observed in.
     """
-    pts = np.asarray(points_m, np.float64).reshape(-1, 3)
+    pts = np.asarray(points_m).reshape(-1, 3)
     n = len(pts)
-    category = np.asarray(category, np.int64).reshape(-1)
-    confidence = np.asarray(confidence, np.float64).reshape(-1)
-    sightings = np.asarray(sightings, np.int64).reshape(-1)
+    category = np.asarray(category).reshape(-1)
+    confidence = np.asarray(confidence).reshape(-1)
+    sightings = np.asarray(sightings).reshape(-1)
     if not category.shape == confidence.shape == sightings.shape == (n,):
         raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
                          f'confidences and {sightings.shape} sightings')
@@ -229,10 +229,12 @@ def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: n
     empty = np.zeros(0, np.int64)
     if n == 0:
         return VoxelDetections(shape, empty, empty)
-    # Only voxels of an object category can count (most of a cloud is floor and walls).
+    # Only voxels of an object category can count (most of a cloud is floor and walls):
+    # they are selected first, and only they are converted.
     sel = np.flatnonzero((category >= 0) & (category < n_categories))
-    pts, category = pts[sel], category[sel]
-    confidence, sightings = confidence[sel], sightings[sel]
+    pts, category = pts[sel].astype(np.float64), category[sel].astype(np.int64)
+    confidence = confidence[sel].astype(np.float64)
+    sightings = sightings[sel].astype(np.int64)
     rows, cols = geometry.world_to_cell(pts[:, 0], pts[:, 1])
     labelled = geometry.contains(rows, cols) & np.isfinite(pts).all(axis=1)
     flat = (category * H + rows) * W + cols
