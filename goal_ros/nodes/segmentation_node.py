@@ -18,14 +18,14 @@ sightings) and publishes, all with the cloud's stamp and in the cloud's frame:
   ``8UC<C>``, or ``32FC<C>`` with ``semantic_encoding``, OccupancyGrid row order, latched)
   and ``semantic_map/image`` (rgb8, north up).
 
-The objects go out before the grid of the same stamp. Segmentation runs in its own callback
-group.
+The objects go out before the grid of the same stamp. With ``segment_async`` (the default)
+the network's passes run on one long-lived worker thread (``goal_ros.worker.IdleWorker``)
+while maps go on being built from the labels so far.
 """
 
 from __future__ import annotations
 
 import sys
-import threading
 import time
 from collections import deque
 from typing import Optional
@@ -47,6 +47,7 @@ from goal_ros.nodes.common import (CAMERA_PUB_QOS, LATCHED_QOS, AdaptiveSubscrip
                                    Every, InputErrors, guarded, spin_node, steady_timer)
 from goal_ros.params import ConfigParameters
 from goal_ros.viz import semantic_map_picture
+from goal_ros.worker import IdleWorker
 
 RANGES = {'segment_every': (1, 1000), 'map_margin_m': (0.0, 100.0),
           'publish_gap_ratio': (0.0, 100.0),
@@ -95,7 +96,8 @@ class SegmentationNode(Node):
         self.segmentations = 0
         self.segmented_voxels = 0
         self.seg_seconds = 0.0
-        self.worker = None
+        self.worker = IdleWorker('segmentation', lambda exc: self.get_logger().error(
+            f'segmentation failed: {type(exc).__name__}: {exc}'))
         self.last_stamp = -1          # stamp of the newest map published
         self.last_seen = {}           # topic -> stamp of the last cloud applied
         self.watch = StampWatch()
@@ -278,17 +280,9 @@ class SegmentationNode(Node):
                 return
 
     def _segment_in_background(self) -> None:
-        if self.worker is not None and self.worker.is_alive():
-            return
+        """A pass on the worker thread, unless one is running (the next map asks again)."""
         incremental = self.incremental        # a reset swaps it; this run keeps the old
-
-        def work():
-            try:
-                self._segment(incremental)
-            except Exception as exc:  # noqa: BLE001 -- keep the node up, say why
-                self.get_logger().error(f'segmentation failed: {type(exc).__name__}: {exc}')
-        self.worker = threading.Thread(target=work, daemon=True, name='segmentation')
-        self.worker.start()
+        self.worker.submit(lambda: self._segment(incremental))
 
     def _publish(self, header, cloud, labels, live, found) -> None:
         """``live``: the projected map (not to be edited); ``found``: the object cells the
@@ -327,8 +321,7 @@ class SegmentationNode(Node):
                 f'map, {int((values > 0.5).sum())} detected object cells')
 
     def close(self) -> None:
-        if self.worker is not None:
-            self.worker.join()        # a torch thread alive at exit aborts the process
+        self.worker.close()           # a torch thread alive at exit aborts the process
         size = f'{self.geometry.width}x{self.geometry.height}' if self.geometry else 'no'
         src = 'cloud labels' if self.use_cloud_labels else 'the segmentation network'
         self.get_logger().info(
