@@ -1,8 +1,9 @@
 """One long-lived worker thread that runs one job at a time (segmentation_node's network).
 
-A thread per job would do the same work, but each new thread may get a malloc arena of its
-own, and the arenas keep what they freed: the node's RSS then grows with the number of
-passes, not with the data. Pure Python, no ROS types.
+segmentation_node used to start a thread per pass (hundreds a minute). One thread for the
+node's life starts once, keeps one set of per-thread state (torch's, malloc's: ``spin_node``
+caps the arenas at two anyway), and ``close`` has one known thread to join. Pure Python, no
+ROS types.
 """
 
 from __future__ import annotations
