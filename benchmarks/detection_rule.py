@@ -35,6 +35,8 @@ def parse_args():
     p.add_argument('--confidences', default='0.0,0.2,0.3,0.4,0.5,0.6,0.7')
     p.add_argument('--sightings', default='1,3,5')
     p.add_argument('--min-voxels', default='5', help='min_points_per_cell values')
+    p.add_argument('--checkpoint', default=None,
+                   help='segmentation weights (default: the shipped file)')
     p.add_argument('--cache', default=None,
                    help='folder: keep each house\'s labelled clouds there (npz) and reuse them')
     p.add_argument('--false-m', type=float, default=2.0)
@@ -153,7 +155,7 @@ def main() -> int:
     torch.set_num_threads(1)
     from goal_core.perception.segmenter import Segmenter
     from goal_core.seeds import split_seeds
-    seg = Segmenter.from_checkpoint(None)
+    seg = Segmenter.from_checkpoint(args.checkpoint)
     settings = [(float(c), int(k), int(m)) for m in args.min_voxels.split(',')
                 for c in args.confidences.split(',') for k in args.sightings.split(',')]
     totals = {s: np.zeros(4, np.int64) for s in settings}
