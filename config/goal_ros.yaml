@@ -76,7 +76,7 @@ segmentation_node:
       min_object_height_m: 0.0
       voxel_m: 0.05
       min_points_per_cell: 5
-      min_confidence: 0.95
+      min_confidence: 0.85
       min_sightings: 3
       window_frames: 3
       tentative_confidence: 0.0

@@ -49,7 +49,9 @@ def test_an_object_seen_in_enough_frames_makes_its_cell():
     found = detect(obj, sightings=3)
     assert found.sum() == 1 and found[(TABLE,) + cell(1.02, 0.52)]
     assert not detect(obj[:4], sightings=3).any()        # 4 voxels < 5 per cell
-    assert not detect(obj, sightings=3, confidence=0.85).any()  # below 0.9
+    below = LEARNED_DETECTION.min_confidence - 0.05
+    assert not detect(obj, sightings=3, confidence=below).any()   # below the rule's confidence
+    assert detect(obj, sightings=3, confidence=LEARNED_DETECTION.min_confidence).any()
     assert not detect(column(1.02, 0.52, 8, z0=0.9), sightings=9).any()  # above 0.85 m
 
 
