@@ -105,10 +105,11 @@ def main(argv=None) -> int:
         for m in outbox.pop('updates', []):
             sg.on_update(m)
 
-    held_early = None
+    held_early, rss_early = None, float("nan")
     for k in range(args.frames):
         if args.memory and k == args.frames // 5:
             held_early = {n.get_name(): held_arrays(n) for n in (mp, sg, pn, im)}
+            rss_early = rss_mib()
         stamp = cv.ns_to_stamp(1_000_000_000 + k * 100_000_000)
         frame = sim.observe()
         odom = cv.pose2d_to_odometry(sim.pose, stamp=stamp)
@@ -152,14 +153,27 @@ def main(argv=None) -> int:
     if args.actions:
         Path(args.actions).write_text(json.dumps(actions))
     if args.memory:
-        report_memory(held_early, {n.get_name(): held_arrays(n) for n in (mp, sg, pn, im)},
-                      args.frames)
+        late = {n.get_name(): held_arrays(n) for n in (mp, sg, pn, im)}
+        report_memory(held_early, late, args.frames)
+        arrays = [sum(sum(d.values()) for d in h.values()) / 2 ** 20 for h in (held_early, late)]
+        print(f'\nthis process (all four nodes): RSS {rss_early:.0f} -> {rss_mib():.0f} MiB '
+              f'({rss_mib() - rss_early:+.0f}); numpy arrays held {arrays[0]:.0f} -> '
+              f'{arrays[1]:.0f} MiB ({arrays[1] - arrays[0]:+.0f})')
     if prof is not None:
         pstats.Stats(prof).sort_stats('cumulative').print_stats(args.profile_lines)
     for node in (mp, sg, pn, im):
         node.destroy_node()
     rclpy.try_shutdown()
     return 0
+
+
+def rss_mib() -> float:
+    """This process's resident set size (MiB, Linux /proc)."""
+    with open('/proc/self/status') as f:
+        for line in f:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024
+    return float('nan')
 
 
 def held_arrays(root, max_depth: int = 6) -> dict:
