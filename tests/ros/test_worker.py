@@ -44,7 +44,9 @@ def test_close_lets_the_running_job_finish():
     assert done == [True]
 
 
-def test_close_without_a_job_has_no_thread_to_join():
-    w = IdleWorker('probe', lambda exc: None)
+def test_no_thread_starts_before_the_first_job_and_close_without_one_returns():
+    w = IdleWorker('probe-idle', lambda exc: None)
+    assert not any(t.name == 'probe-idle' for t in threading.enumerate())
     w.close()
-    assert not w.busy
+    assert not w.busy and not w.submit(lambda: None) and w.jobs_run == 0
+    assert not any(t.name == 'probe-idle' for t in threading.enumerate())
