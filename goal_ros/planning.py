@@ -122,12 +122,18 @@ def full_path(g: Grids, goal_mask: np.ndarray, cfg, max_cells: int = 4000) -> np
 
 def field_path(g: Grids, field: np.ndarray, max_cells: int = 4000,
                spacing_cells: int = 1) -> np.ndarray:
-    """(K, 2) world metres from the agent down ``field`` (the field the action descends).
-    ``spacing_cells`` > 1 keeps only the cells where the path turns, its two ends, and one
-    cell every ``spacing_cells`` steps along straight runs (``path_corners``): drawn as a
-    polyline it is the same line, in a fraction of the poses."""
+    """(K, 2) world metres from the agent down ``field`` (the field the action descends);
+    ``spacing_cells`` as in ``cells_to_xy``."""
     from goal_core.planning.local import descend
-    cells = path_corners(descend(field, g.agent_cell, max_cells), spacing_cells)
+    return cells_to_xy(g, descend(field, g.agent_cell, max_cells), spacing_cells)
+
+
+def cells_to_xy(g: Grids, cells: np.ndarray, spacing_cells: int = 1) -> np.ndarray:
+    """(K, 2) world metres of an (N, 2) int cell path on ``g``'s grid. ``spacing_cells``
+    > 1 keeps only the cells where the path turns, its two ends, and one cell every
+    ``spacing_cells`` steps along straight runs (``path_corners``): drawn as a polyline
+    it is the same line, in a fraction of the poses."""
+    cells = path_corners(cells, spacing_cells)
     x, y = g.geometry.cell_to_world(cells[:, 0], cells[:, 1])
     return np.stack([x, y], -1)
 

@@ -98,11 +98,26 @@ class DistanceFieldCache:
         self._key: Optional[Hashable] = None
         self._field: Optional[np.ndarray] = None
         self._age = 0
+        self._path: Optional[Tuple[np.ndarray, Tuple[int, int], np.ndarray]] = None
         self.hits = 0
         self.misses = 0
 
     def clear(self) -> None:
-        self._key, self._field, self._age = None, None, 0
+        self._key, self._field, self._age, self._path = None, None, 0, None
+
+    def path(self, field: np.ndarray, agent: Tuple[int, int]) -> np.ndarray:
+        """(K+1, 2) int cells of the descent of ``field`` from ``agent`` (at most
+        ``MAX_PATH_CELLS`` steps, read-only). The last descent of the cached field is
+        remembered, so the validity check and a caller drawing the path share one."""
+        agent = (int(agent[0]), int(agent[1]))
+        memo = self._path
+        if memo is not None and memo[0] is field and memo[1] == agent:
+            return memo[2]
+        cells = descend(field, agent, MAX_PATH_CELLS)
+        cells.setflags(write=False)
+        if field is self._field:
+            self._path = (field, agent, cells)
+        return cells
 
     def reframe(self, row_offset: int, col_offset: int, shape: Tuple[int, int]) -> bool:
         """Move the cached field into a grown grid on the same lattice (its cell (0, 0) at
@@ -118,7 +133,7 @@ class DistanceFieldCache:
             return False
         out = np.full(shape, np.inf)
         out[row_offset:row_offset + h, col_offset:col_offset + w] = self._field
-        self._field = out
+        self._field, self._path = out, None
         return True
 
     def get(self, key: Hashable, traversible: np.ndarray, agent: Tuple[int, int],
@@ -128,7 +143,7 @@ class DistanceFieldCache:
             self._age += 1
             self.hits += 1
             return self._field
-        self._field, self._key, self._age = compute(), key, 0
+        self._field, self._key, self._age, self._path = compute(), key, 0, None
         self.misses += 1
         return self._field
 
@@ -138,7 +153,7 @@ class DistanceFieldCache:
             return False
         if field.shape != traversible.shape or not np.isfinite(field[agent]):
             return False
-        path = descend(field, agent, MAX_PATH_CELLS)
+        path = self.path(field, agent)
         if field[tuple(path[-1])] > 0:
             return False  # the descent no longer reaches the goal
         inner = path[1:]

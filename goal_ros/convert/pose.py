@@ -94,20 +94,43 @@ def odometry_to_pose2d(msg: Odometry) -> Pose2D:
     return pose_to_pose2d(msg.pose.pose)
 
 
+def path_headings(pts: np.ndarray) -> np.ndarray:
+    """(N,) yaw (rad) of an (N, 2) path: each point heads toward the next; a point equal
+    to its successor, and the last point, keep the heading before them (0 before any move)."""
+    n = len(pts)
+    yaw = np.zeros(n)
+    if n < 2:
+        return yaw
+    step = np.diff(pts, axis=0)
+    moved = (step != 0).any(axis=1)                         # (N-1,)
+    seg = np.arctan2(step[:, 1], step[:, 0])
+    idx = np.where(moved, np.arange(n - 1), -1)
+    last = np.maximum.accumulate(idx)                       # newest move at or before i
+    yaw[:-1] = np.where(last >= 0, seg[np.maximum(last, 0)], 0.0)
+    yaw[-1] = yaw[-2]
+    return yaw
+
+
 def xy_to_path(xy: Sequence[Sequence[float]], frame_id: str = 'map', stamp=None) -> Path:
-    """(N, 2) metres -> Path; each pose heads toward the next (the last keeps the previous)."""
+    """(N, 2) metres -> Path; each pose heads toward the next (``path_headings``). The
+    poses share the path's header. Built field by field (~10 us a pose): the planner
+    publishes a path of ~75 poses with every action."""
     pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
     if not np.isfinite(pts).all():
         raise PoseError('path contains NaN or inf')
     header = make_header(frame_id, stamp)
+    half = path_headings(pts) / 2.0
+    rows = np.column_stack([pts, np.sin(half), np.cos(half)]).tolist()
+    poses = []
+    for x, y, qz, qw in rows:
+        msg = PoseStamped()
+        msg.header = header
+        position, orientation = msg.pose.position, msg.pose.orientation
+        position.x, position.y = x, y
+        orientation.z, orientation.w = qz, qw
+        poses.append(msg)
     path = Path(header=header)
-    yaw = 0.0
-    for i, (x, y) in enumerate(pts):
-        if i + 1 < len(pts):
-            dx, dy = pts[i + 1] - pts[i]
-            if dx or dy:
-                yaw = math.atan2(dy, dx)
-        path.poses.append(PoseStamped(header=header, pose=pose2d_to_pose(Pose2D(x, y, yaw))))
+    path.poses = poses
     return path
 
 

@@ -471,7 +471,8 @@ class PlannerNode(ImagineClientMixin, Node):
         if result.stop:
             self.stats['stops'] += 1
         # the path the action follows: down the same field to the goal region
-        xy = pl.field_path(g, plan.field, spacing_cells=PATH_SPACING_CELLS) \
+        # (the descent the field cache's check made for this field and cell, when it did)
+        xy = pl.cells_to_xy(g, self.fields.path(plan.field, g.agent_cell), PATH_SPACING_CELLS) \
             if goal_mask.any() else np.zeros((0, 2))
         self.pub_plan.publish(cv.xy_to_path(xy, self.frame, stamp))
         self._publish_cmd(stamp, result.velocity.linear_mps, result.velocity.angular_rps)

@@ -198,3 +198,40 @@ def test_banded_field_of_a_cut_off_agent_is_all_inf():
                              banded=True)
     assert (plan_a.result.action, plan_a.result.reachable) == \
         (plan_b.result.action, plan_b.result.reachable) and not plan_b.result.reachable
+
+
+def test_distance_field_cache_shares_its_check_descent():
+    """The check's descent of the cached field is the path a caller draws; a new field
+    or another start descends again, and the answer equals a fresh ``descend``."""
+    from goal_core.planning import field_cache
+    from goal_core.planning.field_cache import DistanceFieldCache
+    from goal_core.planning.local import descend
+    trav = np.ones((40, 60), bool)
+    trav[10:30, 30] = False                               # a wall to walk around
+    goal = np.zeros(trav.shape, bool)
+    goal[20, 50] = True
+    geo = MapGeometry(40, 60, (0.0, 0.0), RES)
+    cache = DistanceFieldCache(10)
+    field = cache.get('w', trav, (20, 5), lambda: distance_field(trav, goal, geo))
+    cache.get('w', trav, (20, 5), lambda: pytest.fail('recomputed'))   # the check descends
+    calls = []
+    real = field_cache.descend
+
+    def counting(*a):
+        calls.append(a[1])
+        return real(*a)
+
+    field_cache.descend = counting
+    try:
+        path = cache.path(field, (20, 5))
+        assert calls == []                                # the check's descent, reused
+        np.testing.assert_array_equal(path, descend(field, (20, 5), field_cache.MAX_PATH_CELLS))
+        assert goal[tuple(path[-1])] and not path.flags.writeable
+        other = cache.path(field, (5, 5))
+        assert calls == [(5, 5)] and tuple(other[0]) == (5, 5)
+        copy = field.copy()                               # not the cached field: not kept
+        cache.path(copy, (20, 5))
+        cache.path(copy, (20, 5))
+        assert calls == [(5, 5), (20, 5), (20, 5)]
+    finally:
+        field_cache.descend = real
