@@ -79,11 +79,18 @@ class ImagineClientMixin:
 
     @guarded('imagine')
     def _choose_waypoint(self, grid):
-        served = cv.stamp_to_ns(grid.header.stamp)
-        if served in self.waypoints:
-            return self.waypoints[served]
+        """The waypoint imagination_node published for this answer, unless it lies where an
+        earlier waypoint proved unreachable or deadlocked (``self.invalid``: that node does
+        not know them); else the most likely cell outside those areas (as the in-process
+        agent, whose policy is told the invalid areas)."""
         arrays = cv.grid_to_arrays(grid)
         forbidden = pl.invalid_mask(arrays.geometry, self.invalid)
+        published = self.waypoints.get(cv.stamp_to_ns(grid.header.stamp))
+        if published is not None:
+            r, c = arrays.geometry.world_to_cell(*published)
+            if not (arrays.geometry.contains(r, c) and forbidden[int(r), int(c)]):
+                return published
+            self.stats['waypoints_forbidden'] += 1
         cell = pl.waypoint_from_probability(arrays.values.astype(np.float32), forbidden)
         if cell is None:
             return None

@@ -75,7 +75,8 @@ class PlannerNode(ImagineClientMixin, Node):
         self.view = None                # (grid msg, semantic msg, pl.MapView) of one map
         self.dilation = core.dilation_cache()   # obstacles dilated where maps changed
         self.waypoints: 'OrderedDict[int, tuple]' = OrderedDict()
-        self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0}
+        self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0,
+                      'waypoints_forbidden': 0}
         self.log_step = Every(5.0)
         self.reset_episode()
         self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
@@ -534,7 +535,8 @@ class PlannerNode(ImagineClientMixin, Node):
         s = self.stats
         self.get_logger().info(
             f"summary: {s['actions']} actions ({s['stops']} stop), {s['imagine_calls']} imagine "
-            f"calls ({s['imagine_failed']} without a result), {self.marches} distance fields "
+            f"calls ({s['imagine_failed']} without a result, {s['waypoints_forbidden']} "
+            f"published waypoints inside invalid areas), {self.marches} distance fields "
             f"marched ({self.fields.hits} reused), "
             f'{self.input_errors.total()} bad messages dropped')
 

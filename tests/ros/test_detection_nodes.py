@@ -254,3 +254,28 @@ def test_planner_timer_only_fills_the_gaps_between_maps(ros, monkeypatch):
             node2.destroy_node()
     finally:
         node.destroy_node()
+
+
+def test_planner_does_not_take_a_published_waypoint_inside_an_invalid_area(ros):
+    """imagination_node does not know which waypoints proved unreachable: the planner keeps
+    its published waypoint only outside the invalid areas, else takes the most likely cell
+    outside them (before, the same unreachable waypoint came back on every call)."""
+    from goal_core.maps import MapGeometry
+    from goal_ros import convert as cv
+    from goal_ros.nodes.planner_node import PlannerNode
+    node = PlannerNode(context=ros.context)
+    try:
+        geo = MapGeometry(40, 40, (0.0, 0.0), 0.1)
+        values = np.zeros((40, 40), np.float32)
+        values[10, 30] = 0.9                  # the peak: where the node's waypoint lies
+        values[30, 5] = 0.5                   # the next best cell
+        grid = cv.array_to_grid(cv.probability_to_grid_values(values), geo, 'map', 7)
+        peak = tuple(float(v) for v in geo.cell_to_world(10, 30))
+        node.waypoints[7] = peak
+        assert node._choose_waypoint(grid) == peak
+        node.invalid.append(peak + (0.5,))
+        x, y = node._choose_waypoint(grid)
+        assert geo.world_to_cell(x, y) == (30, 5)
+        assert node.stats['waypoints_forbidden'] == 1
+    finally:
+        node.destroy_node()
