@@ -3,7 +3,8 @@
 A scripted walk (the ``ros_pipeline`` feeder's) renders frames; each frame goes through
 mapping_node -> segmentation_node -> planner_node (``--ticks`` decisions per map: the first
 on the new map, the rest on the same map, as a 10 Hz timer does while maps come slower) and,
-when the planner asks, imagination_node's ``imagine``. Publishers are replaced by recorders,
+when the planner asks, imagination_node's ``imagine`` (its waypoint message delivered to the
+planner first, as over DDS). Other publishers are replaced by recorders,
 so the figures are the nodes' own CPU time per callback, with no transport. Prints a
 markdown table; ``--actions FILE`` writes the planner's actions (JSON) to compare two
 versions decision for decision; ``--profile NODE`` adds a cProfile listing; ``--memory`` lists the numpy arrays each node
@@ -73,8 +74,9 @@ def main(argv=None) -> int:
     record(sg.pub_map, 'map')
     record(sg.pub_objects, 'objects')
     pn.pub_action.publish = lambda m: actions.append(m.data)
-    for pub in (sg.pub_cloud, sg.pub_pic, pn.pub_cmd, pn.pub_plan, im.pub_imagined,
-                im.pub_waypoint):
+    # imagination_node's waypoint reaches the planner before the answer, as over DDS
+    im.pub_waypoint.publish = pn.on_waypoint
+    for pub in (sg.pub_cloud, sg.pub_pic, pn.pub_cmd, pn.pub_plan, im.pub_imagined):
         pub.publish = lambda m: None
     pn.on_goal(String(data=ep.target))
     im.on_goal(String(data=ep.target))
