@@ -198,8 +198,9 @@ class PlannerNodeConfig:
         imagine_timeout_s: give up on an imagine call after this long and explore.
         wait_for_imagine_s: in lock-step, hold the first action up to this long after the first
             map until the imagine service is discovered (0 = never wait).
-        retry_imagine_steps: after an imagine call that gave no waypoint, explore frontiers
-            for this many steps before asking again.
+        retry_imagine_steps: after an imagine call that gave no waypoint, or a waypoint that
+            proved unreachable without ever having been reachable, explore frontiers for
+            this many steps before asking again.
         lockstep: act once per new map stamp (simulation, bags); false acts on a timer.
         control_period_s: timer period when not in lockstep: every new map is decided on
             at once, and the timer acts again on the latest map when no decision came

@@ -72,7 +72,7 @@ class ImagineClientMixin:
                                       throttle_duration_sec=10)
         else:
             self.waypoint_xy = self._choose_waypoint(grid)
-            self.waypoint_steps = 0
+            self.waypoint_steps, self.waypoint_reached = 0, False
         if self.waypoint_xy is None:
             self.no_waypoint_steps = self.params.config.retry_imagine_steps
         self._step_after_imagine(stamp)

@@ -76,7 +76,7 @@ class PlannerNode(ImagineClientMixin, Node):
         self.dilation = core.dilation_cache()   # obstacles dilated where maps changed
         self.waypoints: 'OrderedDict[int, tuple]' = OrderedDict()
         self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0,
-                      'waypoints_forbidden': 0}
+                      'waypoints_forbidden': 0, 'waypoints_never_reachable': 0}
         self.log_step = Every(5.0)
         self.reset_episode()
         self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
@@ -128,6 +128,7 @@ class PlannerNode(ImagineClientMixin, Node):
         self.rule = core.goal_update_rule(self.params.config.goal_update)
         self.waypoint_xy = None
         self.waypoint_steps = 0
+        self.waypoint_reached = False   # a plan to the current waypoint has been finite
         self.invalid = []
         self.blocked = []               # (x, y, radius) of cells found solid by a collision
         self.last_move = None           # (pose, action) of the previous step
@@ -384,6 +385,7 @@ class PlannerNode(ImagineClientMixin, Node):
         cfg = self.params.config
         self.rule.record_position((pose.x, pose.y))
         dist_cells = result.distance_m / geometry.resolution_m if result is not None else math.inf
+        self.waypoint_reached |= math.isfinite(dist_cells)
         decision = self.rule.decide(self.waypoint_xy is not None, dist_cells, self.waypoint_steps)
         if not decision.update:
             return False
@@ -392,6 +394,14 @@ class PlannerNode(ImagineClientMixin, Node):
             return False
         if self.waypoint_xy is not None and decision.reason in ('deadlock', 'unreachable'):
             self.invalid.append(self.waypoint_xy + (cfg.goal_update.invalid_radius_m,))
+        if decision.reason == 'unreachable' and not self.waypoint_reached:
+            # Never reachable since it was chosen: the robot is most likely cut off (inside
+            # mapped obstacles, a closed room), where every answer is unreachable too. As
+            # after an empty answer, explore a while before asking again.
+            self.stats['waypoints_never_reachable'] += 1
+            self.waypoint_xy = None
+            self.no_waypoint_steps = cfg.retry_imagine_steps
+            return False
         self.get_logger().info(f'new waypoint needed: {decision.reason}',
                                throttle_duration_sec=5.0)
         self.waypoint_xy = None
@@ -536,7 +546,8 @@ class PlannerNode(ImagineClientMixin, Node):
         self.get_logger().info(
             f"summary: {s['actions']} actions ({s['stops']} stop), {s['imagine_calls']} imagine "
             f"calls ({s['imagine_failed']} without a result, {s['waypoints_forbidden']} "
-            f"published waypoints inside invalid areas), {self.marches} distance fields "
+            f"published waypoints inside invalid areas, {s['waypoints_never_reachable']} "
+            f"waypoints never reachable), {self.marches} distance fields "
             f"marched ({self.fields.hits} reused), "
             f'{self.input_errors.total()} bad messages dropped')
 

@@ -279,3 +279,36 @@ def test_planner_does_not_take_a_published_waypoint_inside_an_invalid_area(ros):
         assert node.stats['waypoints_forbidden'] == 1
     finally:
         node.destroy_node()
+
+
+def test_planner_backs_off_when_a_fresh_waypoint_was_never_reachable(ros):
+    """A waypoint unreachable since it was chosen (the robot cut off) is dropped and the
+    next ``retry_imagine_steps`` decisions explore without a call; one that was reachable
+    once and then is not is replaced at once, as the rule says."""
+    import math
+    from goal_core.geometry import Pose2D
+    from goal_core.maps import MapGeometry
+    from goal_ros.nodes.planner_node import PlannerNode
+    node = PlannerNode(context=ros.context)
+    try:
+        geo = MapGeometry(40, 40, (0.0, 0.0), 0.1)
+        retry = node.params.config.retry_imagine_steps
+
+        class Plan:
+            def __init__(self, d):
+                self.distance_m = d
+        node.waypoint_xy, node.waypoint_reached = (1.0, 1.0), False
+        assert not node._needs_new_waypoint(Pose2D(3.0, 3.0, 0.0), Plan(math.inf), geo)
+        assert node.waypoint_xy is None and node.no_waypoint_steps == retry
+        assert node.stats['waypoints_never_reachable'] == 1
+        assert node.invalid and node.invalid[-1][:2] == (1.0, 1.0)
+        for _ in range(retry):                       # no goal: explore, no call
+            assert not node._needs_new_waypoint(Pose2D(3.0, 3.0, 0.0), None, geo)
+        assert node._needs_new_waypoint(Pose2D(3.0, 3.0, 0.0), None, geo)
+        node.waypoint_xy, node.waypoint_reached = (2.0, 2.0), False
+        assert not node._needs_new_waypoint(Pose2D(3.0, 3.0, 0.0), Plan(1.0), geo)
+        assert node.waypoint_reached                 # reachable once ...
+        assert node._needs_new_waypoint(Pose2D(3.0, 3.0, 0.0), Plan(math.inf), geo)
+        assert node.stats['waypoints_never_reachable'] == 1 and node.no_waypoint_steps == 0
+    finally:
+        node.destroy_node()
