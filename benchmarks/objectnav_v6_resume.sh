@@ -16,7 +16,9 @@
 # (the shipped UNet and LEARNED_DETECTION on rendered RGB-D, the same 150 episodes; issue 14's
 # column; a retrained UNet or a re-tuned rule reruns these records; session 11: restarted
 # with the pocket rule; session 16: restarted for the UNet retrained on 800 houses and its rule,
-# the session-13 records kept apart in test_learned_seg13/) as one process per policy.
+# the session-13 records kept apart in test_learned_seg13/; session 17: restarted for the UNet
+# trained 5,000 more steps, the session-16 records kept apart in test_learned_seg16/) as one
+# process per policy.
 # Each process writes the tables of its own policies to $RUN/tables; the committed tables
 # come from one --report-only command over all of them (docs/benchmark.md).
 set -euo pipefail
