@@ -383,6 +383,11 @@ def spin_node(make_node: Callable, args=None, threads: int = 0,
     finally:
         if executor is not None:
             drain_workers(executor)
+            # rclpy's documented order: the executor first, then the node. Shutting it down
+            # drops the suspended wait generator of a MultiThreadedExecutor and the wait set
+            # it holds on the node's entities; with them still alive, destroy_node was seen
+            # to hang in the rmw node's destruction (imagination_node, load ~4).
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.get_logger().info('shutting down')
             close = getattr(node, 'close', None)
