@@ -158,8 +158,9 @@ def main(argv=None) -> int:
         late = {n.get_name(): held_arrays(n) for n in (mp, sg, pn, im)}
         report_memory(held_early, late, args.frames)
         arrays = [sum(sum(d.values()) for d in h.values()) / 2 ** 20 for h in (held_early, late)]
-        print(f'\nthis process (all four nodes): RSS {rss_early:.0f} -> {rss_mib():.0f} MiB '
-              f'({rss_mib() - rss_early:+.0f}); numpy arrays held {arrays[0]:.0f} -> '
+        rss_late = rss_mib()
+        print(f'\nthis process (all four nodes): RSS {rss_early:.0f} -> {rss_late:.0f} MiB '
+              f'({rss_late - rss_early:+.0f}); numpy arrays held {arrays[0]:.0f} -> '
               f'{arrays[1]:.0f} MiB ({arrays[1] - arrays[0]:+.0f})')
     if prof is not None:
         pstats.Stats(prof).sort_stats('cumulative').print_stats(args.profile_lines)

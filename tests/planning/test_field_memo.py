@@ -200,7 +200,7 @@ def test_banded_field_of_a_cut_off_agent_is_all_inf():
         (plan_b.result.action, plan_b.result.reachable) and not plan_b.result.reachable
 
 
-def test_distance_field_cache_shares_its_check_descent():
+def test_distance_field_cache_shares_its_check_descent(monkeypatch):
     """The check's descent of the cached field is the path a caller draws; a new field
     or another start descends again, and the answer equals a fresh ``descend``."""
     from goal_core.planning import field_cache
@@ -215,23 +215,19 @@ def test_distance_field_cache_shares_its_check_descent():
     field = cache.get('w', trav, (20, 5), lambda: distance_field(trav, goal, geo))
     cache.get('w', trav, (20, 5), lambda: pytest.fail('recomputed'))   # the check descends
     calls = []
-    real = field_cache.descend
 
     def counting(*a):
         calls.append(a[1])
-        return real(*a)
+        return descend(*a)
 
-    field_cache.descend = counting
-    try:
-        path = cache.path(field, (20, 5))
-        assert calls == []                                # the check's descent, reused
-        np.testing.assert_array_equal(path, descend(field, (20, 5), field_cache.MAX_PATH_CELLS))
-        assert goal[tuple(path[-1])] and not path.flags.writeable
-        other = cache.path(field, (5, 5))
-        assert calls == [(5, 5)] and tuple(other[0]) == (5, 5)
-        copy = field.copy()                               # not the cached field: not kept
-        cache.path(copy, (20, 5))
-        cache.path(copy, (20, 5))
-        assert calls == [(5, 5), (20, 5), (20, 5)]
-    finally:
-        field_cache.descend = real
+    monkeypatch.setattr(field_cache, 'descend', counting)
+    path = cache.path(field, (20, 5))
+    assert calls == []                                    # the check's descent, reused
+    np.testing.assert_array_equal(path, descend(field, (20, 5), field_cache.MAX_PATH_CELLS))
+    assert goal[tuple(path[-1])] and not path.flags.writeable
+    other = cache.path(field, (5, 5))
+    assert calls == [(5, 5)] and tuple(other[0]) == (5, 5)
+    copy = field.copy()                                   # not the cached field: not kept
+    cache.path(copy, (20, 5))
+    cache.path(copy, (20, 5))
+    assert calls == [(5, 5), (20, 5), (20, 5)]
