@@ -28,8 +28,8 @@ def frontier_mask(free: np.ndarray, known: np.ndarray, min_cluster_cells: int = 
     front = free & touches
     if min_cluster_cells > 1 and front.any():
         labels, n = ndimage.label(front, structure=np.ones((3, 3), bool))
-        sizes = ndimage.sum(front, labels, index=np.arange(1, n + 1))
-        keep = np.concatenate([[False], sizes >= min_cluster_cells])
+        keep = np.bincount(labels.ravel(), minlength=n + 1) >= min_cluster_cells
+        keep[0] = False                       # label 0: not a frontier cell
         front = keep[labels]
     return front
 

@@ -1,6 +1,7 @@
 """DilationCache: the obstacle dilation of successive maps, recomputed on a window only."""
 
 import numpy as np
+import pytest
 
 from goal_core.planning.traversible import DilationCache, dilate, traversible_from_occupancy
 from goal_core.planning.config import PlannerConfig
@@ -47,3 +48,32 @@ def test_dilation_cache_edges_and_known_answer():
     plain = traversible_from_occupancy(occ, np.ones_like(occ), cfg)
     cached = traversible_from_occupancy(occ, np.ones_like(occ), cfg, dilation=DilationCache())
     np.testing.assert_array_equal(plain.traversible, cached.traversible)
+
+
+def _disk_dilation_reference(mask, radius_cells):
+    """Brute force: a cell is set when a mask cell lies within the radius (squared, + 1e-9)."""
+    rr, cc = np.nonzero(mask)
+    yy, xx = np.mgrid[:mask.shape[0], :mask.shape[1]]
+    out = np.zeros(mask.shape, bool)
+    for r, c in zip(rr, cc):
+        out |= (yy - r) ** 2 + (xx - c) ** 2 <= radius_cells ** 2 + 1e-9
+    return out
+
+
+@pytest.mark.parametrize('radius', [0.5, 1.0, 1.5, 2.0, 3.2, 5.0, 7.0710678, 10.000000000000002])
+def test_dilate_matches_the_brute_force_disk(radius):
+    rng = np.random.default_rng(int(radius * 100))
+    for _ in range(20):
+        h, w = rng.integers(1, 40, 2)
+        mask = rng.random((h, w)) < 0.03
+        assert np.array_equal(dilate(mask, radius), _disk_dilation_reference(mask, radius))
+
+
+def test_dilate_large_radius_uses_the_distance_transform_with_the_same_cells():
+    from goal_core.planning import traversible
+    mask = np.zeros((150, 150), bool)
+    mask[75, 75] = mask[10, 140] = True
+    big = traversible._ROW_DILATION_MAX + 3.5
+    expected = _disk_dilation_reference(mask, big)
+    assert np.array_equal(dilate(mask, big), expected)                      # distance transform
+    assert np.array_equal(traversible._dilate_rows(mask, big), expected)    # rows agree there
