@@ -42,11 +42,37 @@ def parse_args():
     p.add_argument('--false-m', type=float, default=2.0)
     p.add_argument('--found-m', type=float, default=1.0)
     p.add_argument('--json', default=None, help='also write the per-house numbers here')
+    p.add_argument('--segmentation', default='incremental', choices=('incremental', 'full'),
+                   help="SemanticMapperConfig.segmentation of the learned pipeline")
+    p.add_argument('--incremental', action='append', default=[], metavar='KEY=VALUE',
+                   help='override an IncrementalConfig field (repeatable), e.g. context_m=1.0')
     return p.parse_args()
 
 
-def observe_house(seed: int, n_steps: int, seg):
-    """(learned VoxelLabels, truth VoxelLabels, true SemanticMap) of one trajectory."""
+def mapper_config(args):
+    """The learned pipeline's SemanticMapperConfig with ``--segmentation``/``--incremental``."""
+    from goal_core.perception.incremental import IncrementalConfig
+    from goal_core.perception.semantic_mapper import SemanticMapperConfig
+    try:
+        inc = IncrementalConfig.from_strings(args.incremental)
+    except ValueError as e:
+        raise SystemExit(f'--incremental: {e}')
+    return SemanticMapperConfig(segment_every=10 ** 9, segmentation=args.segmentation,
+                                incremental=inc)
+
+
+def cache_tag(args) -> str:
+    """Cache-file suffix naming the learned pipeline's settings where they differ from the
+    first incremental passes (``IncrementalConfig.changed_settings``); '' for those."""
+    cfg = mapper_config(args)
+    parts = ([] if cfg.segmentation == 'incremental' else [cfg.segmentation])
+    parts += [f'{k}{v}' for k, v in cfg.incremental.changed_settings().items()]
+    return ''.join('-' + p for p in parts)
+
+
+def observe_house(seed: int, n_steps: int, seg, config=None):
+    """(learned VoxelLabels, truth VoxelLabels, true SemanticMap) of one trajectory;
+    ``config``: the learned pipeline's SemanticMapperConfig (default: incremental passes)."""
     from goal_core.perception.semantic_mapper import SemanticMapper, SemanticMapperConfig
     from goal_core.world.house import generate_house
     from goal_core.world.maps import full_semantic_map
@@ -56,7 +82,7 @@ def observe_house(seed: int, n_steps: int, seg):
     gt = full_semantic_map(scene)
     renderer = Renderer(scene)
     poses = random_trajectory(scene, n_steps, np.random.default_rng([seed, 97]), gt=gt)
-    learned = SemanticMapper(seg, SemanticMapperConfig(segment_every=10 ** 9))
+    learned = SemanticMapper(seg, config or SemanticMapperConfig(segment_every=10 ** 9))
     truth = SemanticMapper(None, SemanticMapperConfig())
     for pose in poses:
         f = renderer.render_base(pose)
@@ -75,7 +101,8 @@ def cached_house(seed: int, args, seg):
     from goal_core.categories import get_category_set
     from goal_core.maps import MapGeometry, SemanticMap
     from goal_core.perception.semantic_mapper import VoxelLabels
-    path = Path(args.cache) / f'{seed}-{args.steps}.npz' if args.cache else None
+    path = (Path(args.cache) / f'{seed}-{args.steps}{cache_tag(args)}.npz'
+            if args.cache else None)
     if path is not None and path.exists():
         z = np.load(path, allow_pickle=False)
         vox = {}
@@ -87,7 +114,7 @@ def cached_house(seed: int, args, seg):
         g = z['geometry']
         geo = MapGeometry(int(g[0]), int(g[1]), (float(g[2]), float(g[3])), float(g[4]))
         return vox['learned'], vox['truth'], SemanticMap(z['true_map'], geo, get_category_set())
-    learned, truth, true_map = observe_house(seed, args.steps, seg)
+    learned, truth, true_map = observe_house(seed, args.steps, seg, mapper_config(args))
     if path is not None:
         import io
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -56,6 +56,9 @@ def parse_args():
                    help='cloud sizes of the whole-cloud latency table')
     p.add_argument('--json', default=None, help='also write the numbers here')
     p.add_argument('--figure', default=None, help='PNG: GT vs UNet vs per-frame map, house 1')
+    p.add_argument('--incremental', action='append', default=[], metavar='KEY=VALUE',
+                   help='override an IncrementalConfig field of the learned pipeline '
+                        '(repeatable), e.g. fuse_context=true')
     p.add_argument('--card', default=None,
                    help="replace the '## Benchmark' section of this model card with the tables")
     return p.parse_args()
@@ -78,7 +81,9 @@ def run_house(seed, args, seg):
     full = PointCloudMapper(MappingConfig(pixel_stride=1))                  # timing only
     baseline = PerFrameLabeler(CorruptionConfig(seed=seed))
     oracle = SemanticMapper(None)
-    incremental = SemanticMapper(seg, SemanticMapperConfig(segment_every=10 ** 9))
+    from goal_core.perception.incremental import IncrementalConfig
+    incremental = SemanticMapper(seg, SemanticMapperConfig(
+        segment_every=10 ** 9, incremental=IncrementalConfig.from_strings(args.incremental)))
     t_inc = 0.0
     t_full = t_fast = 0.0
     for pose in poses:
@@ -110,7 +115,7 @@ def run_house(seed, args, seg):
                 fps_full=len(poses) / t_full, fps_fast=len(poses) / t_fast)
 
 
-def cost_run(seed, n_steps, seg, segment_every):
+def cost_run(seed, n_steps, seg, segment_every, incremental=()):
     """Segmentation time per agent step, incremental vs whole cloud, by trajectory quarter."""
     from goal_core.perception import SemanticMapper
     from goal_core.perception.semantic_mapper import SemanticMapperConfig
@@ -122,7 +127,10 @@ def cost_run(seed, n_steps, seg, segment_every):
     renderer = Renderer(scene)
     poses = random_trajectory(scene, n_steps, np.random.default_rng([seed, 98]),
                               gt=full_semantic_map(scene))
-    mappers = {m: SemanticMapper(seg, SemanticMapperConfig(segment_every=10 ** 9, segmentation=m))
+    from goal_core.perception.incremental import IncrementalConfig
+    inc = IncrementalConfig.from_strings(incremental)
+    mappers = {m: SemanticMapper(seg, SemanticMapperConfig(segment_every=10 ** 9, segmentation=m,
+                                                           incremental=inc))
                for m in ('incremental', 'full')}
     per_step = {m: np.zeros(len(poses)) for m in mappers}
     cpu = {m: np.zeros(len(poses)) for m in mappers}
@@ -313,7 +321,8 @@ def run(args) -> int:
     cost = None
     if args.cost_steps > 0:
         seed = split_seeds(args.split, 1)[0]
-        per_step, cpu, voxels = cost_run(seed, args.cost_steps, seg, args.segment_every)
+        per_step, cpu, voxels = cost_run(seed, args.cost_steps, seg, args.segment_every,
+                                         args.incremental)
         q = np.array_split(np.arange(len(voxels)), 4)
         print(f'\n| learned-mode segmentation, house {seed}, {len(voxels)} agent steps | '
               'voxels at end | incremental CPU (ms/step) | whole cloud, GOAL-style CPU '

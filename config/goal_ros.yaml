@@ -76,7 +76,7 @@ segmentation_node:
       min_object_height_m: 0.0
       voxel_m: 0.05
       min_points_per_cell: 5
-      min_confidence: 0.85
+      min_confidence: 0.8
       min_sightings: 3
       window_frames: 3
       tentative_confidence: 0.0
@@ -87,6 +87,7 @@ segmentation_node:
       max_fusion_weight: 4
       min_new_voxels: 32
       max_wait_frames: 25
+      fuse_context: true
 imagination_node:
   ros__parameters:
     fixed_frame: ''

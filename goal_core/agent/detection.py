@@ -82,13 +82,14 @@ class DetectionConfig:
 
 
 #: The learned mode's rule (``goal eval --mode learned``, segmentation_node): the official
-#: 5 voxels per cell and 0.85 m band, confidence >= 0.85 and voxels seen in at least 3 frames.
-#: Chosen on 12 val houses with the session-16 UNet (``benchmarks/detection_rule.py``,
-#: ``benchmarks/results/detection_rule_val.md``): the setting with the most targets found
-#: (58 % of the detectable ones) among those with <= 5 % of the detected (house, category)
-#: pairs >= 2 m from any true instance (3/62, 4.8 %); 0.9 finds 55 % with 2 %, the
-#: official 0.7 62 % with 9 %.
-LEARNED_DETECTION = DetectionConfig(min_confidence=0.85, min_sightings=3, window_frames=3)
+#: 5 voxels per cell and 0.85 m band, confidence >= 0.8 and voxels seen in at least 3 frames.
+#: Chosen on 12 val houses with the session-17 UNet and the incremental segmentation's
+#: context fusion (``IncrementalConfig.fuse_context``; ``benchmarks/detection_rule.py``,
+#: ``benchmarks/results/detection_rule_val.md``, session 18): the setting with the most
+#: targets found (66 % of the detectable ones) among those with <= 5 % of the detected
+#: (house, category) pairs >= 2 m from any true instance (2/71, 2.8 %); 0.75 finds 68 % with
+#: 7 %, 0.85 61 % with 2 %.
+LEARNED_DETECTION = DetectionConfig(min_confidence=0.8, min_sightings=3, window_frames=3)
 
 
 def in_height_band(z_m: np.ndarray, cfg: DetectionConfig) -> np.ndarray:

@@ -271,6 +271,13 @@ def _without_neutral(rule: dict) -> dict:
             if not (k in _DETECTION_NEUTRAL and v == _DETECTION_NEUTRAL[k])}
 
 
+def _incremental_key() -> dict:
+    """The learned mode's incremental-segmentation settings (``IncrementalConfig()``) that
+    differ from the ones every learned record before session 18 was made with; empty then."""
+    from goal_core.perception.incremental import IncrementalConfig
+    return IncrementalConfig().changed_settings()
+
+
 def _segmentation_digest() -> str:
     """SHA-256 prefix of the shipped segmentation weights learned mode loads ('' if none)."""
     import hashlib
@@ -319,6 +326,9 @@ def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig,
         doc['imagination_waypoint_smoothing_m'] = smoothing
     if cfg.mode == 'learned':          # a retrained segmentation model reruns the records
         doc['segmentation'] = _segmentation_digest()
+        incremental = _incremental_key()
+        if incremental:                 # the incremental passes' settings, where not neutral
+            doc['incremental_segmentation'] = incremental
     doc = json.dumps(doc, sort_keys=True, default=str)
     return f'{zlib.crc32(doc.encode()):08x}'
 

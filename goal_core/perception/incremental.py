@@ -53,6 +53,12 @@ class IncrementalConfig:
             (a few stray voxels at the edge of the view do not cost a window) ...
         max_wait_frames: ... or once its oldest unlabelled voxel is this many frames old
             (``newest`` units; the newest voxel of the cloud defines "now").
+        fuse_context: fuse the network's output into every voxel of the context set, not
+            only the updated columns: voxels labelled early (from a partial view) are then
+            re-labelled whenever a later window reaches them, at no extra network cost
+            (VAL, 12 houses: 66 % of the detectable targets found at 3 % false-target
+            pairs against 60 % at 5 % without it; ~15 % more CPU per pass for the larger
+            fusion; ``benchmarks/results/detection_rule_val.md``, session 18).
     """
 
     cell_m: float = 0.5
@@ -61,6 +67,7 @@ class IncrementalConfig:
     max_fusion_weight: int = 4
     min_new_voxels: int = 32
     max_wait_frames: int = 25
+    fuse_context: bool = True
 
     def __post_init__(self):
         if not self.cell_m > 0 or self.context_m < 0:
@@ -69,6 +76,39 @@ class IncrementalConfig:
             raise ValueError('min_new_voxels must be >= 1 and max_wait_frames >= 0')
         if self.max_context_voxels < 1 or self.max_fusion_weight < 1:
             raise ValueError('max_context_voxels and max_fusion_weight must be >= 1')
+
+    def changed_settings(self) -> dict:
+        """The fields that differ from ``FIRST_PASS_SETTINGS`` (sorted; empty when none):
+        what keys learned-mode records and benchmark caches by the passes that made them."""
+        import dataclasses
+        return {k: v for k, v in sorted(dataclasses.asdict(self).items())
+                if FIRST_PASS_SETTINGS.get(k) != v}
+
+    @classmethod
+    def from_strings(cls, items) -> 'IncrementalConfig':
+        """The defaults with ``KEY=VALUE`` overrides (benchmark command lines), e.g.
+        ``['context_m=1.0', 'fuse_context=true']``; an unknown key or bad value raises."""
+        import dataclasses
+        kinds = {f.name: str(f.type) for f in dataclasses.fields(cls)}
+        over = {}
+        for item in items:
+            key, sep, value = str(item).partition('=')
+            if not sep or key not in kinds:
+                raise ValueError(f'{item!r}: expected KEY=VALUE with KEY one of {sorted(kinds)}')
+            if 'bool' in kinds[key]:
+                if value.lower() not in ('0', '1', 'true', 'false'):
+                    raise ValueError(f'{item!r}: expected true/false')
+                over[key] = value.lower() in ('1', 'true')
+            else:
+                over[key] = (float if 'float' in kinds[key] else int)(value)
+        return cls(**over)
+
+
+#: The incremental passes every learned-mode record and benchmark cache was made with
+#: before session 18 (a field added since then appears at the value that reproduces them).
+FIRST_PASS_SETTINGS = {'cell_m': 0.5, 'context_m': 0.5, 'max_context_voxels': 24_000,
+                       'max_fusion_weight': 4, 'min_new_voxels': 32, 'max_wait_frames': 25,
+                       'fuse_context': False}
 
 
 @dataclass(frozen=True)
@@ -148,7 +188,7 @@ def plan_window(xyz: np.ndarray, dirty: np.ndarray, newest: np.ndarray,
             if in_ctx.sum() <= cfg.max_context_voxels:
                 break
     context = np.flatnonzero(in_ctx)
-    update = context[np.isin(col[context], chosen)]
+    update = context if cfg.fuse_context else context[np.isin(col[context], chosen)]
     left = int(len(dirty_rows) - np.count_nonzero(dirty[update]))
     return Window(context, update, left)
 

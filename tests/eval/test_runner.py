@@ -367,3 +367,25 @@ def test_a_noisy_imagination_episode_does_not_depend_on_the_episodes_before_it()
     a = torch.randn(4, generator=imaginer._gen)
     imaginer.reseed(5)
     assert torch.equal(a, torch.randn(4, generator=imaginer._gen))
+
+
+def test_incremental_segmentation_settings_enter_the_learned_key_only(monkeypatch):
+    """The incremental passes' settings change learned-mode labels, so a new default
+    (``fuse_context`` since session 18) reruns the learned records; gt and gt2d records
+    (af239f14) keep their key. At the settings the older learned records were made with,
+    nothing is added to the key."""
+    from functools import partial
+    from goal_core.eval.config import agent_config_for
+    from goal_core.eval.runner import _incremental_key, config_key
+    from goal_core.perception import incremental
+    learned = EvalConfig(mode='learned')
+    now = config_key(learned, agent_config_for('learned'), 'frontier')
+    assert _incremental_key() == {'fuse_context': True}
+    monkeypatch.setattr(incremental, 'IncrementalConfig',
+                        partial(incremental.IncrementalConfig, fuse_context=False))
+    assert _incremental_key() == {}
+    assert config_key(learned, agent_config_for('learned'), 'frontier') != now
+    assert config_key(EvalConfig(mode='gt2d'), agent_config_for('gt2d'), 'frontier') == 'af239f14'
+    monkeypatch.setattr(incremental, 'IncrementalConfig',
+                        partial(incremental.IncrementalConfig, fuse_context=False, context_m=1.0))
+    assert _incremental_key() == {'context_m': 1.0}

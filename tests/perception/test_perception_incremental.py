@@ -46,6 +46,21 @@ def test_window_covers_dirty_voxels_with_context_and_skips_far_ones():
     assert plan_window(xyz, np.zeros(len(xyz), bool), np.zeros(len(xyz))) is None
 
 
+def test_fuse_context_updates_the_ring_the_network_saw():
+    a, b = grid(0.0, 0.0, n=10), grid(0.5, 0.0, n=10)   # two neighbouring 0.5 m columns
+    xyz = np.concatenate([a, b])
+    dirty = np.zeros(len(xyz), bool)
+    dirty[len(a):] = True                               # only the second column is new
+    kw = dict(cell_m=0.5, context_m=0.5, min_new_voxels=1)
+    plain = plan_window(xyz, dirty, np.zeros(len(xyz)),
+                        IncrementalConfig(fuse_context=False, **kw))
+    both = plan_window(xyz, dirty, np.zeros(len(xyz)), IncrementalConfig(fuse_context=True, **kw))
+    assert np.array_equal(plain.context, both.context)  # the network sees the same voxels
+    assert set(plain.update) == set(range(len(a), len(xyz)))
+    assert np.array_equal(both.update, both.context)    # the old column is relabelled too
+    assert plain.n_dirty_left == both.n_dirty_left == 0
+
+
 def test_budget_bounds_a_pass_and_passes_finish_the_cloud():
     xyz = np.concatenate([grid(x, y) for x in range(0, 8, 1) for y in range(0, 8, 1)])
     newest = np.arange(len(xyz))
@@ -204,3 +219,13 @@ def test_relabelled_since_names_the_voxels_of_each_pass_and_gives_up_on_eviction
     v3 = seg.label_version
     seg.reset()
     assert seg.relabelled_since(v3) is None
+
+
+def test_incremental_config_from_strings_parses_and_refuses():
+    cfg = IncrementalConfig.from_strings(['context_m=1.0', 'fuse_context=true',
+                                          'max_context_voxels=5000'])
+    assert (cfg.context_m, cfg.fuse_context, cfg.max_context_voxels) == (1.0, True, 5000)
+    assert IncrementalConfig.from_strings([]) == IncrementalConfig()
+    for bad in (['nope=1'], ['context_m'], ['fuse_context=maybe'], ['context_m=-1']):
+        with pytest.raises(ValueError):
+            IncrementalConfig.from_strings(bad)
