@@ -17,7 +17,9 @@
 # column; a retrained UNet or a re-tuned rule reruns these records; session 11: restarted
 # with the pocket rule; session 16: restarted for the UNet retrained on 800 houses and its rule,
 # the session-13 records kept apart in test_learned_seg13/; session 17: restarted for the UNet
-# trained 5,000 more steps, the session-16 records kept apart in test_learned_seg16/) as one
+# trained 5,000 more steps, the session-16 records kept apart in test_learned_seg16/; session 18:
+# restarted for the incremental passes' context fusion and the 0.8 rule, the session-17 records
+# kept apart in test_learned_seg17/) as one
 # process per policy.
 # Each process writes the tables of its own policies to $RUN/tables; the committed tables
 # come from one --report-only command over all of them (docs/benchmark.md).
@@ -26,8 +28,9 @@ cd "$(dirname "$0")/.."
 RUN=runs/objectnav_v6
 REC=benchmarks/results/objectnav_v6
 SET=benchmarks/results/objectnav_v5/test_episodes_300_48m.json   # the same episodes
-PIN=a0a0aba   # imagination_goal.pt of session 7 (104k samples); the independent file is that of fb71dac
+PIN=a0a0aba   # imagination_goal.pt of session 7 (104k samples)
 PIN_NO_LLM=6bb3a8d   # session 12: imagination_goal_no_llm.pt retrained with the shipped recipe (three stages)
+PIN_INDEP=fb8e9cb   # session 18: imagination_independent.pt retrained with the same recipe (fb71dac's file before)
 mkdir -p "$RUN"
 [ -e "$RUN/test_episodes_300_48m.json" ] || cp "$SET" "$RUN/"
 if [ -d "$REC" ]; then
@@ -39,7 +42,13 @@ for mode in test_gt2d test_gt test_learned; do
   mkdir -p "$RUN/$mode/weights"
   for w in imagination_goal imagination_goal_no_llm imagination_independent; do
     pin=$PIN; [ "$w" = imagination_goal_no_llm ] && pin=$PIN_NO_LLM
-    [ -e "$RUN/$mode/weights/$w.pt" ] || git show "$pin:models/$w.pt" > "$RUN/$mode/weights/$w.pt"
+    [ "$w" = imagination_independent ] && pin=$PIN_INDEP
+    git show "$pin:models/$w.pt" > "$RUN/$mode/weights/$w.pt.tmp"   # the pinned file, always
+    if cmp -s "$RUN/$mode/weights/$w.pt.tmp" "$RUN/$mode/weights/$w.pt"; then
+      rm "$RUN/$mode/weights/$w.pt.tmp"
+    else
+      mv "$RUN/$mode/weights/$w.pt.tmp" "$RUN/$mode/weights/$w.pt"
+    fi
   done
 done
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
