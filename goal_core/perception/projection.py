@@ -173,35 +173,57 @@ class LiveProjection:
 
     def sync(self, points: np.ndarray, labels: Optional[np.ndarray],
              confidence: Optional[np.ndarray], geometry: MapGeometry) -> ProjectedMap:
-        # Own copies (kept for the next comparison), in the caller's float precision: a
-        # float32 cloud is compared as float32, and only changed rows are converted.
-        points = np.array(points, np.result_type(np.asarray(points).dtype, np.float32))
-        points = points.reshape(-1, 3)
+        # Compared in the caller's float precision (a float32 cloud as float32); the last
+        # call's rows live in buffers that grow by doubling, so only the changed and new
+        # rows are copied in, not the whole cloud per call.
+        points = np.asarray(points).reshape(-1, 3)
+        p_dtype = np.result_type(points.dtype, np.float32)
+        if points.dtype != p_dtype:
+            points = points.astype(p_dtype)
         n = len(points)
         labels = (np.full(n, IGNORE_LABEL, np.int64) if labels is None
-                  else np.array(labels, np.int64).reshape(-1))
+                  else np.asarray(labels).reshape(-1))
+        if labels.dtype.kind not in 'iu':
+            labels = labels.astype(np.int64)
         conf = (np.ones(n, np.float32) if confidence is None
-                else np.array(confidence, np.result_type(np.asarray(confidence).dtype,
-                                                         np.float32)).reshape(-1))
+                else np.asarray(confidence).reshape(-1))
+        c_dtype = np.result_type(conf.dtype, np.float32)
+        if conf.dtype != c_dtype:
+            conf = conf.astype(c_dtype)
         if labels.shape != (n,) or conf.shape != (n,):
             raise ValueError(f'labels {labels.shape} and confidence {conf.shape} must be ({n},)')
         if (self.geometry is None or self.geometry != geometry or n < self._n
-                or points.dtype != self._points.dtype or conf.dtype != self._conf.dtype):
-            self._rebuild(geometry, points.dtype, conf.dtype)
+                or p_dtype != self._points.dtype or c_dtype != self._conf.dtype):
+            self._rebuild(geometry, p_dtype, c_dtype)
         m = self._n
-        old_p, old_l, old_c = self._points, self._labels, self._conf
+        old_p, old_l, old_c = self._points[:m], self._labels[:m], self._conf[:m]
         ne = old_p != points[:m]
         differ = ne[:, 0] | ne[:, 1] | ne[:, 2] | (old_l != labels[:m]) | (old_c != conf[:m])
         rows = np.flatnonzero(differ)
         if rows.size:
             self._apply(old_p[rows], old_l[rows], old_c[rows], -1)
-        rows = np.concatenate([rows, np.arange(m, n)])
-        self._apply(points[rows], labels[rows], conf[rows], +1)
-        self._points, self._labels, self._conf = points, labels, conf
+        put = np.concatenate([rows, np.arange(m, n)])
+        self._apply(points[put], labels[put].astype(np.int64), conf[put], +1)
+        self._reserve(n)
+        self._points[put] = points[put]
+        self._labels[put] = labels[put]
+        self._conf[put] = conf[put]
         self._n = n
         H, W = geometry.shape
         count = self._count.reshape(H, W)
         return ProjectedMap(self.map, count > 0, count.astype(np.int32))
+
+    def _reserve(self, n: int) -> None:
+        """Row buffers for at least ``n`` rows (doubling; the first ``_n`` rows kept)."""
+        cap = len(self._labels)
+        if n <= cap:
+            return
+        cap = max(n, 2 * cap, 1024)
+        for name in ('_points', '_labels', '_conf'):
+            old = getattr(self, name)
+            buf = np.zeros((cap,) + old.shape[1:], old.dtype)
+            buf[:self._n] = old[:self._n]
+            setattr(self, name, buf)
 
     def _apply(self, points, labels, conf, sign: int) -> None:
         if not len(points):
