@@ -203,11 +203,10 @@ class LiveProjection:
         if rows.size:
             self._apply(old_p[rows], old_l[rows], old_c[rows], -1)
         put = np.concatenate([rows, np.arange(m, n)])
-        self._apply(points[put], labels[put].astype(np.int64), conf[put], +1)
+        p_put, l_put, c_put = points[put], labels[put].astype(np.int64), conf[put]
+        self._apply(p_put, l_put, c_put, +1)
         self._reserve(n)
-        self._points[put] = points[put]
-        self._labels[put] = labels[put]
-        self._conf[put] = conf[put]
+        self._points[put], self._labels[put], self._conf[put] = p_put, l_put, c_put
         self._n = n
         H, W = geometry.shape
         count = self._count.reshape(H, W)
