@@ -15,6 +15,7 @@ update replayed after an older whole cloud, or a copy of a message, adds nothing
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Optional
 
@@ -68,13 +69,44 @@ SIGHTED = ('all', 'changed', 'none')
 
 
 class CloudStore:
-    """Voxel cloud kept up to date from full clouds and per-frame updates."""
+    """Voxel cloud kept up to date from full clouds and per-frame updates.
+
+    ``version`` goes up with every message applied and every clear; ``rows_written_since``
+    names the rows the messages after a version wrote, so a reader that keeps something per
+    row (``LiveProjection``, ``LiveDetections``) looks at those rows only.
+    """
+
+    LOG_MESSAGES = 16    # messages whose written rows ``rows_written_since`` remembers
 
     def __init__(self, voxel_m: float = 0.05):
         self.voxel_m = float(voxel_m)
+        self.version = 0
+        # (version after a message, (M,) int32 rows it wrote, or None when its change cannot
+        # be named per row: a clear or a rebuild)
+        self._written = deque(maxlen=self.LOG_MESSAGES)
         self.clear()
 
+    def _log(self, rows: Optional[np.ndarray]) -> None:
+        self.version += 1
+        self._written.append((self.version, None if rows is None else rows.astype(np.int32)))
+
+    def rows_written_since(self, version: int) -> Optional[np.ndarray]:
+        """(M,) int64 rows (a row may appear more than once) whose position, colour, label
+        or sightings a message after ``version`` may have changed, new rows included, up to
+        the current ``version``; ``None`` when that cannot be said (a clear or a rebuild
+        came since, or the messages are older than the last ``LOG_MESSAGES``): then every
+        row may differ. Empty when nothing was written."""
+        if version == self.version:
+            return np.zeros(0, np.int64)
+        if version > self.version:
+            return None
+        entries = [rows for v, rows in self._written if v > version]
+        if len(entries) != self.version - version or any(r is None for r in entries):
+            return None
+        return np.concatenate(entries).astype(np.int64)
+
     def clear(self) -> None:
+        self._log(None)
         self._n = 0
         self.generation = getattr(self, 'generation', -1) + 1   # row order starts over
         self._extent = None
@@ -219,6 +251,7 @@ class CloudStore:
             rows = np.full(len(keys), -1, np.int64)
         new = ~hit
         rows[new] = np.arange(self._n, self._n + int(new.sum()))
+        self._log(None if rebuild else rows)
         self._reserve(self._n + int(new.sum()))
         self._index.insert_absent(keys[new], rows[new])
         self._n += int(new.sum())
@@ -261,21 +294,42 @@ class RowLabels:
     relabelled since then (``relabelled_since``); every row after the store's
     ``generation`` moved, another segmenter, or a change the segmenter cannot name per voxel
     (a reset, an eviction). Exact when the two share a voxel size (a row then stays inside
-    one segmenter voxel); otherwise every call looks every row up. Returns new arrays
-    whenever anything changed, so a caller may keep the previous ones.
+    one segmenter voxel); otherwise every call looks every row up. Returns views of its
+    buffers (grown by doubling, so a call copies only what changed), valid until the next
+    call. ``changed_rows`` names the rows whose labels the last call may have changed (new
+    rows included), or is ``None`` after a call that looked every row up.
     """
 
     def __init__(self):
         self._key, self._version = None, -1
-        self.labels = np.zeros(0, np.int64)
-        self.conf = np.zeros(0, np.float32)
+        self._labels = np.zeros(0, np.int64)
+        self._conf = np.zeros(0, np.float32)
+        self._n = 0
         self.full_lookups = 0
         self.rows_looked_up = 0
+        self.changed_rows: Optional[np.ndarray] = None
+
+    @property
+    def labels(self) -> np.ndarray:
+        return self._labels[:self._n]
+
+    @property
+    def conf(self) -> np.ndarray:
+        return self._conf[:self._n]
+
+    def _reserve(self, n: int) -> None:
+        if n > len(self._labels):
+            cap = max(n, 2 * len(self._labels), 1024)
+            for name in ('_labels', '_conf'):
+                old = getattr(self, name)
+                buf = np.zeros(cap, old.dtype)
+                buf[:self._n] = old[:self._n]
+                setattr(self, name, buf)
 
     def get(self, store: CloudStore, segmenter, points: np.ndarray):
         """(labels (N,) int64, confidence (N,) float32) of the store's N rows, whose points
         (N, 3) metres (``store.points`` or a snapshot of it) are given."""
-        n, m = len(points), len(self.labels)
+        n, m = len(points), self._n
         version = segmenter.label_version               # read before any lookup
         key = (store.generation, id(segmenter))
         same_voxels = abs(segmenter.voxels.voxel_size_m - store.voxel_m) < 1e-12
@@ -283,21 +337,23 @@ class RowLabels:
         if key == self._key and same_voxels and n >= m:
             relabelled = segmenter.relabelled_since(self._version)
         if relabelled is None:
-            self.labels, self.conf = segmenter.lookup(points)
+            labels, conf = segmenter.lookup(points)
+            self._n = 0
+            self._reserve(n)
+            self._labels[:n], self._conf[:n] = labels, conf
             self.full_lookups += 1
             self.rows_looked_up += n
+            self.changed_rows = None
         else:
             rows = store.rows_of_cells(relabelled)
             rows = np.unique(rows[(rows >= 0) & (rows < m)])
-            if len(rows) or n > m:
-                labels = np.empty(n, np.int64)
-                conf = np.empty(n, np.float32)
-                labels[:m], conf[:m] = self.labels, self.conf
-                if len(rows):
-                    labels[rows], conf[rows] = segmenter.lookup(points[rows])
-                if n > m:
-                    labels[m:], conf[m:] = segmenter.lookup(points[m:])
-                self.labels, self.conf = labels, conf
-                self.rows_looked_up += len(rows) + n - m
+            self.changed_rows = np.concatenate([rows, np.arange(m, n)])
+            self._reserve(n)
+            if len(rows):
+                self._labels[rows], self._conf[rows] = segmenter.lookup(points[rows])
+            if n > m:
+                self._labels[m:n], self._conf[m:n] = segmenter.lookup(points[m:])
+            self.rows_looked_up += len(rows) + n - m
+        self._n = n
         self._key, self._version = key, version
         return self.labels, self.conf

@@ -79,10 +79,11 @@ def project(points, labels, confidence, geometry, cfg, categories):
     return project_to_map(points, labels, confidence, geometry, cfg, categories)
 
 
-def live_projection(cfg, categories):
-    """A map kept up to date as cloud rows change (``LiveProjection``: O(rows changed))."""
+def live_projection(cfg, categories, occupancy_codes=None):
+    """A map kept up to date as cloud rows change (``LiveProjection``: O(rows changed));
+    ``occupancy_codes`` (unknown, free, obstacle): its ``occupancy`` grid too."""
     from goal_core.perception.projection import LiveProjection
-    return LiveProjection(cfg, categories)
+    return LiveProjection(cfg, categories, occupancy_codes)
 
 
 def incremental_segmenter(segmenter, cfg):
@@ -91,15 +92,17 @@ def incremental_segmenter(segmenter, cfg):
     return IncrementalSegmenter(segmenter, cfg)
 
 
-def detect_objects(semantic, points, labels, confidence, sightings, cfg):
-    """``VoxelDetections``: the (category, cell) pairs of ``semantic``'s grid that pass the
-    detection rule (``goal_core.agent.detection.detect_voxel_cells``) on the labelled voxel
-    cloud."""
-    from goal_core.agent.detection import detect_voxel_cells
+def live_detections(categories, cfg):
+    """``LiveDetections``: the (category, cell) pairs of the map's grid that pass the detection
+    rule (``goal_core.agent.detection.detect_voxel_cells``) on the labelled voxel cloud,
+    kept up to date in O(rows changed); its ``sync`` takes the cloud's segmentation label
+    ids."""
+    from functools import partial
+
+    from goal_core.agent.detection import LiveDetections
     from goal_core.perception.projection import category_index
-    cats = semantic.categories
-    return detect_voxel_cells(points, category_index(labels, cats), confidence, sightings,
-                              semantic.geometry, len(cats), cfg)
+    return LiveDetections(len(categories), cfg,
+                          category_of=partial(category_index, categories=categories))
 
 
 def confirm_objects(semantic, detections):

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Deque, Optional, Tuple
+from typing import Callable, Deque, Optional, Tuple
 
 import numpy as np
 
@@ -300,3 +300,146 @@ def target_within(semantic: SemanticMap, target: str, xy_m, radius_m: float,
     x, y = semantic.geometry.cell_to_world(rr, cc)
     d2 = (np.asarray(x) - xy_m[0]) ** 2 + (np.asarray(y) - xy_m[1]) ** 2
     return bool(d2.min() <= radius_m ** 2)
+
+
+class LiveDetections:
+    """``detect_voxel_cells`` of a voxel cloud whose rows change a few at a time, kept up to
+    date in O(rows changed) instead of O(cloud) per call (segmentation_node, the learned
+    mapper).
+
+    ``sync(points_m, category, confidence, sightings, geometry, rows=None)`` takes the whole
+    cloud (row ``i`` the same voxel as at the previous call, new voxels appended) and returns
+    what ``detect_voxel_cells`` returns for the same arguments. Each row is reduced to what
+    the rule reads of it: the flat (category, cell) key it votes for (-1: none) and a level
+    (0: a candidate only, 1: passes at ``tentative_confidence``, 2: passes), and per key the
+    voxels of each level are counted. ``rows`` names the rows below the previous call's row
+    count that may have changed since that call (any superset will do; new rows are always
+    read); ``None`` re-reads every row (an O(N) pass, still only the changed rows are
+    recounted). A new geometry, fewer rows than before or ``reset()`` start from scratch.
+    ``category_of``: a callable from (M,) ints to (M,) category indices (e.g.
+    ``category_index`` of a category set); with it, ``sync`` takes the raw segmentation
+    labels and converts only the rows it reads.
+    """
+
+    def __init__(self, n_categories: int, cfg: DetectionConfig = LEARNED_DETECTION,
+                 category_of: Optional[Callable[[np.ndarray], np.ndarray]] = None):
+        from goal_core.perception.voxel_map import KeyIndex
+        self._index_type = KeyIndex
+        self.k = int(n_categories)
+        self.cfg = cfg
+        self.category_of = category_of
+        self.rebuilds = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self.geometry: Optional[MapGeometry] = None
+        self._n = 0
+
+    def _rebuild(self, geometry: MapGeometry) -> None:
+        self.geometry = geometry
+        self._key = np.zeros(0, np.int64)           # per row: flat (category, cell) or -1
+        self._level = np.zeros(0, np.uint8)
+        self._index = self._index_type(1024)        # key -> slot
+        self._slot_keys = np.zeros(0, np.int64)
+        self._counts = np.zeros((3, 0), np.int32)   # per slot: voxels at level >= 0, 1, 2
+        self._order = np.zeros(0, np.int64)         # slots sorted by key
+        self._n = 0
+        self.rebuilds += 1
+
+    def _read(self, points_m, category, confidence, sightings, rows):
+        """(key, level) of ``rows`` (the rule of ``detect_voxel_cells``)."""
+        cfg, (H, W) = self.cfg, self.geometry.shape
+        key = np.full(len(rows), -1, np.int64)
+        level = np.zeros(len(rows), np.uint8)
+        cat = category[rows]
+        if self.category_of is not None:
+            cat = np.asarray(self.category_of(cat))
+        obj = np.flatnonzero((cat >= 0) & (cat < self.k))
+        if not obj.size:
+            return key, level
+        r = rows[obj]
+        pts = points_m[r].astype(np.float64)
+        prow, pcol = self.geometry.world_to_cell(pts[:, 0], pts[:, 1])
+        ok = self.geometry.contains(prow, pcol) & np.isfinite(pts).all(axis=1)
+        flat = (cat[obj].astype(np.int64) * H + prow) * W + pcol
+        key[obj[ok]] = flat[ok]
+        base = ok & in_height_band(pts[:, 2], cfg) & (sightings[r] >= cfg.min_sightings)
+        conf = confidence[r].astype(np.float64)
+        lvl = np.where(base & (conf >= cfg.min_confidence), 2,
+                       np.where(base & (cfg.tentative_confidence > 0)
+                                & (conf >= cfg.tentative_confidence), 1, 0))
+        level[obj] = lvl
+        return key, level
+
+    def _count(self, key: np.ndarray, level: np.ndarray, sign: int) -> None:
+        sel = key >= 0
+        key, level = key[sel], level[sel]
+        if not key.size:
+            return
+        slots = self._index.lookup(key)
+        fresh = np.unique(key[slots < 0])
+        if fresh.size:
+            s0 = len(self._slot_keys)
+            new_slots = np.arange(s0, s0 + fresh.size)
+            self._index.insert_absent(fresh, new_slots)
+            sorted_keys = self._slot_keys[self._order]
+            self._order = np.insert(self._order, np.searchsorted(sorted_keys, fresh), new_slots)
+            self._slot_keys = np.concatenate([self._slot_keys, fresh])
+            self._counts = np.concatenate([self._counts, np.zeros((3, fresh.size), np.int32)],
+                                          axis=1)
+            slots = self._index.lookup(key)
+        for lv in range(3):
+            at = slots[level >= lv] if lv else slots
+            np.add.at(self._counts[lv], at, sign)
+
+    def sync(self, points_m: np.ndarray, category: np.ndarray, confidence: np.ndarray,
+             sightings: np.ndarray, geometry: MapGeometry,
+             rows: Optional[np.ndarray] = None) -> VoxelDetections:
+        pts = np.asarray(points_m).reshape(-1, 3)
+        n = len(pts)
+        category = np.asarray(category).reshape(-1)
+        confidence = np.asarray(confidence).reshape(-1)
+        sightings = np.asarray(sightings).reshape(-1)
+        if not category.shape == confidence.shape == sightings.shape == (n,):
+            raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
+                             f'confidences and {sightings.shape} sightings')
+        if self.geometry is None or self.geometry != geometry or n < self._n:
+            self._rebuild(geometry)
+            rows = None
+        m = self._n
+        if rows is None:
+            look = np.arange(m)
+        else:
+            look = np.asarray(rows, np.int64).reshape(-1)
+            look = np.unique(look[(look >= 0) & (look < m)])
+        key, level = self._read(pts, category, confidence, sightings, look)
+        moved = (key != self._key[look]) | (level != self._level[look])
+        look, key, level = look[moved], key[moved], level[moved]
+        self._count(self._key[look], self._level[look], -1)
+        self._key[look], self._level[look] = key, level
+        self._count(key, level, +1)
+        if n > m:
+            key, level = self._read(pts, category, confidence, sightings, np.arange(m, n))
+            self._count(key, level, +1)
+            if n > len(self._key):          # row buffers grow by doubling
+                cap = max(n, 2 * len(self._key), 1024)
+                for name in ('_key', '_level'):
+                    old = getattr(self, name)
+                    buf = np.zeros(cap, old.dtype)
+                    buf[:m] = old[:m]
+                    setattr(self, name, buf)
+            self._key[m:n], self._level[m:n] = key, level
+        self._n = n
+        return self.detections()
+
+    def detections(self) -> VoxelDetections:
+        """``VoxelDetections`` of the rows synced last."""
+        H, W = self.geometry.shape
+        keys = self._slot_keys[self._order]
+        counts = self._counts[:, self._order]
+        need = self.cfg.min_points_per_cell
+        cells = keys[counts[2] >= need]
+        tentative = np.zeros(0, np.int64)
+        if self.cfg.tentative_confidence > 0:
+            tentative = keys[(counts[1] >= need) & (counts[2] < need)]
+        return VoxelDetections((self.k, H, W), cells, keys[counts[0] > 0], tentative)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -137,7 +137,8 @@ class LiveProjection:
     the same voxel as at the previous call, new voxels appended at the end; the position,
     label or confidence of any row may change) and returns the map, equal to
     ``project_to_map`` of the same arguments. Rows are compared with the last call's (an
-    O(N) vectorised comparison); only the differing and new rows are taken out and put back.
+    O(N) vectorised comparison, or O(rows named) when the caller names the rows that may
+    have changed); only the differing and new rows are taken out and put back.
     A new geometry, fewer rows than before, another float precision or ``reset()`` rebuild
     it from scratch. Per-cell counts of points, obstacle and floor points (H, W) are uint16,
     widened to int32 if one ever overflows; category points are counted sparsely per
@@ -145,10 +146,13 @@ class LiveProjection:
     one: copy it before changing it.
     """
 
-    def __init__(self, cfg: ProjectionConfig = ProjectionConfig(), categories: CategorySet = None):
+    def __init__(self, cfg: ProjectionConfig = ProjectionConfig(), categories: CategorySet = None,
+                 occupancy_codes: Optional[Tuple[int, int, int]] = None):
         self.cfg = cfg
         self.categories = categories or get_category_set()
         self._lut = _category_channels(self.categories)
+        self.occupancy_codes = occupancy_codes
+        self.occupancy: Optional[np.ndarray] = None
         self.rebuilds = 0
         self.reset()
 
@@ -169,10 +173,29 @@ class LiveProjection:
         self._labels = np.zeros(0, np.int64)
         self._conf = np.zeros(0, conf_dtype)
         self._n = 0
+        if self.occupancy_codes is not None:
+            self.occupancy = np.full((H, W), self.occupancy_codes[0], np.int8)
         self.rebuilds += 1
 
     def sync(self, points: np.ndarray, labels: Optional[np.ndarray],
-             confidence: Optional[np.ndarray], geometry: MapGeometry) -> ProjectedMap:
+             confidence: Optional[np.ndarray], geometry: MapGeometry,
+             rows: Optional[np.ndarray] = None) -> ProjectedMap:
+        """The map of the cloud (see the class doc) with its explored cells and point
+        counts (O(cells) to build: ``update`` gives the map alone)."""
+        self.update(points, labels, confidence, geometry, rows)
+        H, W = geometry.shape
+        count = self._count.reshape(H, W)
+        return ProjectedMap(self.map, count > 0, count.astype(np.int32))
+
+    def update(self, points: np.ndarray, labels: Optional[np.ndarray],
+               confidence: Optional[np.ndarray], geometry: MapGeometry,
+               rows: Optional[np.ndarray] = None) -> SemanticMap:
+        """The live ``SemanticMap`` of the cloud, in O(rows changed). ``rows``: the rows
+        below the previous call's row count that may have changed since that call (a
+        superset will do; new rows are always read); only they are compared. ``None``
+        compares every row. With ``occupancy_codes`` (unknown, free, obstacle), e.g. the
+        OccupancyGrid's (-1, 0, 100), ``occupancy`` holds the (H, W) int8 codes of the same
+        map (obstacle wins over free), kept up to date with it."""
         # Compared in the caller's float precision (a float32 cloud as float32); the last
         # call's rows live in buffers that grow by doubling, so only the changed and new
         # rows are copied in, not the whole cloud per call.
@@ -195,22 +218,28 @@ class LiveProjection:
         if (self.geometry is None or self.geometry != geometry or n < self._n
                 or p_dtype != self._points.dtype or c_dtype != self._conf.dtype):
             self._rebuild(geometry, p_dtype, c_dtype)
+            rows = None
         m = self._n
-        old_p, old_l, old_c = self._points[:m], self._labels[:m], self._conf[:m]
-        ne = old_p != points[:m]
-        differ = ne[:, 0] | ne[:, 1] | ne[:, 2] | (old_l != labels[:m]) | (old_c != conf[:m])
-        rows = np.flatnonzero(differ)
+        if rows is None:
+            ne = self._points[:m] != points[:m]
+            differ = (ne[:, 0] | ne[:, 1] | ne[:, 2] | (self._labels[:m] != labels[:m])
+                      | (self._conf[:m] != conf[:m]))
+            rows = np.flatnonzero(differ)
+        else:
+            rows = np.asarray(rows, np.int64).reshape(-1)
+            rows = np.unique(rows[(rows >= 0) & (rows < m)])
+            differ = ((self._points[rows] != points[rows]).any(axis=1)
+                      | (self._labels[rows] != labels[rows]) | (self._conf[rows] != conf[rows]))
+            rows = rows[differ]
         if rows.size:
-            self._apply(old_p[rows], old_l[rows], old_c[rows], -1)
+            self._apply(self._points[rows], self._labels[rows], self._conf[rows], -1)
         put = np.concatenate([rows, np.arange(m, n)])
         p_put, l_put, c_put = points[put], labels[put].astype(np.int64), conf[put]
         self._apply(p_put, l_put, c_put, +1)
         self._reserve(n)
         self._points[put], self._labels[put], self._conf[put] = p_put, l_put, c_put
         self._n = n
-        H, W = geometry.shape
-        count = self._count.reshape(H, W)
-        return ProjectedMap(self.map, count > 0, count.astype(np.int32))
+        return self.map
 
     def _reserve(self, n: int) -> None:
         """Row buffers for at least ``n`` rows (doubling; the first ``_n`` rows kept)."""
@@ -228,15 +257,20 @@ class LiveProjection:
         if not len(points):
             return
         c = _contributions(points, labels, conf, self.geometry, self.cfg, self._lut)
+        touched, inverse = np.unique(c.cell, return_inverse=True)    # one sort for the three
         for name, sel in (('_count', None), ('_obstacle', c.obstacle), ('_floor', c.floor)):
-            cells = c.cell if sel is None else c.cell[sel]
-            u, k = np.unique(cells, return_counts=True)
-            self._add(name, u, sign * k)
-        touched = np.unique(c.cell)
+            k = np.bincount(inverse if sel is None else inverse[sel], minlength=len(touched))
+            some = np.flatnonzero(k)
+            self._add(name, touched[some], sign * k[some])
         data = self.map.data.reshape(self.map.data.shape[0], -1)
         obstacle = self._obstacle[touched] > 0
+        free = (self._floor[touched] > 0) & ~obstacle
         data[OBSTACLE_CHANNEL, touched] = obstacle
-        data[FREE_CHANNEL, touched] = (self._floor[touched] > 0) & ~obstacle
+        data[FREE_CHANNEL, touched] = free
+        if self.occupancy is not None:
+            unknown, free_code, obstacle_code = self.occupancy_codes
+            self.occupancy.reshape(-1)[touched] = np.where(
+                obstacle, obstacle_code, np.where(free, free_code, unknown))
         keys = c.cat_key[c.cat_key >= 0]
         if keys.size:
             u, k = np.unique(keys, return_counts=True)

@@ -7,9 +7,9 @@ names the field and what was expected.
 
 from goal_ros.convert.errors import (CameraInfoError, ConversionError, FrameError, GridError,
                                      ImageError, PointCloudError, PoseError, check_frame)
-from goal_ros.convert.grid import (SEMANTIC_KINDS, GridArrays, SemanticImage, array_to_grid,
-                                   check_semantic_encoding, geometry_to_info, grid_to_arrays,
-                                   image_to_semantic_map, info_to_geometry,
+from goal_ros.convert.grid import (OCCUPANCY_CODES, SEMANTIC_KINDS, GridArrays, SemanticImage,
+                                   array_to_grid, check_semantic_encoding, geometry_to_info,
+                                   grid_to_arrays, image_to_semantic_map, info_to_geometry,
                                    probability_to_grid_values, semantic_encoding,
                                    semantic_map_to_image, semantic_to_occupancy)
 from goal_ros.convert.image import (array_to_image, camera_info_to_intrinsics,

@@ -27,6 +27,8 @@ from goal_ros.convert.stamps import make_header
 UNKNOWN = -1
 FREE = 0
 OCCUPIED = 100
+#: (unknown, free, obstacle): the codes ``semantic_to_occupancy`` writes, in that order
+OCCUPANCY_CODES = (UNKNOWN, FREE, OCCUPIED)
 #: an OccupancyGrid value at or above this reads as an obstacle, below it (and >= 0) as free
 OCCUPIED_FROM = 50
 

@@ -8,7 +8,10 @@ the network run incrementally: only windows around voxels never labelled before,
 costs what the new part of the cloud costs, ``IncrementalSegmenter``), projects it top-down
 (``project_to_map``), keeps only the object cells that pass the detection rule of
 ``goal eval --mode learned`` (``detection``: confidence, height band, voxels per cell,
-sightings) and publishes, all with the cloud's stamp and in the cloud's frame:
+sightings) and publishes, all with the cloud's stamp and in the cloud's frame. The map and
+the rule are kept up to date from the rows that changed since the previous map (the rows
+the store's messages wrote and those a pass relabelled: ``LiveProjection``,
+``LiveDetections``), so a map costs what changed, not what the cloud holds:
 
 * ``map`` (OccupancyGrid free/obstacle/unknown, latched) and ``semantic_map/objects``
   (PointCloud2, one point per object cell and category: ``convert.objects``, latched):
@@ -109,6 +112,9 @@ class SegmentationNode(Node):
         self.pending_header = None    # header of the newest merged cloud not yet published
         self.next_publish_t = 0.0     # monotonic time before which no map is built
         self.deferred = 0             # clouds merged without a map of their own
+        self.maps = 0                 # maps built ...
+        self.maps_from_changes = 0    # ... of them from the changed rows only
+        self.map_seconds = 0.0        # wall time building them
         group = MutuallyExclusiveCallbackGroup()
         # reliable: rviz2's and Foxglove's default subscriptions match it
         self.pub_cloud = self.create_publisher(PointCloud2, 'goal/labeled_cloud', CAMERA_PUB_QOS)
@@ -120,7 +126,9 @@ class SegmentationNode(Node):
         self.store = CloudStore(0.05)
         self.row_labels = RowLabels()
         self.log_map = Every(10.0)
-        self.live = core.live_projection(cfg.projection, self.categories)
+        self.live = core.live_projection(cfg.projection, self.categories, cv.OCCUPANCY_CODES)
+        self.detections = core.live_detections(self.categories, cfg.detection)
+        self.synced_version = None    # store version the live map and detections are at
         self.reset()
         self.cloud_subs = [
             AdaptiveSubscription(self, PointCloud2, 'goal/cloud', self.on_cloud,
@@ -142,6 +150,8 @@ class SegmentationNode(Node):
         self.recent_updates.clear()
         self.store.clear()
         self.live.reset()
+        self.detections.reset()
+        self.synced_version = None
         self.pending_header = None
         self.next_publish_t = 0.0
 
@@ -208,11 +218,15 @@ class SegmentationNode(Node):
         t0 = time.monotonic()
         self._build_and_publish(header)
         spent = time.monotonic() - t0
+        self.maps += 1
+        self.map_seconds += spent
         self.next_publish_t = time.monotonic() + self.params.config.publish_gap_ratio * spent
 
     def _build_and_publish(self, header) -> None:
         cfg = self.params.config
+        version, self.synced_version = self.synced_version, None     # None until synced
         snap = self.store.view()            # views: the store does not change in this callback
+        store_version = self.store.version
         extent = self.store.xy_extent()     # O(1): the store keeps it per message
         keep = self._inside_cap(snap.points, extent)
         if keep is None:                    # the usual case: every point is inside the cap
@@ -226,6 +240,7 @@ class SegmentationNode(Node):
         if len(cloud.points) == 0:
             self.get_logger().info('empty cloud: publishing an unknown map',
                                    throttle_duration_sec=10.0)
+        label_rows = np.zeros(0, np.int64)  # rows whose labels changed besides the store's
         if self.use_cloud_labels and cloud.labels is not None:
             labels, conf = cloud.labels, np.ones(len(cloud.labels), np.float32)
         elif self.use_cloud_labels and self.segmenter is None:
@@ -239,17 +254,30 @@ class SegmentationNode(Node):
                     self._segment(self.incremental)
             # only the rows added since the last map, unless the labels moved (a pass)
             labels, conf = self.row_labels.get(self.store, self.incremental, snap.points)
+            label_rows = self.row_labels.changed_rows
             if keep is not None:
                 labels, conf = labels[keep], conf[keep]
         self.geometry = core.geometry_for_extent(extent, self.geometry, cfg.map_margin_m,
                                                  cfg.min_map_size_m)
         if self.live.cfg != cfg.projection:         # a new projection parameter
-            self.live = core.live_projection(cfg.projection, self.categories)
+            self.live = core.live_projection(cfg.projection, self.categories, cv.OCCUPANCY_CODES)
+        # Only the rows that may have changed since the last map are looked at: those the
+        # store's messages wrote and those the segmenter relabelled (every row after a
+        # reset, a rebuild, a map left unfinished or with far points left out).
+        rows = None
+        if keep is None and version is not None and label_rows is not None:
+            written = self.store.rows_written_since(version)
+            if written is not None:
+                rows = np.concatenate([written, label_rows])
         # The map of the whole cloud, updated where rows changed. It stays as projected: the
         # detection rule only selects its object cells (a cell dropped now may be confirmed
         # by later sightings); a copy with the rule applied is made for viewers only.
-        live = self.live.sync(cloud.points, labels, conf, self.geometry).semantic
-        found = core.detect_objects(live, cloud.points, labels, conf, sightings, cfg.detection)
+        self.maps_from_changes += rows is not None
+        live = self.live.update(cloud.points, labels, conf, self.geometry, rows=rows)
+        found = self.detections.sync(cloud.points, labels, conf, sightings, self.geometry,
+                                     rows=rows)
+        if keep is None:
+            self.synced_version = store_version
         self._publish(header, cloud, labels, live, found)
 
     def _inside_cap(self, pts, extent) -> Optional[np.ndarray]:
@@ -292,8 +320,8 @@ class SegmentationNode(Node):
         # objects first: a reader pairing by stamp usually has them when the grid comes
         outs = {'objects': (self.pub_objects, cv.object_cells_to_cloud(
                     live.geometry, flat, values, frame, header.stamp)),
-                'map': (self.pub_map, cv.array_to_grid(cv.semantic_to_occupancy(live),
-                                                       live.geometry, frame, header.stamp))}
+                'map': (self.pub_map, cv.array_to_grid(self.live.occupancy, live.geometry,
+                                                       frame, header.stamp))}
         # The dense map, the whole labelled cloud and the picture are for viewers and
         # recorders: built only while someone listens (each is O(cells) or O(voxels)).
         smap = None
@@ -325,8 +353,10 @@ class SegmentationNode(Node):
         size = f'{self.geometry.width}x{self.geometry.height}' if self.geometry else 'no'
         src = 'cloud labels' if self.use_cloud_labels else 'the segmentation network'
         self.get_logger().info(
-            f'summary: {self.clouds} clouds -> maps ({self.deferred} merged into a later map; '
-            f'{size} cells last), {self.segmentations} '
+            f'summary: {self.clouds} clouds -> {self.maps} maps ({self.deferred} merged into a '
+            f'later map; {self.maps_from_changes} from the changed rows only; '
+            f'{1000 * self.map_seconds / max(1, self.maps):.1f} ms each; {size} cells last), '
+            f'{self.segmentations} '
             f'segmentation passes ({self.segmented_voxels} voxels, {self.seg_seconds:.0f} s), '
             f'labels from {src}, '
             f'{self.outliers} far points left out, {self.duplicates} duplicate clouds, '

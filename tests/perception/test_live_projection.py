@@ -1,6 +1,7 @@
 """LiveProjection: a map kept up to date row by row equals project_to_map of the whole cloud."""
 
 import numpy as np
+import pytest
 
 from goal_core.maps import MapGeometry
 from goal_core.perception.config import ProjectionConfig
@@ -22,18 +23,23 @@ def random_rows(rng, n):
     return pts, lab, conf
 
 
-def assert_same(live, pts, lab, conf, geom):
-    got = live.sync(pts, lab, conf, geom)
+def assert_same(live, pts, lab, conf, geom, rows=None):
+    got = live.sync(pts, lab, conf, geom, rows=rows)
     want = project_to_map(pts, lab, conf, geom, CFG)
     np.testing.assert_array_equal(got.semantic.data, want.semantic.data)
     np.testing.assert_array_equal(got.point_count, want.point_count)
     np.testing.assert_array_equal(got.explored, want.explored)
+    if live.occupancy is not None:               # the OccupancyGrid's codes of the same map
+        data = want.semantic.data
+        codes = np.where(data[1] > 0.5, 100, np.where(data[0] > 0.5, 0, -1))
+        np.testing.assert_array_equal(live.occupancy, codes)
     return got
 
 
-def test_live_projection_follows_appends_and_changes_exactly():
+@pytest.mark.parametrize('codes', [None, (-1, 0, 100)])
+def test_live_projection_follows_appends_and_changes_exactly(codes):
     rng = np.random.default_rng(3)
-    live = LiveProjection(CFG)
+    live = LiveProjection(CFG, occupancy_codes=codes)
     pts, lab, conf = random_rows(rng, 400)
     got = assert_same(live, pts, lab, conf, GEOM)
     assert (got.semantic.data[2:] > 0).any() and (got.semantic.data[1] > 0).any()
@@ -49,6 +55,33 @@ def test_live_projection_follows_appends_and_changes_exactly():
         pts[rows[10:15], 2] += 0.4                           # a voxel's mean moved
         assert_same(live, pts, lab, conf, GEOM)
     assert live.rebuilds == 1
+
+
+def test_named_rows_are_the_only_rows_compared_and_give_the_same_map():
+    """``rows`` names the rows that may have changed: with a superset of them the map is
+    exact; rows left out keep their old contribution (so the hint is what is read)."""
+    rng = np.random.default_rng(4)
+    live = LiveProjection(CFG)
+    pts, lab, conf = random_rows(rng, 400)
+    assert_same(live, pts, lab, conf, GEOM)
+    for step in range(10):
+        new = random_rows(rng, 50)
+        pts, lab, conf = (np.concatenate([a, b]) for a, b in zip((pts, lab, conf), new))
+        rows = rng.choice(400, 30, replace=False)
+        lab = lab.copy()
+        lab[rows] = rng.choice([IGNORE_LABEL, FLOOR_LABEL, 0, 1, 2], len(rows))
+        pts = pts.copy()
+        pts[rows[:5], 2] += 0.4
+        hint = np.r_[rows, rng.choice(len(pts), 20), rows[:3], -1, 10 ** 6]   # a superset
+        assert_same(live, pts, lab, conf, GEOM, rows=hint)
+    assert live.rebuilds == 1
+    before = live.sync(pts, lab, conf, GEOM).semantic.data.copy()
+    lab = lab.copy()
+    changed = np.flatnonzero((lab[:400] == 0) & (pts[:400, 2] > 0.9))[:5]
+    lab[changed] = IGNORE_LABEL
+    stale = live.sync(pts, lab, conf, GEOM, rows=np.zeros(0, np.int64)).semantic.data
+    np.testing.assert_array_equal(stale, before)             # nothing named: nothing read
+    assert_same(live, pts, lab, conf, GEOM, rows=changed)
 
 
 def test_removing_the_last_point_of_a_cell_clears_it():
@@ -68,7 +101,7 @@ def test_removing_the_last_point_of_a_cell_clears_it():
 
 def test_new_geometry_or_fewer_rows_rebuild():
     rng = np.random.default_rng(5)
-    live = LiveProjection(CFG)
+    live = LiveProjection(CFG, occupancy_codes=(-1, 0, 100))
     pts, lab, conf = random_rows(rng, 300)
     assert_same(live, pts, lab, conf, GEOM)
     bigger = MapGeometry(60, 70, (-1.5, -1.0), 0.05)

@@ -122,3 +122,65 @@ def test_row_labels_look_up_only_new_and_relabelled_rows_and_match_a_full_lookup
     store.replace(store.points[:100], store.colors[:100])   # fewer rows: a rebuild
     labels, _ = cache.get(store, seg, store.points)
     np.testing.assert_array_equal(labels, seg.lookup(store.points)[0])
+
+
+def test_rows_written_since_names_the_rows_of_each_message_until_a_rebuild():
+    store = CloudStore(0.05)
+    v0 = store.version
+    a = np.array([[0.01, 0.01, 0.0], [0.11, 0.01, 0.0], [0.21, 0.01, 0.0]], np.float32)
+    store.update(a)
+    v1 = store.version
+    assert sorted(store.rows_written_since(v0)) == [0, 1, 2]
+    assert store.rows_written_since(v1).size == 0                # nothing since
+    store.update(np.array([[0.22, 0.02, 0.0], [0.31, 0.01, 0.0]], np.float32))  # row 2, new 3
+    assert sorted(store.rows_written_since(v1)) == [2, 3]
+    assert sorted(store.rows_written_since(v0)) == [0, 1, 2, 2, 3]
+    v2 = store.version
+    store.replace(store.points, store.colors)                    # in place: every row written
+    assert sorted(store.rows_written_since(v2)) == [0, 1, 2, 3]
+    v3 = store.version
+    store.replace(store.points[:2], store.colors[:2])            # fewer voxels: a rebuild
+    assert store.rows_written_since(v3) is None and store.rows_written_since(v0) is None
+    v4 = store.version
+    store.clear()
+    assert store.rows_written_since(v4) is None
+    v5 = store.version
+    for k in range(CloudStore.LOG_MESSAGES + 1):                 # older than the log holds
+        store.update(a + [k, 0, 0])
+    assert store.rows_written_since(v5) is None
+    assert len(store.rows_written_since(store.version - 1)) == 3
+    assert store.rows_written_since(store.version + 1) is None
+
+
+def test_row_labels_name_the_rows_they_changed():
+    from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
+    from goal_core.perception.segmenter import Segmentation
+    from goal_ros.cloud_store import RowLabels
+
+    class Up:
+        def segment(self, points, colors):
+            return Segmentation(np.zeros(len(points), np.int16),
+                                np.full(len(points), 0.9, np.float32))
+
+    seg = IncrementalSegmenter(Up(), IncrementalConfig(cell_m=0.5, context_m=0.0,
+                                                       min_new_voxels=1))
+    store, cache = CloudStore(0.05), RowLabels()
+    rng = np.random.default_rng(2)
+    pts = rng.uniform([0, 0, 0], [1, 1, 1], (50, 3)).astype(np.float32)
+    ch = store.update(pts, np.zeros((50, 3), np.uint8), stamp_ns=1)
+    seg.observe(ch.points, ch.colors)
+    seg.run_pass(force=True)
+    cache.get(store, seg, store.points)
+    assert cache.changed_rows is None                            # the first call: every row
+    far = rng.uniform([5, 0, 0], [6, 1, 1], (30, 3)).astype(np.float32)
+    ch = store.update(far, np.zeros((30, 3), np.uint8), stamp_ns=2)
+    seg.observe(ch.points, ch.colors)
+    m = len(cache.labels)
+    cache.get(store, seg, store.points)
+    np.testing.assert_array_equal(np.sort(cache.changed_rows), np.arange(m, len(store)))
+    seg.run_pass(force=True)                                     # labels the far voxels
+    labels, _ = cache.get(store, seg, store.points)
+    assert (labels == 0).all()
+    assert set(cache.changed_rows) == set(range(m, len(store)))  # only they were relabelled
+    cache.get(store, seg, store.points)
+    assert cache.changed_rows.size == 0

@@ -132,6 +132,86 @@ def test_a_segmentation_run_feeds_only_new_voxels_to_the_network(ros):
         node.destroy_node()
 
 
+class Unsure:
+    """A segmenter whose labels and confidences depend on the call: every pass relabels
+    the voxels of its window (and the context fusion mixes them with earlier passes)."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def probabilities(self, points, colors):
+        from goal_core.perception.labels import NUM_CLASSES
+        self.calls += 1
+        prob = np.full((len(points), NUM_CLASSES), 1e-4, np.float32)
+        object_like = points[:, 2] > 0.15
+        x = points[object_like, 0]
+        table = np.where(x < 1.5, 0.99, np.cos(self.calls + 3 * x) ** 2)  # table or floor
+        prob[object_like, TABLE] = table
+        prob[object_like, FLOOR_LABEL] = 1 - table
+        prob[~object_like, FLOOR_LABEL] = 1.0
+        return prob / prob.sum(axis=1, keepdims=True)
+
+
+def test_maps_from_the_changed_rows_equal_maps_from_the_whole_cloud(ros):
+    """segmentation_node updates its map and detections from the rows the store's messages
+    wrote and the segmenter relabelled; after every cloud they equal the projection and the
+    detection rule of the whole labelled cloud."""
+    from rclpy.parameter import Parameter
+    from goal_core.agent.detection import detect_voxel_cells
+    from goal_core.perception.projection import category_index, project_to_map
+    from goal_ros import convert as cv
+    from goal_ros.nodes.segmentation_node import SegmentationNode
+    node = SegmentationNode(context=ros.context, parameter_overrides=[
+        Parameter('label_source', value='model'), Parameter('model_path', value='/nonexistent'),
+        Parameter('segment_async', value=False), Parameter('segment_every', value=1),
+        Parameter('incremental.min_new_voxels', value=1),
+        Parameter('publish_gap_ratio', value=0.0)])
+    hints = []
+    sync = node.live.sync
+
+    def recording_sync(*args, rows=None):
+        hints.append(rows is not None)
+        return sync(*args, rows=rows)
+    try:
+        node.segmenter = node.incremental.segmenter = Unsure()
+        node.live.sync = recording_sync
+        rng = np.random.default_rng(11)
+        xy = rng.uniform(0, 3, (30, 2))
+        columns = np.c_[np.repeat(xy, 8, axis=0), np.tile(0.2 + 0.05 * np.arange(8), 30)]
+        floor_pts = np.c_[rng.uniform(0, 3, (300, 2)), np.zeros(300)]
+        node._cloud(cv.arrays_to_cloud(np.r_[columns, floor_pts].astype(np.float32), 'odom',
+                                       10 ** 8), full=False)
+        for k in range(1, 25):
+            stamp = (k + 1) * 10 ** 8
+            if k % 2:                       # columns seen again: only their sightings change
+                pts = columns.reshape(30, 8, 3)[rng.random(30) < 0.5].reshape(-1, 3)
+            else:                           # a few voxels beside one column: the pass
+                j = rng.integers(30)        # relabels the column, which is not in the message
+                pts = np.c_[xy[j] + rng.uniform(0.1, 0.2, (6, 2)) * rng.choice([-1, 1], 2),
+                            0.3 + 0.05 * np.arange(6)]
+            node._cloud(cv.arrays_to_cloud(pts.astype(np.float32), 'odom', stamp), full=False)
+            if k == 12:                     # the whole cloud, in place (every row written)
+                node._cloud(cv.arrays_to_cloud(node.store.points.copy(), 'odom', stamp + 1),
+                            full=True)
+            cfg = node.params.config
+            labels, conf = node.incremental.lookup(node.store.points)
+            want_map = project_to_map(node.store.points, labels, conf, node.geometry,
+                                      cfg.projection, CATS)
+            np.testing.assert_array_equal(node.live.map.data, want_map.semantic.data)
+            np.testing.assert_array_equal(cv.grid_to_arrays(node.last_outputs['map']).values,
+                                          cv.semantic_to_occupancy(want_map.semantic))
+            want = detect_voxel_cells(node.store.points, category_index(labels, CATS), conf,
+                                      node.store.sightings, node.geometry, len(CATS),
+                                      cfg.detection)
+            got = node.detections.detections()
+            np.testing.assert_array_equal(got.cells, want.cells)
+            np.testing.assert_array_equal(got.candidates, want.candidates)
+        assert want.cells.size > 0 and (labels == TABLE).any() and node.segmentations > 5
+        assert sum(hints) >= len(hints) - 4         # all but a few maps read changed rows only
+    finally:
+        node.destroy_node()
+
+
 def test_clouds_queued_behind_a_slow_map_are_merged_into_the_next_one(ros):
     """publish_gap_ratio: while the gap after a map runs, clouds are only merged; the map
     that follows carries all of them and the newest stamp (no backlog of whole maps)."""
