@@ -23,11 +23,20 @@ and ``goal/plan`` (planner_node). (Not ``goal/semantic_map``: one more reader of
 costs the publisher and this process ~50 ms of CPU per map and would skew the figures.)
 Memory: RSS sampled every 5 s; "growth" compares the mean of the last fifth of the run with
 the mean of the second fifth (after warm-up).
+
+The feeder stands for the camera driver. ``--camera-dds shipped`` (the default) starts it
+with the shipped Fast DDS profile, as the README tells a robot user to start theirs
+(``FASTRTPS_DEFAULT_PROFILES_FILE=$(goal dds-profile)``); ``--camera-dds default`` leaves it on
+Fast DDS's defaults (a 512 KB shared-memory segment), as every run before session 19 did:
+then a frame's small messages (camera_info, odom) waited up to 0.5 s behind its images
+(msgs_doc/transport.md). The nodes use the shipped profile either way. Per-frame stage
+arrivals go to ``OUT/frames.json``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -126,6 +135,9 @@ def main(argv=None) -> int:
     ap.add_argument('--render-live', action='store_true',
                     help='render each frame when it is published (sessions <= 9 did): the '
                          'renderer then competes with the nodes for the CPU')
+    ap.add_argument('--camera-dds', choices=('shipped', 'default'), default='shipped',
+                    help="the feeder's (camera driver's) Fast DDS transport: the shipped "
+                         "profile, or Fast DDS's defaults")
     ap.add_argument('--out', default='runs/bench-ros')
     ap.add_argument('--set', action='append', default=[], metavar='NODE:PARAM:=VALUE',
                     help='a parameter override, e.g. segmentation_node:semantic_encoding:=32FC')
@@ -139,6 +151,9 @@ def main(argv=None) -> int:
     from goal_ros.launcher import PIPELINE, Launcher, pid_domain_id
     from goal_ros.nodes.common import LATCHED_QOS
 
+    if args.camera_dds == 'shipped':
+        from goal_ros.nodes.common import use_shipped_dds_profile
+        use_shipped_dds_profile()              # this process, the nodes inherit it
     domain = pid_domain_id()
     lx = Launcher(Path(args.out) / 'logs', domain)
     overrides = {'imagination_node': [f'n_steps:={args.euler_steps}'],
@@ -216,6 +231,12 @@ def main(argv=None) -> int:
     node.destroy_node()
     rclpy.try_shutdown()
     report(args, feeder, latencies, imagine_lat, samples, elapsed, codes, stages)
+    # per frame: when it was sent and when each stage first showed its stamp (seconds after)
+    t_start = min(feeder.sent.values(), default=0.0)
+    frames = [{'stamp_ns': t, 'sent_s': round(sent - t_start, 4),
+               **{k: (round(v[t], 4) if t in v else None) for k, v in stages.items()}}
+              for t, sent in sorted(feeder.sent.items())]
+    (Path(args.out) / 'frames.json').write_text(json.dumps(frames))
     return 0
 
 
@@ -226,8 +247,9 @@ def _pct(a, q):
 def report(args, feeder, lat, ilat, samples, elapsed, codes, stages=None) -> None:
     load = os.getloadavg()
     print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
-          f'camera, house {args.house} (CPU, {os.cpu_count()} cores, shared; load average at '
-          f'the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f})\n')
+          f'camera, house {args.house}, camera driver on the {args.camera_dds} DDS transport '
+          f'(CPU, {os.cpu_count()} cores, shared; load average at the end {load[0]:.1f} / '
+          f'{load[1]:.1f} / {load[2]:.1f})\n')
     print('| measure | value |')
     print('|---|---|')
     print(f'| frames published (achieved rate) | {feeder.k} ({feeder.k / elapsed:.1f} Hz) |')

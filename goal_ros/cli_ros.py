@@ -90,6 +90,24 @@ def register(subparsers) -> None:
                         'config/robots/realsense_d435_diffdrive.yaml); repeatable')
     _set_option(p)
     p.set_defaults(func=run_replay)
+    p = subparsers.add_parser(
+        'dds-profile', help="print the shipped Fast DDS profile's path (for a camera driver: "
+        'export FASTRTPS_DEFAULT_PROFILES_FILE=$(goal dds-profile))')
+    p.set_defaults(func=run_dds_profile)
+
+
+def run_dds_profile(args) -> int:
+    """Print the path of ``config/fastdds_goal.xml``: the nodes use it on their own; a
+    camera driver started with it sends each frame whole through one shared-memory buffer
+    (msgs_doc/transport.md: with Fast DDS's defaults its small messages waited up to 0.5 s)."""
+    from goal_core.assets import find_asset
+    from goal_ros.nodes.common import DDS_PROFILE
+    try:
+        print(find_asset(DDS_PROFILE))
+    except FileNotFoundError as exc:
+        print(f'goal dds-profile: {exc}', file=sys.stderr)
+        return 1
+    return 0
 
 
 def _domain(args) -> int:
