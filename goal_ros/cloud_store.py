@@ -23,6 +23,7 @@ import numpy as np
 
 from goal_core.perception.projection import xy_extent
 from goal_core.perception.voxel_map import KeyIndex
+from goal_core.rows import reserve_rows
 
 _OFFSET = 1 << 20
 
@@ -183,20 +184,8 @@ class CloudStore:
         return self._apply(points, colors, labels, stamp_ns, sighted, replace=False)
 
     def _reserve(self, n_total: int) -> None:
-        cap = len(self._keys)
-        if n_total <= cap:
-            return
-        cap = max(n_total, 2 * cap, 1024)
-
-        def grow(a, fill=0):
-            out = np.full((cap,) + a.shape[1:], fill, a.dtype)
-            out[:self._n] = a[:self._n]
-            return out
-        self._keys, self._points, self._colors = (grow(self._keys), grow(self._points),
-                                                  grow(self._colors))
-        self._sightings, self._sighted_ns = grow(self._sightings), grow(self._sighted_ns)
-        if self._labels is not None:
-            self._labels = grow(self._labels, -1)
+        reserve_rows(self, ('_keys', '_points', '_colors', '_sightings', '_sighted_ns',
+                            '_labels'), self._n, n_total, fills={'_labels': -1})
 
     def _apply(self, points, colors, labels, stamp_ns, sighted, replace) -> Changes:
         if sighted not in SIGHTED:
@@ -317,15 +306,6 @@ class RowLabels:
     def conf(self) -> np.ndarray:
         return self._conf[:self._n]
 
-    def _reserve(self, n: int) -> None:
-        if n > len(self._labels):
-            cap = max(n, 2 * len(self._labels), 1024)
-            for name in ('_labels', '_conf'):
-                old = getattr(self, name)
-                buf = np.zeros(cap, old.dtype)
-                buf[:self._n] = old[:self._n]
-                setattr(self, name, buf)
-
     def get(self, store: CloudStore, segmenter, points: np.ndarray):
         """(labels (N,) int64, confidence (N,) float32) of the store's N rows, whose points
         (N, 3) metres (``store.points`` or a snapshot of it) are given."""
@@ -339,7 +319,7 @@ class RowLabels:
         if relabelled is None:
             labels, conf = segmenter.lookup(points)
             self._n = 0
-            self._reserve(n)
+            reserve_rows(self, ('_labels', '_conf'), 0, n)
             self._labels[:n], self._conf[:n] = labels, conf
             self.full_lookups += 1
             self.rows_looked_up += n
@@ -348,7 +328,7 @@ class RowLabels:
             rows = store.rows_of_cells(relabelled)
             rows = np.unique(rows[(rows >= 0) & (rows < m)])
             self.changed_rows = np.concatenate([rows, np.arange(m, n)])
-            self._reserve(n)
+            reserve_rows(self, ('_labels', '_conf'), m, n)
             if len(rows):
                 self._labels[rows], self._conf[rows] = segmenter.lookup(points[rows])
             if n > m:

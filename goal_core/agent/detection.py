@@ -35,6 +35,7 @@ from typing import Callable, Deque, Optional, Tuple
 import numpy as np
 
 from goal_core.maps import FIRST_CATEGORY_CHANNEL, MapGeometry, SemanticMap
+from goal_core.rows import reserve_rows
 
 
 @dataclass(frozen=True)
@@ -207,6 +208,19 @@ class VoxelDetections:
         return out
 
 
+def _rule_inputs(points_m, category, confidence, sightings):
+    """The rule's per-voxel inputs as (N, 3) and three (N,) arrays, or a ValueError."""
+    pts = np.asarray(points_m).reshape(-1, 3)
+    n = len(pts)
+    category = np.asarray(category).reshape(-1)
+    confidence = np.asarray(confidence).reshape(-1)
+    sightings = np.asarray(sightings).reshape(-1)
+    if not category.shape == confidence.shape == sightings.shape == (n,):
+        raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
+                         f'confidences and {sightings.shape} sightings')
+    return pts, category, confidence, sightings
+
+
 def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: np.ndarray,
                        sightings: np.ndarray, geometry: MapGeometry, n_categories: int,
                        cfg: DetectionConfig = LEARNED_DETECTION) -> VoxelDetections:
@@ -217,14 +231,9 @@ def detect_voxel_cells(points_m: np.ndarray, category: np.ndarray, confidence: n
     category channels (-1: no object category), ``confidence`` (N,) in [0, 1], ``sightings``
     (N,) frames each voxel was observed in.
     """
-    pts = np.asarray(points_m).reshape(-1, 3)
+    pts, category, confidence, sightings = _rule_inputs(points_m, category, confidence,
+                                                        sightings)
     n = len(pts)
-    category = np.asarray(category).reshape(-1)
-    confidence = np.asarray(confidence).reshape(-1)
-    sightings = np.asarray(sightings).reshape(-1)
-    if not category.shape == confidence.shape == sightings.shape == (n,):
-        raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
-                         f'confidences and {sightings.shape} sightings')
     H, W = geometry.shape
     shape = (int(n_categories), H, W)
     empty = np.zeros(0, np.int64)
@@ -395,14 +404,9 @@ class LiveDetections:
     def sync(self, points_m: np.ndarray, category: np.ndarray, confidence: np.ndarray,
              sightings: np.ndarray, geometry: MapGeometry,
              rows: Optional[np.ndarray] = None) -> VoxelDetections:
-        pts = np.asarray(points_m).reshape(-1, 3)
+        pts, category, confidence, sightings = _rule_inputs(points_m, category, confidence,
+                                                            sightings)
         n = len(pts)
-        category = np.asarray(category).reshape(-1)
-        confidence = np.asarray(confidence).reshape(-1)
-        sightings = np.asarray(sightings).reshape(-1)
-        if not category.shape == confidence.shape == sightings.shape == (n,):
-            raise ValueError(f'{n} points but {category.shape} categories, {confidence.shape} '
-                             f'confidences and {sightings.shape} sightings')
         if self.geometry is None or self.geometry != geometry or n < self._n:
             self._rebuild(geometry)
             rows = None
@@ -421,13 +425,7 @@ class LiveDetections:
         if n > m:
             key, level = self._read(pts, category, confidence, sightings, np.arange(m, n))
             self._count(key, level, +1)
-            if n > len(self._key):          # row buffers grow by doubling
-                cap = max(n, 2 * len(self._key), 1024)
-                for name in ('_key', '_level'):
-                    old = getattr(self, name)
-                    buf = np.zeros(cap, old.dtype)
-                    buf[:m] = old[:m]
-                    setattr(self, name, buf)
+            reserve_rows(self, ('_key', '_level'), m, n)
             self._key[m:n], self._level[m:n] = key, level
         self._n = n
         return self.detections()

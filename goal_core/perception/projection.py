@@ -28,6 +28,7 @@ from goal_core.maps import (CELL_SIZE_M, FIRST_CATEGORY_CHANNEL, FREE_CHANNEL, O
 from goal_core.perception.config import ProjectionConfig
 from goal_core.perception.labels import FLOOR_LABEL, IGNORE_LABEL, NUM_CATEGORIES, OTHER_LABEL
 from goal_core.perception.voxel_map import KeyIndex
+from goal_core.rows import reserve_rows
 
 
 @dataclass
@@ -236,22 +237,10 @@ class LiveProjection:
         put = np.concatenate([rows, np.arange(m, n)])
         p_put, l_put, c_put = points[put], labels[put].astype(np.int64), conf[put]
         self._apply(p_put, l_put, c_put, +1)
-        self._reserve(n)
+        reserve_rows(self, ('_points', '_labels', '_conf'), self._n, n)
         self._points[put], self._labels[put], self._conf[put] = p_put, l_put, c_put
         self._n = n
         return self.map
-
-    def _reserve(self, n: int) -> None:
-        """Row buffers for at least ``n`` rows (doubling; the first ``_n`` rows kept)."""
-        cap = len(self._labels)
-        if n <= cap:
-            return
-        cap = max(n, 2 * cap, 1024)
-        for name in ('_points', '_labels', '_conf'):
-            old = getattr(self, name)
-            buf = np.zeros((cap,) + old.shape[1:], old.dtype)
-            buf[:self._n] = old[:self._n]
-            setattr(self, name, buf)
 
     def _apply(self, points, labels, conf, sign: int) -> None:
         if not len(points):
