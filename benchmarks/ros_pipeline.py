@@ -1,9 +1,10 @@
 """ROS pipeline benchmark: camera frame -> action latency, imagine latency, per-node CPU/RSS.
 
-Runs the four GOAL nodes as separate processes (shipped models) and, in this process, a
-camera feeder that publishes rgb/depth/camera_info/odom at ``--rate`` Hz (10 by default)
-along a scripted walk through the procedural world, plus a client that calls ``imagine``
-every ``--imagine-every`` seconds. Prints a markdown table. The frames are rendered before
+Runs the four GOAL nodes as separate processes (shipped models), a camera feeder in a
+process of its own that publishes rgb/depth/camera_info/odom at ``--rate`` Hz (10 by
+default) along a scripted walk through the procedural world, and in this process the
+recorder of each stage's arrivals plus a client that calls ``imagine`` every
+``--imagine-every`` seconds. Prints a markdown table. The frames are rendered before
 the timed run, so the feeder costs what a camera driver costs (sessions up to 9 rendered each
 frame as it was published, ~30 ms of CPU per frame beside the nodes: ``--render-live``).
 
@@ -30,7 +31,10 @@ with the shipped Fast DDS profile, as the README tells a robot user to start the
 Fast DDS's defaults (a 512 KB shared-memory segment), as every run before session 19 did:
 then a frame's small messages (camera_info, odom) waited up to 0.5 s behind its images
 (msgs_doc/transport.md). The nodes use the shipped profile either way. Per-frame stage
-arrivals go to ``OUT/frames.json``.
+arrivals go to ``OUT/frames.json``. Until session 20 the feeder published from this process's
+main thread while a MultiThreadedExecutor served the recorder: the two shared one GIL, the
+executor's wait loop held it ~20 % of the time, and a quarter of the frames left late and in
+bursts (14-17 s of delay summed over 60 s), which the nodes then paid for.
 """
 
 from __future__ import annotations
@@ -143,17 +147,21 @@ def main(argv=None) -> int:
                     help='a parameter override, e.g. segmentation_node:semantic_encoding:=32FC')
     args = ap.parse_args(argv)
 
+    import multiprocessing
+
     import rclpy
+    from nav_msgs.msg import OccupancyGrid
     from nav_msgs.msg import Path as PathMsg
     from nav_msgs.srv import GetMap
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import PointCloud2
     from goal_ros import convert as cv
     from goal_ros.launcher import PIPELINE, Launcher, pid_domain_id
-    from goal_ros.nodes.common import LATCHED_QOS
+    from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
 
     if args.camera_dds == 'shipped':
         from goal_ros.nodes.common import use_shipped_dds_profile
-        use_shipped_dds_profile()              # this process, the nodes inherit it
+        use_shipped_dds_profile()      # this process and the feeder; the nodes set it themselves
     domain = pid_domain_id()
     lx = Launcher(Path(args.out) / 'logs', domain)
     overrides = {'imagination_node': [f'n_steps:={args.euler_steps}'],
@@ -166,35 +174,27 @@ def main(argv=None) -> int:
         overrides.setdefault(node_name, []).append(assignment)
     for name in PIPELINE:
         lx.start(name, overrides.get(name, []))
+    # The camera runs in a process of its own, as a driver does: in this one its publishing
+    # waited for the recorder's callbacks (one GIL) and frames left in bursts.
+    mp = multiprocessing.get_context('spawn')
+    ready, go, done = mp.Event(), mp.Event(), mp.Event()
+    results = mp.Queue()
+    camera = mp.Process(target=feeder_process, name='camera feeder', daemon=True,
+                        args=(vars(args), domain, ready, go, done, results))
+    camera.start()
     rclpy.init(domain_id=domain, args=[])
     node = rclpy.create_node('ros_pipeline_bench')
-    ex = MultiThreadedExecutor(num_threads=2)
+    ex = SingleThreadedExecutor()
     ex.add_node(node)
     spin = threading.Thread(target=ex.spin, daemon=True)
     spin.start()
-    feeder = Feeder(node, args.house, args.width, args.height)
-    if not args.render_live:
-        print(f'rendering {int(args.duration * args.rate)} frames ...', file=sys.stderr)
-        feeder.prerender(int(args.duration * args.rate))
-    latencies, imagine_lat = [], []
-    seen = set()
-    stages = {'cloud': {}, 'map': {}, 'plan': {}}     # stage -> stamp -> seconds after the frame
+    imagine_lat = []
+    first = {'cloud': {}, 'map': {}, 'plan': {}}     # stage -> stamp -> first arrival (monotonic)
 
     def arrived(stage, msg):
-        t = cv.stamp_to_ns(msg.header.stamp)
-        if t in feeder.sent and t not in stages[stage]:
-            stages[stage][t] = time.monotonic() - feeder.sent[t]
+        first[stage].setdefault(cv.stamp_to_ns(msg.header.stamp), time.monotonic())
 
-    def on_plan(msg):
-        t = cv.stamp_to_ns(msg.header.stamp)
-        arrived('plan', msg)
-        if t in feeder.sent and t not in seen:
-            seen.add(t)
-            latencies.append(time.monotonic() - feeder.sent[t])
-    node.create_subscription(PathMsg, 'goal/plan', on_plan, LATCHED_QOS)
-    from nav_msgs.msg import OccupancyGrid
-    from sensor_msgs.msg import PointCloud2
-    from goal_ros.nodes.common import CAMERA_PUB_QOS
+    node.create_subscription(PathMsg, 'goal/plan', lambda m: arrived('plan', m), LATCHED_QOS)
     node.create_subscription(OccupancyGrid, 'goal/map', lambda m: arrived('map', m),
                              LATCHED_QOS)
     for topic in ('goal/cloud', 'goal/cloud/updates'):
@@ -203,19 +203,19 @@ def main(argv=None) -> int:
     client = node.create_client(GetMap, 'goal/imagine')
     print(f'waiting for the nodes (domain {domain}) ...', file=sys.stderr)
     client.wait_for_service(timeout_sec=180)
-    while node.count_subscribers('rgb/image') == 0:
-        time.sleep(0.1)
-    samples = {p.name: [] for p in lx.procs}
+    while not ready.wait(timeout=1.0):
+        if not camera.is_alive():
+            raise SystemExit(f'the camera feeder exited ({camera.exitcode}) before it started')
+    procs = [(p.name, p.popen.pid) for p in lx.procs] + [('camera feeder', camera.pid)]
+    samples = {name: [] for name, _ in procs}
+    go.set()
     t0 = time.monotonic()
-    next_frame, next_sample, next_imagine, pending = t0, t0, t0 + args.imagine_every, None
-    while time.monotonic() - t0 < args.duration:
+    next_sample, next_imagine, pending = t0, t0 + args.imagine_every, None
+    while not done.is_set() and camera.is_alive():
         now = time.monotonic()
-        if now >= next_frame:
-            feeder.publish()
-            next_frame += 1.0 / args.rate
         if now >= next_sample:
-            for p in lx.procs:
-                samples[p.name].append((now - t0,) + proc_sample(p.popen.pid))
+            for name, pid in procs:
+                samples[name].append((now - t0,) + proc_sample(pid))
             next_sample += 5.0
         if pending is None and now >= next_imagine:
             pending = (client.call_async(GetMap.Request()), now)
@@ -223,28 +223,59 @@ def main(argv=None) -> int:
             if pending[0].result().map.info.width > 0:
                 imagine_lat.append(time.monotonic() - pending[1])
             pending, next_imagine = None, time.monotonic() + args.imagine_every
-        time.sleep(max(0.0, min(next_frame, next_sample) - time.monotonic()) / 2)
-    elapsed = time.monotonic() - t0
+        done.wait(timeout=0.01)
+    feed = results.get(timeout=30)
+    camera.join(timeout=10)
     codes = lx.stop()
     ex.shutdown()
     spin.join(timeout=5)
     node.destroy_node()
     rclpy.try_shutdown()
-    report(args, feeder, latencies, imagine_lat, samples, elapsed, codes, stages)
+    sent = feed['sent']
+    stages = {k: {t: v[t] - sent[t] for t in v if t in sent} for k, v in first.items()}
+    report(args, len(sent), list(stages['plan'].values()), imagine_lat, samples,
+           feed['elapsed_s'], codes, stages)
     # per frame: when it was sent and when each stage first showed its stamp (seconds after)
-    t_start = min(feeder.sent.values(), default=0.0)
-    frames = [{'stamp_ns': t, 'sent_s': round(sent - t_start, 4),
+    t_start = min(sent.values(), default=0.0)
+    frames = [{'stamp_ns': t, 'sent_s': round(at - t_start, 4),
                **{k: (round(v[t], 4) if t in v else None) for k, v in stages.items()}}
-              for t, sent in sorted(feeder.sent.items())]
+              for t, at in sorted(sent.items())]
     (Path(args.out) / 'frames.json').write_text(json.dumps(frames))
     return 0
+
+
+def feeder_process(opts: dict, domain: int, ready, go, done, results) -> None:
+    """The camera driver's process: renders the walk (unless ``render_live``), says
+    ``ready`` once the nodes subscribe, publishes from ``go`` for ``duration`` s at ``rate``
+    Hz and puts ``{'sent': {stamp_ns: monotonic s}, 'elapsed_s'}`` on ``results``."""
+    import rclpy
+    rclpy.init(domain_id=domain, args=[])
+    node = rclpy.create_node('ros_pipeline_camera')
+    feeder = Feeder(node, opts['house'], opts['width'], opts['height'])
+    n = int(opts['duration'] * opts['rate'])
+    if not opts['render_live']:
+        print(f'rendering {n} frames ...', file=sys.stderr)
+        feeder.prerender(n)
+    while node.count_subscribers('rgb/image') == 0:
+        time.sleep(0.1)
+    ready.set()
+    go.wait()
+    t0 = next_frame = time.monotonic()
+    while feeder.k < n:
+        time.sleep(max(0.0, next_frame - time.monotonic()))
+        feeder.publish()
+        next_frame += 1.0 / opts['rate']
+    results.put({'sent': feeder.sent, 'elapsed_s': time.monotonic() - t0})
+    done.set()
+    node.destroy_node()
+    rclpy.try_shutdown()
 
 
 def _pct(a, q):
     return float(np.percentile(a, q)) if len(a) else math.nan
 
 
-def report(args, feeder, lat, ilat, samples, elapsed, codes, stages=None) -> None:
+def report(args, n_frames, lat, ilat, samples, elapsed, codes, stages=None) -> None:
     load = os.getloadavg()
     print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
           f'camera, house {args.house}, camera driver on the {args.camera_dds} DDS transport '
@@ -252,8 +283,8 @@ def report(args, feeder, lat, ilat, samples, elapsed, codes, stages=None) -> Non
           f'{load[1]:.1f} / {load[2]:.1f})\n')
     print('| measure | value |')
     print('|---|---|')
-    print(f'| frames published (achieved rate) | {feeder.k} ({feeder.k / elapsed:.1f} Hz) |')
-    print(f'| frames that produced an action | {len(lat)} ({len(lat) / max(feeder.k, 1):.0%}) |')
+    print(f'| frames published (achieved rate) | {n_frames} ({n_frames / elapsed:.1f} Hz) |')
+    print(f'| frames that produced an action | {len(lat)} ({len(lat) / max(n_frames, 1):.0%}) |')
     print(f'| frame -> action latency p50 / p90 / max (s) | {_pct(lat, 50):.2f} / '
           f'{_pct(lat, 90):.2f} / {max(lat) if lat else math.nan:.2f} |')
     print(f'| imagine service latency p50 / max (s), {len(ilat)} calls | {_pct(ilat, 50):.2f} / '
@@ -266,7 +297,7 @@ def report(args, feeder, lat, ilat, samples, elapsed, codes, stages=None) -> Non
                  'plan': 'plan + action (planner_node)'}
         for key, label in names.items():
             v = list(stages[key].values())
-            print(f'| {label} | {len(v)} ({len(v) / max(feeder.k, 1):.0%}) | '
+            print(f'| {label} | {len(v)} ({len(v) / max(n_frames, 1):.0%}) | '
                   f'{_pct(v, 50):.2f} / {_pct(v, 90):.2f} |')
     print('\n| node | CPU (% of one core) | RSS start (MiB) | RSS end (MiB) | '
           'growth after warm-up (MiB) | exit |')

@@ -10,8 +10,11 @@ latched or volatile) or the ``goal_category`` parameter (an unknown category is 
 probability as an OccupancyGrid (0-100) in the map's geometry and stamp, publishes the
 ``waypoint`` (PoseStamped) before answering and the full imagined map ``imagined_map``
 (Image ``32FC<C>``) right after (the caller does not wait for it).
-A call it cannot serve returns an empty map (width = height = 0) and logs why. The
-service runs in its own callback group, so topics keep flowing during a long call.
+A call it cannot serve returns an empty map (width = height = 0) and logs why. Callbacks
+run one at a time on the EventsExecutor (like the other pipeline nodes): messages that
+arrive during a call wait for it, and a call that waits for its first inputs takes them
+itself. (On rclpy's MultiThreadedExecutor, used until session 20, its wait loop cost this
+node 30-75 % of a core in the pipeline benchmark and slowed every call.)
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import GetMap
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
@@ -36,7 +40,8 @@ from goal_core.geometry import Pose2D
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros.config import ImaginationNodeConfig
-from goal_ros.nodes.common import LATCHED_QOS, RELIABLE_QOS, InputErrors, guarded, spin_node
+from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, InputErrors, Wakeup, guarded,
+                                   spin_node)
 from goal_ros.params import ConfigParameters
 
 RANGES = {'n_steps': (0, 1000), 'n_samples': (0, 16), 'max_map_age_s': (0.0, 1e6),
@@ -53,7 +58,7 @@ class CannotServe(Exception):
 
 
 class ImaginationNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, events: bool = False, **kwargs):
         super().__init__('imagination_node', **kwargs)
         self.input_errors = InputErrors(self.get_logger())
         self.categories = None
@@ -86,23 +91,27 @@ class ImaginationNode(Node):
         # Only the map an imagine call uses is ever converted; a dense Image is taken raw
         # (its bytes are read in place, cv.RawImage: one buffer per map, not two).
         if cfg.semantic_input == 'objects':
-            self.create_subscription(PointCloud2, cv.SEMANTIC_TOPICS['objects'],
-                                     self.on_objects, LATCHED_QOS)
+            semantic = self.create_subscription(PointCloud2, cv.SEMANTIC_TOPICS['objects'],
+                                                self.on_objects, LATCHED_QOS)
         else:
-            self.create_subscription(Image, cv.SEMANTIC_TOPICS['image'], self.on_semantic,
-                                     LATCHED_QOS, raw=True)
-        self.create_subscription(OccupancyGrid, 'goal/map', self.on_map, LATCHED_QOS)
+            semantic = self.create_subscription(Image, cv.SEMANTIC_TOPICS['image'],
+                                                self.on_semantic, LATCHED_QOS, raw=True)
         # latched (the simulator's) and volatile (`ros2 topic pub`) publishers both match
-        self.create_subscription(String, 'goal_category', self.on_goal, LATCHED_QOS)
-        self.create_subscription(String, 'goal_category', self.on_goal, RELIABLE_QOS)
+        self.inputs = [semantic,
+                       self.create_subscription(OccupancyGrid, 'goal/map', self.on_map,
+                                                LATCHED_QOS),
+                       self.create_subscription(String, 'goal_category', self.on_goal,
+                                                LATCHED_QOS),
+                       self.create_subscription(String, 'goal_category', self.on_goal,
+                                                RELIABLE_QOS)]
         self.create_service(GetMap, 'goal/imagine', self.on_imagine,
                             callback_group=MutuallyExclusiveCallbackGroup())
         # The full imagined map (tens of MB) is converted and published after the answer
-        # has gone out, in a group of its own: the caller does not wait for a picture.
+        # has gone out, as a callback of its own: the caller does not wait for a picture.
         self._imagined = None          # (SemanticMap, frame, stamp) waiting to be published
         self._imagined_lock = threading.Lock()
-        self.publish_imagined = self.create_guard_condition(
-            self._publish_imagined, callback_group=MutuallyExclusiveCallbackGroup())
+        self.publish_imagined = Wakeup(self, self._publish_imagined,
+                                       MutuallyExclusiveCallbackGroup(), events)
 
     @staticmethod
     def _check(cfg) -> None:
@@ -185,13 +194,36 @@ class ImaginationNode(Node):
     def _wait_for_inputs(self) -> None:
         """Holds a call that came before the first semantic map and its grid, or before the
         goal category (the caller may have heard the simulator's goal sooner than this node
-        did). This runs in its own callback group: the other executor thread keeps taking
-        the topics."""
+        did). On a one-thread executor (the node's own, ``main``), busy with this call,
+        the call takes the inputs that arrive meanwhile itself (``_take_inputs``); on a
+        MultiThreadedExecutor (``goal bringup``) the other threads take them."""
+        from rclpy.executors import MultiThreadedExecutor
+        take = not isinstance(self.executor, MultiThreadedExecutor)
         deadline = time.monotonic() + self.params.config.wait_for_map_s
         while time.monotonic() < deadline and self.context.ok():
+            if take:
+                self._take_inputs()
             if self._inputs_ready():
                 return
             time.sleep(0.05)
+
+    def _take_inputs(self) -> int:
+        """Runs the input callbacks on the messages received and not yet taken, as the
+        executor would (it takes them the same way, and finds nothing left for a
+        subscription emptied here). The number taken."""
+        taken = 0
+        for sub in self.inputs:
+            while True:
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                except InvalidHandle:
+                    break
+                if got is None:
+                    break
+                sub.callback(got[0])
+                taken += 1
+        return taken
 
     def on_imagine(self, request, response):
         self.calls += 1
@@ -284,7 +316,7 @@ class ImaginationNode(Node):
 
 
 def main(args=None):
-    return spin_node(ImaginationNode, args, threads=2)
+    return spin_node(ImaginationNode, args, events=True)
 
 
 if __name__ == '__main__':
