@@ -69,13 +69,13 @@ def proc_sample(pid: int):
 class Feeder:
     """Renders and publishes camera frames at a fixed rate along a scripted walk."""
 
-    def __init__(self, node, house: str, width: int, height: int):
+    def __init__(self, node, house: str, width: int, height: int, house_side_m: float = 0.0):
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import CameraInfo, Image
         from std_msgs.msg import String
         from goal_ros import sim_world
         from goal_ros.nodes.common import CAMERA_PUB_QOS, LATCHED_QOS
-        self.scene = sim_world.load_scene(house)
+        self.scene = sim_world.load_scene(house, house_side_m)
         self.gt = sim_world.ground_truth(self.scene)
         ep = sim_world.sample_episodes(self.scene, self.gt, 1, 0)[0]
         self.sim = sim_world.make_sim(self.scene, width, height, 79.0, 10 ** 9)
@@ -132,6 +132,9 @@ def main(argv=None) -> int:
     ap.add_argument('--duration', type=float, default=300.0, help='seconds of 10 Hz input')
     ap.add_argument('--rate', type=float, default=10.0, help='camera frames per second')
     ap.add_argument('--house', default='1000000', help='house seed (val split: no test tuning)')
+    ap.add_argument('--house-side', type=float, default=0.0,
+                    help='> 0: a small square house of this side (m) from the seed, whose '
+                         'cloud stops growing early (memory growth without map growth)')
     ap.add_argument('--width', type=int, default=320)
     ap.add_argument('--height', type=int, default=240)
     ap.add_argument('--imagine-every', type=float, default=5.0)
@@ -251,7 +254,7 @@ def feeder_process(opts: dict, domain: int, ready, go, done, results) -> None:
     import rclpy
     rclpy.init(domain_id=domain, args=[])
     node = rclpy.create_node('ros_pipeline_camera')
-    feeder = Feeder(node, opts['house'], opts['width'], opts['height'])
+    feeder = Feeder(node, opts['house'], opts['width'], opts['height'], opts['house_side'])
     n = int(opts['duration'] * opts['rate'])
     if not opts['render_live']:
         print(f'rendering {n} frames ...', file=sys.stderr)
@@ -277,8 +280,10 @@ def _pct(a, q):
 
 def report(args, n_frames, lat, ilat, samples, elapsed, codes, stages=None) -> None:
     load = os.getloadavg()
+    square = f' ({args.house_side:g} m square)' if args.house_side > 0 else ''
     print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
-          f'camera, house {args.house}, camera driver on the {args.camera_dds} DDS transport '
+          f'camera, house {args.house}{square}, camera driver on the {args.camera_dds} DDS '
+          f'transport '
           f'(CPU, {os.cpu_count()} cores, shared; load average at the end {load[0]:.1f} / '
           f'{load[1]:.1f} / {load[2]:.1f})\n')
     print('| measure | value |')

@@ -59,7 +59,7 @@ class Pipeline:
         use_shipped_dds_profile()          # the player and recorder in this process too
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         from goal_ros.observer import Observer
         self.out_dir = Path(out_dir)
@@ -73,7 +73,9 @@ class Pipeline:
                    signal_handler_options=SignalHandlerOptions.NO)
         try:
             self.observer = Observer(bag_path, bag_topics, rrd_path, context=self.context)
-            self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+            # One thread: the observer's callbacks share one group, and a second thread
+            # only made rclpy's MultiThreadedExecutor loop compete with them for the GIL.
+            self.executor = SingleThreadedExecutor(context=self.context)
             self.executor.add_node(self.observer)
             self.thread = threading.Thread(target=self.executor.spin, daemon=True)
             self.thread.start()

@@ -383,10 +383,18 @@ def spin_node(make_node: Callable, args=None, threads: int = 0,
     finally:
         if executor is not None:
             drain_workers(executor)
-            # rclpy's documented order: the executor first, then the node. Shutting it down
-            # drops the suspended wait generator of a MultiThreadedExecutor and the wait set
-            # it holds on the node's entities; with them still alive, destroy_node was seen
-            # to hang in the rmw node's destruction (imagination_node, load ~4).
+            # rclpy's documented order: the executor first, then the node. Removing the node
+            # makes the EventsExecutor take its callbacks off the node's rmw entities, and
+            # shutting the executor down drops the suspended wait generator of a
+            # MultiThreadedExecutor and the wait set it holds on them; with either still in
+            # place, destroy_node was seen to hang in the rmw node's destruction
+            # (imagination_node on a MultiThreadedExecutor, load ~4, session 17;
+            # segmentation_node on the EventsExecutor, 1 of 7 test runs, session 20).
+            if node is not None:
+                try:
+                    executor.remove_node(node)
+                except Exception:  # noqa: BLE001 -- a node half-built or already removed
+                    pass
             executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.get_logger().info('shutting down')
