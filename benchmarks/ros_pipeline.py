@@ -10,6 +10,8 @@ frame as it was published, ~30 ms of CPU per frame beside the nodes: ``--render-
 
   .venv/bin/python benchmarks/ros_pipeline.py                 # 5 minutes at 10 Hz
   .venv/bin/python benchmarks/ros_pipeline.py --duration 60   # quick look
+  .venv/bin/python benchmarks/ros_pipeline.py --house-side 8  # a small house: the cloud stops
+                                                              # growing, so does memory?
 
 The planner runs in timer mode (``lockstep:=false``, 10 Hz), as on a robot: it keeps acting
 on the latest map while an imagine call is out.

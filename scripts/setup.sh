@@ -9,8 +9,9 @@ PY="${GOAL_PYTHON:-python3}"
 
 say() { echo "[setup] $*" >&2; }
 
-# 1. Debian packages: open3d needs libusb-1.0.
-if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
+# 1. Debian packages: open3d needs libusb-1.0. (grep reads all of ldconfig's output: with
+# `grep -q` and pipefail, ldconfig's SIGPIPE made the check fail and apt run again.)
+if ! ldconfig -p 2>/dev/null | grep 'libusb-1.0.so.0' >/dev/null; then
   say "installing Debian package libusb-1.0-0 (open3d needs it)"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null
