@@ -32,6 +32,21 @@ REFERENCE = ('OccupancyGrid (from the map)', 'project (compare every row)', 'det
              'project (from scratch)', 'detection rule (from scratch)')
 
 
+def synthetic_cloud(rng, n: int, width_m: float, depth_m: float):
+    """(N,3) float32 points (m) in a width x depth x 2.5 m box, half of them on the floor
+    (z = 0.02), and (N,3) uint8 random colours."""
+    p = np.c_[rng.uniform(0, width_m, n), rng.uniform(0, depth_m, n), rng.uniform(0, 2.5, n)]
+    p[rng.random(n) < 0.5, 2] = 0.02
+    return p.astype(np.float32), rng.integers(0, 255, (n, 3)).astype(np.uint8)
+
+
+def synthetic_labels(rng, n: int):
+    """(N,) int64 labels, one in seven an object category (0-20), the rest the three
+    structural classes (21-23), and (N,) float32 confidences in [0.5, 1)."""
+    lab = np.where(rng.random(n) < 1 / 7, rng.integers(0, 21, n), 21 + rng.integers(0, 3, n))
+    return lab.astype(np.int64), rng.uniform(0.5, 1.0, n).astype(np.float32)
+
+
 def run(n_voxels: int, update: int, relabel: int, frames: int, side_m: float,
         seed: int = 0) -> dict:
     from goal_core.agent.detection import LiveDetections, detect_voxel_cells
@@ -45,15 +60,8 @@ def run(n_voxels: int, update: int, relabel: int, frames: int, side_m: float,
     cats = get_category_set(cfg.category_set)
     rng = np.random.default_rng(seed)
 
-    def cloud(n):
-        p = np.c_[rng.uniform(0, side_m, n), rng.uniform(0, side_m, n), rng.uniform(0, 2.5, n)]
-        p[rng.random(n) < 0.5, 2] = 0.02
-        return p.astype(np.float32), rng.integers(0, 255, (n, 3)).astype(np.uint8)
-
-    def random_labels(n):
-        lab = np.where(rng.random(n) < 1 / 7, rng.integers(0, 21, n), 21 + rng.integers(0, 3, n))
-        return lab.astype(np.int64), rng.uniform(0.5, 1.0, n).astype(np.float32)
-
+    cloud = partial(synthetic_cloud, rng, width_m=side_m, depth_m=side_m)
+    random_labels = partial(synthetic_labels, rng)
     store = CloudStore(0.05)
     store.replace(*cloud(n_voxels), None, 1)
     labels, conf = random_labels(len(store))

@@ -238,8 +238,7 @@ def main(argv=None) -> int:
     rclpy.try_shutdown()
     sent = feed['sent']
     stages = {k: {t: v[t] - sent[t] for t in v if t in sent} for k, v in first.items()}
-    report(args, len(sent), list(stages['plan'].values()), imagine_lat, samples,
-           feed['elapsed_s'], codes, stages)
+    report(args, len(sent), stages, imagine_lat, samples, feed['elapsed_s'], codes)
     # per frame: when it was sent and when each stage first showed its stamp (seconds after)
     t_start = min(sent.values(), default=0.0)
     frames = [{'stamp_ns': t, 'sent_s': round(at - t_start, 4),
@@ -280,7 +279,10 @@ def _pct(a, q):
     return float(np.percentile(a, q)) if len(a) else math.nan
 
 
-def report(args, n_frames, lat, ilat, samples, elapsed, codes, stages=None) -> None:
+def report(args, n_frames, stages, ilat, samples, elapsed, codes) -> None:
+    """``stages``: stage -> {stamp: seconds after the frame was sent}; the plan stage's
+    are the frame -> action latencies."""
+    lat = list(stages['plan'].values())
     load = os.getloadavg()
     square = f' ({args.house_side:g} m square)' if args.house_side > 0 else ''
     print(f'\n## ROS pipeline: {elapsed:.0f} s at {args.rate:g} Hz, {args.width}x{args.height} '
@@ -296,16 +298,15 @@ def report(args, n_frames, lat, ilat, samples, elapsed, codes, stages=None) -> N
           f'{_pct(lat, 90):.2f} / {max(lat) if lat else math.nan:.2f} |')
     print(f'| imagine service latency p50 / max (s), {len(ilat)} calls | {_pct(ilat, 50):.2f} / '
           f'{max(ilat) if ilat else math.nan:.2f} |')
-    if stages:
-        print('\n| stage (first arrival of a frame\'s stamp) | frames reaching it | '
-              'latency after the frame p50 / p90 (s) |')
-        print('|---|---|---|')
-        names = {'cloud': 'cloud update (mapping_node)', 'map': 'map (segmentation_node)',
-                 'plan': 'plan + action (planner_node)'}
-        for key, label in names.items():
-            v = list(stages[key].values())
-            print(f'| {label} | {len(v)} ({len(v) / max(n_frames, 1):.0%}) | '
-                  f'{_pct(v, 50):.2f} / {_pct(v, 90):.2f} |')
+    print('\n| stage (first arrival of a frame\'s stamp) | frames reaching it | '
+          'latency after the frame p50 / p90 (s) |')
+    print('|---|---|---|')
+    names = {'cloud': 'cloud update (mapping_node)', 'map': 'map (segmentation_node)',
+             'plan': 'plan + action (planner_node)'}
+    for key, label in names.items():
+        v = list(stages[key].values())
+        print(f'| {label} | {len(v)} ({len(v) / max(n_frames, 1):.0%}) | '
+              f'{_pct(v, 50):.2f} / {_pct(v, 90):.2f} |')
     print('\n| node | CPU (% of one core) | RSS start (MiB) | RSS end (MiB) | '
           'growth after warm-up (MiB) | exit |')
     print('|---|---|---|---|---|---|')

@@ -17,11 +17,13 @@ from __future__ import annotations
 import argparse
 import sys
 import tracemalloc
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from map_build import synthetic_cloud, synthetic_labels  # noqa: E402 -- benchmarks/ sibling
 
 
 def array_bytes(obj, depth: int = 2) -> int:
@@ -46,12 +48,7 @@ def run(marks, update: int, side_m: float, seed: int = 0):
     cats = get_category_set(cfg.category_set)
     rng = np.random.default_rng(seed)
 
-    def cloud(n):
-        p = np.c_[rng.uniform(0, side_m, n), rng.uniform(0, 1.15 * side_m, n),
-                  rng.uniform(0, 2.5, n)]
-        p[rng.random(n) < 0.5, 2] = 0.02
-        return p.astype(np.float32), rng.integers(0, 255, (n, 3)).astype(np.uint8)
-
+    cloud = partial(synthetic_cloud, rng, width_m=side_m, depth_m=1.15 * side_m)
     tracemalloc.start()
     store = CloudStore(0.05)
     segmenter = IncrementalSegmenter(None, cfg.incremental)
@@ -70,11 +67,8 @@ def run(marks, update: int, side_m: float, seed: int = 0):
             store.update(pts, cols, None, 10 + frame)
             segmenter.observe(pts, cols)
             frame += 1
-            k = len(store) - m
-            new = np.where(rng.random(k) < 1 / 7, rng.integers(0, 21, k),
-                           21 + rng.integers(0, 3, k))
-            labels = np.r_[labels, new]
-            conf = np.r_[conf, rng.uniform(0.5, 1.0, k).astype(np.float32)]
+            new_labels, new_conf = synthetic_labels(rng, len(store) - m)
+            labels, conf = np.r_[labels, new_labels], np.r_[conf, new_conf]
             if geo is None or frame % 50 == 0:
                 geo = core.map_geometry_for(store.points, None, cfg.map_margin_m,
                                             cfg.min_map_size_m)
