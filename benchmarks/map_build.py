@@ -65,7 +65,8 @@ def run(n_voxels: int, update: int, relabel: int, frames: int, side_m: float,
     store = CloudStore(0.05)
     store.replace(*cloud(n_voxels), None, 1)
     labels, conf = random_labels(len(store))
-    live = core.live_projection(cfg.projection, cats, cv.OCCUPANCY_CODES)
+    live = core.live_projection(cfg.projection, cats, cv.OCCUPANCY_CODES,   # the node's:
+                                dense_categories=False)                    # no dense map
     live_all = core.live_projection(cfg.projection, cats)
     det = core.live_detections(cats, cfg.detection)
     det_all = LiveDetections(len(cats), cfg.detection,
@@ -96,19 +97,20 @@ def run(n_voxels: int, update: int, relabel: int, frames: int, side_m: float,
             rows = np.concatenate([store.rows_written_since(version), moved, np.arange(m, n)])
         version = store.version
         points, sightings = store.points, store.sightings
-        smap = timed('project (changed rows)',
-                     lambda: live.update(points, labels, conf, geo, rows=rows))
+        timed('project (changed rows)',
+              lambda: live.update(points, labels, conf, geo, rows=rows))
         found = timed('detection rule (changed rows)',
                       lambda: det.sync(points, labels, conf, sightings, geo, rows=rows))
-        flat, values = core.confirmed_cells(smap, found)
+        flat, values = core.confirmed_cells(live, found)
         timed('object cells message', lambda: cv.object_cells_to_cloud(geo, flat, values,
                                                                        'odom', None))
         grid = timed('OccupancyGrid message', lambda: cv.array_to_grid(
             live.occupancy, geo, 'odom', None))
-        timed('OccupancyGrid (from the map)', lambda: cv.array_to_grid(
-            cv.semantic_to_occupancy(smap), geo, 'odom', None))
         every = timed('project (compare every row)',
                       lambda: live_all.sync(points, labels, conf, geo).semantic)
+        timed('OccupancyGrid (from the map)', lambda: cv.array_to_grid(
+            cv.semantic_to_occupancy(every), geo, 'odom', None))
+        smap = live.semantic_map()              # built on demand, for the check below
         found_all = timed('detection rule (read every row)',
                           lambda: det_all.sync(points, labels, conf, sightings, geo))
         ref = timed('project (from scratch)', lambda: core.project(

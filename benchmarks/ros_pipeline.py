@@ -33,7 +33,8 @@ with the shipped Fast DDS profile, as the README tells a robot user to start the
 Fast DDS's defaults (a 512 KB shared-memory segment), as every run before session 19 did:
 then a frame's small messages (camera_info, odom) waited up to 0.5 s behind its images
 (msgs_doc/transport.md). The nodes use the shipped profile either way. Per-frame stage
-arrivals go to ``OUT/frames.json``. Until session 20 the feeder published from this process's
+arrivals go to ``OUT/frames.json``, each node's CPU and RSS samples to
+``OUT/processes.json``. Until session 20 the feeder published from this process's
 main thread while a MultiThreadedExecutor served the recorder: the two shared one GIL, the
 executor's wait loop held it ~20 % of the time, and a quarter of the frames left late and in
 bursts (14-17 s of delay summed over 60 s), which the nodes then paid for.
@@ -245,6 +246,10 @@ def main(argv=None) -> int:
                **{k: (round(v[t], 4) if t in v else None) for k, v in stages.items()}}
               for t, at in sorted(sent.items())]
     (Path(args.out) / 'frames.json').write_text(json.dumps(frames))
+    # per node, every 5 s: (seconds since start, CPU seconds, RSS MiB)
+    (Path(args.out) / 'processes.json').write_text(json.dumps(
+        {name: [[round(float(x), 3) for x in row] for row in rows]
+         for name, rows in samples.items()}))
     return 0
 
 

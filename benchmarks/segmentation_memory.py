@@ -1,9 +1,11 @@
 """Memory segmentation_node holds per voxel, by structure, on a synthetic growing cloud.
 
 Feeds a store (``CloudStore``) updates of ``--update`` voxels (half new, half seen again),
-the same points to an ``IncrementalSegmenter`` (``observe`` only: no network), and keeps the
-live projection and the detection rule up to date as the node does, until the cloud holds
-the largest of ``--voxels``. At each mark it prints the bytes the numpy arrays of each
+tells the node's ``RowSegmenter`` (labels per store row) and keeps its ``RowLabels`` copy,
+the live projection and the detection rule up to date as the node does, until the cloud
+holds the largest of ``--voxels``. The same points also go to an ``IncrementalSegmenter``
+(``observe`` only: no network), what the node used until session 21: a voxel hash map of
+its own beside the store, for comparison (not part of "traced in all"). At each mark it prints the bytes the numpy arrays of each
 structure hold (their allocated capacity, doubling buffers included; the resident share is
 smaller where a buffer's tail was never written) and what ``tracemalloc`` traces in all.
 The "per added voxel" row divides the growth between the first two marks by the voxels
@@ -42,7 +44,8 @@ def run(marks, update: int, side_m: float, seed: int = 0):
     from goal_core.perception.incremental import IncrementalSegmenter
     from goal_ros import convert as cv
     from goal_ros import core
-    from goal_ros.cloud_store import CloudStore
+    from goal_core.perception.incremental import RowSegmenter
+    from goal_ros.cloud_store import CloudStore, RowLabels
     from goal_ros.config import SegmentationNodeConfig
     cfg = SegmentationNodeConfig()
     cats = get_category_set(cfg.category_set)
@@ -50,9 +53,11 @@ def run(marks, update: int, side_m: float, seed: int = 0):
 
     cloud = partial(synthetic_cloud, rng, width_m=side_m, depth_m=1.15 * side_m)
     tracemalloc.start()
+    old = IncrementalSegmenter(None, cfg.incremental)
     store = CloudStore(0.05)
-    segmenter = IncrementalSegmenter(None, cfg.incremental)
-    live = core.live_projection(cfg.projection, cats, cv.OCCUPANCY_CODES)
+    segmenter, row_labels = RowSegmenter(None, cfg.incremental), RowLabels()
+    live = core.live_projection(cfg.projection, cats, cv.OCCUPANCY_CODES,   # as the node:
+                                dense_categories=False)                    # no dense map
     det = core.live_detections(cats, cfg.detection)
     labels, conf = np.zeros(0, np.int64), np.zeros(0, np.float32)
     geo, rows = None, []
@@ -64,8 +69,9 @@ def run(marks, update: int, side_m: float, seed: int = 0):
             if m:
                 seen = store.points[rng.integers(0, m, update // 2)]
                 pts, cols = np.r_[pts, seen], np.r_[cols, cloud(len(seen))[1]]
-            store.update(pts, cols, None, 10 + frame)
-            segmenter.observe(pts, cols)
+            segmenter.observe(store.update(pts, cols, None, 10 + frame).n_rows)
+            old.observe(pts, cols)
+            row_labels.get(segmenter, len(store))
             frame += 1
             new_labels, new_conf = synthetic_labels(rng, len(store) - m)
             labels, conf = np.r_[labels, new_labels], np.r_[conf, new_conf]
@@ -74,9 +80,10 @@ def run(marks, update: int, side_m: float, seed: int = 0):
                                             cfg.min_map_size_m)
             live.update(store.points, labels, conf, geo)
             det.sync(store.points, labels, conf, store.sightings, geo)
-        traced, _ = tracemalloc.get_traced_memory()
+        traced = tracemalloc.get_traced_memory()[0] - array_bytes(old.voxels, 3)
         rows.append({'voxels': len(store), 'store': array_bytes(store),
-                     'segmenter': array_bytes(segmenter.voxels, 3),
+                     'segmenter': array_bytes(segmenter) + array_bytes(row_labels),
+                     'old': array_bytes(old.voxels, 3),
                      'projection': array_bytes(live), 'detections': array_bytes(det),
                      'traced': traced, 'map': f'{geo.width}x{geo.height}'})
     tracemalloc.stop()
@@ -91,10 +98,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     marks = [int(v) for v in args.voxels.split(',')]
     rows = run(marks, args.update, args.side)
-    keys = ('store', 'segmenter', 'projection', 'detections', 'traced')
-    print('| voxels | map | store | segmenter voxel map | live projection | live detections '
-          '| traced in all |')
-    print('|---:|---|---:|---:|---:|---:|---:|')
+    keys = ('store', 'segmenter', 'projection', 'detections', 'traced', 'old')
+    print('| voxels | map | store | row segmenter + row labels | live projection '
+          '| live detections | traced in all | before: segmenter voxel map |')
+    print('|---:|---|---:|---:|---:|---:|---:|---:|')
     for r in rows:
         cells = ' | '.join(f"{r[k] / 2 ** 20:.1f} MiB ({r[k] / r['voxels']:.0f} B)" for k in keys)
         print(f"| {r['voxels']:,} | {r['map']} | {cells} |")

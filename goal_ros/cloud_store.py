@@ -2,9 +2,10 @@
 full cloud, updated by the new/changed voxels of each frame (``goal/cloud/updates``).
 
 An update costs O(voxels in the message): rows are appended and found through a hash index
-(``goal_core.perception.voxel_map.KeyIndex``), never re-sorted; a whole cloud rebuilds the
-store (O(cloud)). Pure numpy, no ROS types. A voxel's mean position lies inside its cell, so the key of a
-published point is the key of its voxel on the mapper's side.
+over the store's own key column (``goal_core.perception.voxel_map.RowIndex``: 4 bytes a
+slot), never re-sorted; a whole cloud rebuilds the store (O(cloud)). Pure numpy, no ROS
+types. A voxel's mean position lies inside its cell, so the key of a published point is the
+key of its voxel on the mapper's side.
 
 Sightings (the detection rule's "observed in k frames", ``goal_core.agent.detection``): a
 voxel is sighted by a message when the message says it was observed in that frame (an
@@ -21,8 +22,9 @@ from typing import Optional
 
 import numpy as np
 
+from goal_core.perception.labels import NUM_CLASSES
 from goal_core.perception.projection import xy_extent
-from goal_core.perception.voxel_map import KeyIndex
+from goal_core.perception.voxel_map import RowIndex
 from goal_core.rows import reserve_rows
 
 _OFFSET = 1 << 20
@@ -59,11 +61,16 @@ class CloudSnapshot:
 class Changes:
     """The voxels of one message that were new or whose position or colour changed
     (de-duplicated; the input of an incremental segmenter): ``points`` (M, 3) float32
-    metres, ``colors`` (M, 3) uint8; ``n_sighted``: voxels whose sightings went up."""
+    metres, ``colors`` (M, 3) uint8; ``n_sighted``: voxels whose sightings went up;
+    ``n_rows``: the store's rows after it (new rows are appended); ``rebuilt_from``: set
+    when the message rebuilt the store (rows start over: ``RowSegmenter.remap``)."""
 
     points: np.ndarray
     colors: np.ndarray
     n_sighted: int = 0
+    n_rows: int = 0                         # rows the store holds after the message
+    rebuilt_from: Optional[np.ndarray] = None   # a rebuild: (n_rows,) int64 old row of
+                                                # each new row, -1 for new voxels
 
 
 SIGHTED = ('all', 'changed', 'none')
@@ -111,7 +118,7 @@ class CloudStore:
         self._n = 0
         self.generation = getattr(self, 'generation', -1) + 1   # row order starts over
         self._extent = None
-        self._index = KeyIndex(1024)
+        self._index = RowIndex(1024)
         self._keys = np.zeros(0, np.int64)
         self._points = np.zeros((0, 3), np.float32)
         self._colors = np.zeros((0, 3), np.uint8)
@@ -150,7 +157,7 @@ class CloudStore:
         rows = np.full(len(ijk), -1, np.int64)
         ok = np.flatnonzero((np.abs(ijk) < _OFFSET).all(axis=1))
         if len(ok):
-            rows[ok] = self._index.lookup(cell_keys(ijk[ok]))
+            rows[ok] = self._index.lookup(cell_keys(ijk[ok]), self._keys)
         return rows
 
     def view(self) -> CloudSnapshot:
@@ -193,15 +200,16 @@ class CloudStore:
         pts = np.asarray(points, np.float32).reshape(-1, 3)
         colors, labels = self._defaults(len(pts), colors, labels)
         keys = voxel_keys(pts, self.voxel_m)
-        rows, rebuild = None, False
+        rows, rebuild, rebuilt_from = None, False, None
         if replace:
             # The usual whole cloud holds every stored voxel once, plus new ones: merged in
             # place, O(cloud) without a sort. Anything else rebuilds the store.
-            rows = self._index.lookup(keys)
+            rows = self._index.lookup(keys, self._keys)
             if not self._holds_store_once(keys, rows):
-                rows, rebuild = None, True
                 _, first = np.unique(keys[::-1], return_index=True)   # last copy wins,
                 idx = np.sort(len(pts) - 1 - first)                   # in message order
+                rebuilt_from = rows[idx]
+                rows, rebuild = None, True
                 keys, pts, colors = keys[idx], pts[idx], colors[idx]
                 labels = None if labels is None else labels[idx]
         else:
@@ -216,7 +224,7 @@ class CloudStore:
         if labels is None and self._labels is not None:
             labels = np.full(len(pts), -1, np.int64)
         if rows is None:
-            rows = self._index.lookup(keys)
+            rows = self._index.lookup(keys, self._keys)
         hit = rows >= 0
         old = rows[hit]
         changed = ~hit
@@ -242,9 +250,9 @@ class CloudStore:
         rows[new] = np.arange(self._n, self._n + int(new.sum()))
         self._log(None if rebuild else rows)
         self._reserve(self._n + int(new.sum()))
-        self._index.insert_absent(keys[new], rows[new])
+        self._keys[rows] = keys             # the index reads the keys of the rows it holds
+        self._index.insert_absent(rows[new], self._keys)
         self._n += int(new.sum())
-        self._keys[rows] = keys
         self._points[rows] = pts
         self._colors[rows] = colors
         self._sightings[rows] = sightings
@@ -257,7 +265,8 @@ class CloudStore:
         elif written is not None:
             self._extent = (np.minimum(self._extent[0], written[0]),
                             np.maximum(self._extent[1], written[1]))
-        return Changes(pts[changed], colors[changed], int(sight.sum()))
+        return Changes(pts[changed], colors[changed], int(sight.sum()), self._n,
+                       rebuilt_from.astype(np.int64) if rebuild else None)
 
     def _holds_store_once(self, keys: np.ndarray, rows: np.ndarray) -> bool:
         """Whether a whole cloud (``keys``, their stored ``rows`` or -1) names every stored
@@ -277,22 +286,21 @@ class CloudStore:
 
 
 class RowLabels:
-    """Labels and confidences of a ``CloudStore``'s rows from an incremental segmenter
-    (``IncrementalSegmenter.lookup``), looked up again only where they may have changed: the
-    rows added since the previous call and the rows of the voxels the segmenter's passes
-    relabelled since then (``relabelled_since``); every row after the store's
-    ``generation`` moved, another segmenter, or a change the segmenter cannot name per voxel
-    (a reset, an eviction). Exact when the two share a voxel size (a row then stays inside
-    one segmenter voxel); otherwise every call looks every row up. Returns views of its
-    buffers (grown by doubling, so a call copies only what changed), valid until the next
-    call. ``changed_rows`` names the rows whose labels the last call may have changed (new
-    rows included), or is ``None`` after a call that looked every row up.
+    """Labels and confidences of a ``CloudStore``'s rows from the ``RowSegmenter`` that
+    labels them (``labels_of``), read again only where they may have changed: the rows added
+    since the previous call and the rows the passes relabelled since then
+    (``relabelled_since``); every row after a reset, a remap or another segmenter. A copy
+    of its own (int8 labels, float16 confidences, both exact: 3 bytes per row), so the map
+    built from it stays consistent while a pass fuses on the worker thread. Returns views of its
+    buffers (grown by doubling), valid until the next call. ``changed_rows`` names the rows
+    whose labels the last call may have changed (new rows included), or is ``None`` after
+    a call that read every row.
     """
 
     def __init__(self):
         self._key, self._version = None, -1
-        self._labels = np.zeros(0, np.int64)
-        self._conf = np.zeros(0, np.float32)
+        self._labels = np.zeros(0, np.int8 if NUM_CLASSES < 128 else np.int16)
+        self._conf = np.zeros(0, np.float16)     # the max of float16 probabilities
         self._n = 0
         self.full_lookups = 0
         self.rows_looked_up = 0
@@ -306,18 +314,16 @@ class RowLabels:
     def conf(self) -> np.ndarray:
         return self._conf[:self._n]
 
-    def get(self, store: CloudStore, segmenter, points: np.ndarray):
-        """(labels (N,) int64, confidence (N,) float32) of the store's N rows, whose points
-        (N, 3) metres (``store.points`` or a snapshot of it) are given."""
-        n, m = len(points), self._n
+    def get(self, segmenter, n: int):
+        """(labels (n,) int8, confidence (n,) float16) of the store's first ``n`` rows."""
+        m = self._n
         version = segmenter.label_version               # read before any lookup
-        key = (store.generation, id(segmenter))
-        same_voxels = abs(segmenter.voxels.voxel_size_m - store.voxel_m) < 1e-12
+        key = (id(segmenter), segmenter.generation)
         relabelled = None
-        if key == self._key and same_voxels and n >= m:
+        if key == self._key and n >= m:
             relabelled = segmenter.relabelled_since(self._version)
         if relabelled is None:
-            labels, conf = segmenter.lookup(points)
+            labels, conf = segmenter.labels_of(np.arange(n))
             self._n = 0
             reserve_rows(self, ('_labels', '_conf'), 0, n)
             self._labels[:n], self._conf[:n] = labels, conf
@@ -325,15 +331,13 @@ class RowLabels:
             self.rows_looked_up += n
             self.changed_rows = None
         else:
-            rows = store.rows_of_cells(relabelled)
-            rows = np.unique(rows[(rows >= 0) & (rows < m)])
+            rows = np.unique(relabelled[(relabelled >= 0) & (relabelled < m)])
             self.changed_rows = np.concatenate([rows, np.arange(m, n)])
             reserve_rows(self, ('_labels', '_conf'), m, n)
-            if len(rows):
-                self._labels[rows], self._conf[rows] = segmenter.lookup(points[rows])
-            if n > m:
-                self._labels[m:n], self._conf[m:n] = segmenter.lookup(points[m:])
-            self.rows_looked_up += len(rows) + n - m
+            if len(self.changed_rows):
+                self._labels[self.changed_rows], self._conf[self.changed_rows] = \
+                    segmenter.labels_of(self.changed_rows)
+            self.rows_looked_up += len(self.changed_rows)
         self._n = n
         self._key, self._version = key, version
         return self.labels, self.conf

@@ -79,17 +79,17 @@ def project(points, labels, confidence, geometry, cfg, categories):
     return project_to_map(points, labels, confidence, geometry, cfg, categories)
 
 
-def live_projection(cfg, categories, occupancy_codes=None):
+def live_projection(cfg, categories, occupancy_codes=None, dense_categories=True):
     """A map kept up to date as cloud rows change (``LiveProjection``: O(rows changed));
     ``occupancy_codes`` (unknown, free, obstacle): its ``occupancy`` grid too."""
     from goal_core.perception.projection import LiveProjection
-    return LiveProjection(cfg, categories, occupancy_codes)
+    return LiveProjection(cfg, categories, occupancy_codes, dense_categories)
 
 
-def incremental_segmenter(segmenter, cfg):
-    """Bounded-cost labels for a stream of cloud updates (``IncrementalSegmenter``)."""
-    from goal_core.perception.incremental import IncrementalSegmenter
-    return IncrementalSegmenter(segmenter, cfg)
+def row_segmenter(segmenter, cfg):
+    """Bounded-cost labels for the rows of a cloud store (``RowSegmenter``)."""
+    from goal_core.perception.incremental import RowSegmenter
+    return RowSegmenter(segmenter, cfg)
 
 
 def live_detections(categories, cfg):
@@ -113,7 +113,8 @@ def confirm_objects(semantic, detections):
 
 def confirmed_cells(semantic, detections):
     """(flat (M,) indices into the category stack, (M,) values) of the object cells
-    ``confirm_objects`` keeps, without a copy of the map."""
+    ``confirm_objects`` keeps, without a copy of the map (``semantic``: a map or a
+    ``LiveProjection``)."""
     from goal_core.agent.detection import confirmed_cells as core_cells
     return core_cells(semantic, detections)
 

@@ -284,15 +284,23 @@ def confirm_objects(semantic: SemanticMap, detections: VoxelDetections) -> Seman
     return semantic
 
 
-def confirmed_cells(semantic: SemanticMap, detections: VoxelDetections):
+def confirmed_cells(semantic, detections: VoxelDetections):
     """The object cells ``confirm_objects`` would leave set, without touching the map:
     ``(flat, values)``, the sorted flat indices into the (K, H, W) category stack of the
     detected (category, cell) pairs whose value in ``semantic`` is > 0, and those (M,)
-    float32 values. O(detections), not O(map)."""
+    float32 values. O(detections), not O(map). ``semantic``: a ``SemanticMap``, or a
+    ``LiveProjection`` (its ``category_values``: no dense map needed)."""
+    flat = np.asarray(detections.cells, np.int64)
+    if hasattr(semantic, 'category_values'):
+        shape = (len(semantic.categories),) + tuple(semantic.geometry.shape)
+        if tuple(detections.shape) != shape:
+            raise ValueError(f'detections {detections.shape} do not match the map {shape}')
+        values = semantic.category_values(flat)
+        keep = values > 0
+        return flat[keep], values[keep]
     objects = semantic.data[FIRST_CATEGORY_CHANNEL:]
     if tuple(detections.shape) != objects.shape:
         raise ValueError(f'detections {detections.shape} do not match the map {objects.shape}')
-    flat = np.asarray(detections.cells, np.int64)
     values = (objects.reshape(-1)[flat] if objects.flags.c_contiguous
               else objects.flat[flat]).astype(np.float32)
     keep = values > 0
@@ -346,7 +354,8 @@ class LiveDetections:
 
     def _rebuild(self, geometry: MapGeometry) -> None:
         self.geometry = geometry
-        self._key = np.zeros(0, np.int64)           # per row: flat (category, cell) or -1
+        H, W = geometry.shape                       # per row: flat (category, cell) or -1
+        self._key = np.zeros(0, np.int32 if self.k * H * W < 2 ** 31 else np.int64)
         self._level = np.zeros(0, np.uint8)
         self._index = self._index_type(1024)        # key -> slot
         self._slot_keys = np.zeros(0, np.int64)

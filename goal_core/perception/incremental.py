@@ -28,11 +28,12 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 
 from goal_core.perception.labels import NUM_CLASSES
+from goal_core.rows import reserve_rows
 
 
 @dataclass(frozen=True)
@@ -392,3 +393,163 @@ class IncrementalSegmenter:
                 break
         labels, conf = self.lookup(points)
         return Segmentation(labels.astype(np.int16), conf, time.perf_counter() - t0)
+
+
+class RowSegmenter:
+    """Bounded-cost labels for the rows of a voxel store that the caller keeps (e.g.
+    segmentation_node's ``CloudStore``): ``IncrementalSegmenter``'s passes without a voxel
+    map of its own.
+
+    ``IncrementalSegmenter`` merges every update into its own hash map of voxels (key,
+    running-mean position and colour, frame counters, hash index: ~110 B per voxel besides
+    the fused probabilities), a second copy of what the store already holds. Here row ``i``
+    *is* the store's row ``i``: positions and colours are read from the store when a pass
+    runs (``rows_of``), and only the labelling state is kept per row: the fused class
+    probabilities (float16, ``NUM_CLASSES``), the passes that labelled the row and the
+    message it appeared in (the window's priority): 54 bytes. Labels and confidences are
+    derived from the probabilities when read (``labels_of``).
+
+    The store's rows must only be appended (``observe(n_rows)`` after each message); a
+    rebuild that moves rows is told with ``remap`` (labels follow their voxels), a clear
+    with ``reset``. Thread-safe in the node's pattern: a worker runs ``run_pass`` while the
+    executor changes the store. Whoever changes the rows ``rows_of`` reads holds ``lock``
+    while doing it and while telling this segmenter; ``rows_of`` is called under it, the
+    network outside it, and a pass whose rows were remapped or reset meanwhile is dropped.
+
+    ``label_version`` and ``relabelled_since`` play the part they play in
+    ``IncrementalSegmenter``, with store rows instead of voxel indices.
+    """
+
+    LOG_PASSES = 32
+    CHUNK_ROWS = 65_536      # rows converted per block in ``labels_of`` (bounded temporaries)
+
+    def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig(),
+                 max_passes: int = 1):
+        if max_passes < 1:
+            raise ValueError('max_passes must be >= 1')
+        self.segmenter = segmenter
+        self.cfg = cfg
+        self.max_passes = int(max_passes)
+        self.lock = threading.RLock()
+        self.label_version = 0
+        self.generation = 0          # goes up with every reset and remap
+        self.n_passes = 0
+        self.n_segmented = 0
+        self._log = deque(maxlen=self.LOG_PASSES)    # (label_version, rows or None)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every row (the store was cleared)."""
+        with self.lock:
+            self._n = 0
+            self.calls = 0
+            self._prob = np.zeros((0, NUM_CLASSES), np.float16)
+            self._count = np.zeros(0, np.uint16)      # passes that labelled the row
+            self._first = np.zeros(0, np.int32)       # message the row appeared in
+            self.generation += 1
+            self._bump(None)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _bump(self, rows: Optional[np.ndarray]) -> None:
+        self.label_version += 1
+        self._log.append((self.label_version, rows))
+
+    def observe(self, n_rows: int) -> None:
+        """The store now holds ``n_rows`` rows; those beyond the previous count are new
+        voxels, unlabelled, first seen in this message."""
+        n_rows = int(n_rows)
+        with self.lock:
+            if n_rows < self._n:
+                raise ValueError(f'{n_rows} rows after {self._n}: rows are only appended '
+                                 '(tell a rebuild with remap, a clear with reset)')
+            reserve_rows(self, ('_prob', '_count', '_first'), self._n, n_rows)
+            self._first[self._n:n_rows] = min(self.calls, np.iinfo(np.int32).max)
+            self._n = n_rows
+            self.calls += 1
+
+    def remap(self, old_rows: np.ndarray) -> None:
+        """The store was rebuilt: its new row ``i`` holds the voxel of old row
+        ``old_rows[i]`` (-1: a voxel new in this message). Labels follow their voxels."""
+        old_rows = np.asarray(old_rows, np.int64).reshape(-1)
+        with self.lock:
+            keep = (old_rows >= 0) & (old_rows < self._n)
+            src = old_rows[keep]
+            n = len(old_rows)
+            prob = np.zeros((n, NUM_CLASSES), np.float16)
+            count = np.zeros(n, np.uint16)
+            first = np.full(n, min(self.calls, np.iinfo(np.int32).max), np.int32)
+            prob[keep], count[keep], first[keep] = self._prob[src], self._count[src], \
+                self._first[src]
+            self._prob, self._count, self._first, self._n = prob, count, first, n
+            self.calls += 1
+            self.generation += 1
+            self._bump(None)
+
+    def relabelled_since(self, version: int) -> Optional[np.ndarray]:
+        """(K,) int64 rows (a row may appear more than once) whose label or confidence a
+        change after ``version`` may have set, up to the current ``label_version``; ``None``
+        when that cannot be said (a reset or remap came since, or the change is older than
+        the last ``LOG_PASSES``). Empty when nothing changed."""
+        with self.lock:
+            now = self.label_version
+            if version == now:
+                return np.zeros(0, np.int64)
+            if version > now:
+                return None
+            entries = [rows for v, rows in self._log if v > version]
+        if len(entries) != now - version or any(r is None for r in entries):
+            return None
+        return np.concatenate(entries).astype(np.int64)
+
+    def run_pass(self, rows_of: Callable[[], Tuple[np.ndarray, np.ndarray]],
+                 force: bool = False) -> Optional[PassStats]:
+        """One bounded pass (``plan_window``'s rule over the rows never labelled); None when
+        nothing is due. ``rows_of()`` -> (xyz (N, 3) float32 metres, rgb (N, 3) uint8) of
+        the store's rows (views will do), called under ``lock``; rows beyond what
+        ``observe`` was told are not read."""
+        t0 = time.perf_counter()
+        with self.lock:
+            xyz, rgb = rows_of()
+            n = min(self._n, len(xyz), len(rgb))
+            if n == 0:
+                return None
+            win = plan_window(xyz[:n], self._count[:n] == 0, self._first[:n], self.cfg, force)
+            if win is None:
+                return None
+            pts = np.asarray(xyz[win.context], np.float32)
+            cols = np.asarray(rgb[win.context], np.uint8)
+            rows = win.update.astype(np.int64)
+            pos = np.searchsorted(win.context, win.update)
+            generation = self.generation
+        prob = segmenter_probabilities(self.segmenter, pts, cols)[pos]
+        with self.lock:
+            if self.generation != generation:     # rows moved meanwhile: labels dropped
+                return PassStats(len(pts), 0, win.n_dirty_left, time.perf_counter() - t0,
+                                 np.zeros(0, np.int64))
+            fuse(self._prob, self._count, rows, prob, self.cfg.max_fusion_weight)
+            self._bump(rows)
+            self.n_passes += 1
+            self.n_segmented += len(pts)
+        return PassStats(len(pts), len(rows), win.n_dirty_left, time.perf_counter() - t0, rows)
+
+    def labels_of(self, rows: Optional[np.ndarray] = None):
+        """(labels (K,) int16, confidence (K,) float32) of ``rows`` (every row by default):
+        the most probable class of the fused probabilities and its probability, -1 / 0 for
+        rows no pass has labelled yet (and rows beyond the store's)."""
+        with self.lock:
+            n = self._n
+            rows = np.arange(n) if rows is None else np.asarray(rows, np.int64).reshape(-1)
+            labels = np.full(len(rows), -1, np.int16)
+            conf = np.zeros(len(rows), np.float32)
+            ok = np.flatnonzero((rows >= 0) & (rows < n))
+            for i in range(0, len(ok), self.CHUNK_ROWS):
+                at = ok[i:i + self.CHUNK_ROWS]
+                r = rows[at]
+                prob = self._prob[r].astype(np.float32)
+                best = prob.max(axis=1)
+                good = (best > 0) & (self._count[r] > 0)
+                labels[at] = np.where(good, prob.argmax(axis=1), -1)
+                conf[at] = np.where(good, best, 0.0)
+        return labels, conf

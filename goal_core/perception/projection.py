@@ -71,6 +71,7 @@ class _Contributions:
     obstacle: np.ndarray
     floor: np.ndarray
     cat_key: np.ndarray
+    inside: Optional[np.ndarray] = None     # (N,) bool: which input points these are
 
 
 def _contributions(points, labels, confidence, geometry: MapGeometry, cfg: ProjectionConfig,
@@ -98,7 +99,7 @@ def _contributions(points, labels, confidence, geometry: MapGeometry, cfg: Proje
               & (z >= cfg.category_min_height_m) & (z <= cfg.category_max_height_m))
     ch = np.where(is_cat, lut[np.clip(lab, 0, NUM_CATEGORIES - 1)], -1)
     cat_key = np.where(ch >= 0, ch * (H * W) + cell, -1)
-    return _Contributions(cell, in_obs, is_floor, cat_key)
+    return _Contributions(cell, in_obs, is_floor, cat_key, inside)
 
 
 def _category_value(counts: np.ndarray, cfg: ProjectionConfig) -> np.ndarray:
@@ -137,22 +138,33 @@ class LiveProjection:
     ``sync(points, labels, confidence, geometry)`` takes the whole cloud (row ``i`` must be
     the same voxel as at the previous call, new voxels appended at the end; the position,
     label or confidence of any row may change) and returns the map, equal to
-    ``project_to_map`` of the same arguments. Rows are compared with the last call's (an
-    O(N) vectorised comparison, or O(rows named) when the caller names the rows that may
-    have changed); only the differing and new rows are taken out and put back.
-    A new geometry, fewer rows than before, another float precision or ``reset()`` rebuild
-    it from scratch. Per-cell counts of points, obstacle and floor points (H, W) are uint16,
+    ``project_to_map`` of the same arguments. Each row's contribution (its cell, height
+    bands and category channel: 6 bytes a row) is compared with the last call's (O(N), or
+    O(rows named) when the caller names the rows that may have changed); only the rows whose
+    contribution differs and the new rows are taken out and put back. A new geometry, fewer
+    rows than before or ``reset()`` rebuild it from scratch. Per-cell counts of points, obstacle and floor points (H, W) are uint16,
     widened to int32 if one ever overflows; category points are counted sparsely per
     (channel, cell) pair that ever held one (``SparseCounts``). The returned map is the live
     one: copy it before changing it.
+
+    ``dense_categories=False`` keeps no dense map at all: free/obstacle follow from the
+    per-cell counts (and ``occupancy``), category values from the sparse counts
+    (``category_values``), and ``semantic_map()`` builds the dense map on demand in
+    O(cells + object pairs). A (C, H, W) float32 map is 36 MiB for a 30 x 35 m house, which
+    becomes resident page by page as objects are seen in new places; a reader that needs
+    only the object cells (segmentation_node) should not pay for it. ``update`` then
+    returns ``None``.
     """
 
     def __init__(self, cfg: ProjectionConfig = ProjectionConfig(), categories: CategorySet = None,
-                 occupancy_codes: Optional[Tuple[int, int, int]] = None):
+                 occupancy_codes: Optional[Tuple[int, int, int]] = None,
+                 dense_categories: bool = True):
         self.cfg = cfg
         self.categories = categories or get_category_set()
         self._lut = _category_channels(self.categories)
         self.occupancy_codes = occupancy_codes
+        self.dense_categories = bool(dense_categories)
+        self.map: Optional[SemanticMap] = None
         self.occupancy: Optional[np.ndarray] = None
         self.rebuilds = 0
         self.reset()
@@ -161,18 +173,19 @@ class LiveProjection:
         self.geometry: Optional[MapGeometry] = None
         self._n = 0
 
-    def _rebuild(self, geometry: MapGeometry, point_dtype, conf_dtype) -> None:
+    def _rebuild(self, geometry: MapGeometry) -> None:
         """Empty counts and map on ``geometry``; no rows projected yet."""
         self.geometry = geometry
-        self.map = SemanticMap.empty(geometry, self.categories)
+        self.map = SemanticMap.empty(geometry, self.categories) if self.dense_categories \
+            else None
         H, W = geometry.shape
         self._count = np.zeros(H * W, np.uint16)
         self._obstacle = np.zeros(H * W, np.uint16)
         self._floor = np.zeros(H * W, np.uint16)
         self._cat = SparseCounts()       # (channel, cell) pairs holding category points
-        self._points = np.zeros((0, 3), point_dtype)
-        self._labels = np.zeros(0, np.int64)
-        self._conf = np.zeros(0, conf_dtype)
+        self._cell = np.zeros(0, np.int32)      # per row: its contribution (update)
+        self._band = np.zeros(0, np.uint8)
+        self._chan = np.zeros(0, np.int8 if self._lut.max() < 127 else np.int16)
         self._n = 0
         if self.occupancy_codes is not None:
             self.occupancy = np.full((H, W), self.occupancy_codes[0], np.int8)
@@ -186,76 +199,118 @@ class LiveProjection:
         self.update(points, labels, confidence, geometry, rows)
         H, W = geometry.shape
         count = self._count.reshape(H, W)
-        return ProjectedMap(self.map, count > 0, count.astype(np.int32))
+        return ProjectedMap(self.semantic_map(copy=False), count > 0, count.astype(np.int32))
+
+    def semantic_map(self, copy: bool = True) -> SemanticMap:
+        """The dense map of the last ``update``: the live one (``copy=False``) or a copy
+        with ``dense_categories``; built from the counts otherwise (always a new map)."""
+        if self.geometry is None:
+            raise ValueError('no map yet: call update first')
+        if self.map is not None:
+            return self.map.copy() if copy else self.map
+        out = SemanticMap.empty(self.geometry, self.categories)
+        H, W = self.geometry.shape
+        obstacle = self._obstacle.reshape(H, W) > 0
+        out.data[OBSTACLE_CHANNEL] = obstacle
+        out.data[FREE_CHANNEL] = (self._floor.reshape(H, W) > 0) & ~obstacle
+        keys, counts = self._cat.items()
+        if len(keys):
+            np.put(out.data, keys, _category_value(counts, self.cfg))
+        return out
+
+    def category_values(self, flat: np.ndarray) -> np.ndarray:
+        """(M,) float32 values of (M,) flat indices into the (K, H, W) category stack (0
+        where no point counts), as the dense map holds them; O(M)."""
+        if self.geometry is None:
+            raise ValueError('no map yet: call update first')
+        flat = np.asarray(flat, np.int64).reshape(-1)
+        if self.map is not None:
+            return self.map.data[FIRST_CATEGORY_CHANNEL:].reshape(-1)[flat].astype(np.float32)
+        H, W = self.geometry.shape
+        counts = self._cat.get(flat + FIRST_CATEGORY_CHANNEL * H * W)
+        return _category_value(counts, self.cfg).astype(np.float32)
 
     def update(self, points: np.ndarray, labels: Optional[np.ndarray],
                confidence: Optional[np.ndarray], geometry: MapGeometry,
-               rows: Optional[np.ndarray] = None) -> SemanticMap:
+               rows: Optional[np.ndarray] = None) -> Optional[SemanticMap]:
         """The live ``SemanticMap`` of the cloud, in O(rows changed). ``rows``: the rows
         below the previous call's row count that may have changed since that call (a
         superset will do; new rows are always read); only they are compared. ``None``
         compares every row. With ``occupancy_codes`` (unknown, free, obstacle), e.g. the
         OccupancyGrid's (-1, 0, 100), ``occupancy`` holds the (H, W) int8 codes of the same
-        map (obstacle wins over free), kept up to date with it."""
-        # Compared in the caller's float precision (a float32 cloud as float32); the last
-        # call's rows live in buffers that grow by doubling, so only the changed and new
-        # rows are copied in, not the whole cloud per call.
+        map (obstacle wins over free), kept up to date with it. Returns ``None`` without
+        ``dense_categories``."""
+        # Each row's contribution (cell, height bands, category channel: 6 bytes) is kept
+        # from the last call, not its position, label and confidence (24): a row counts as
+        # changed when its contribution does. Buffers grow by doubling, so only the changed
+        # and new rows are written.
         points = np.asarray(points).reshape(-1, 3)
-        p_dtype = np.result_type(points.dtype, np.float32)
-        if points.dtype != p_dtype:
-            points = points.astype(p_dtype)
         n = len(points)
         labels = (np.full(n, IGNORE_LABEL, np.int64) if labels is None
                   else np.asarray(labels).reshape(-1))
-        if labels.dtype.kind not in 'iu':
-            labels = labels.astype(np.int64)
         conf = (np.ones(n, np.float32) if confidence is None
                 else np.asarray(confidence).reshape(-1))
-        c_dtype = np.result_type(conf.dtype, np.float32)
-        if conf.dtype != c_dtype:
-            conf = conf.astype(c_dtype)
         if labels.shape != (n,) or conf.shape != (n,):
             raise ValueError(f'labels {labels.shape} and confidence {conf.shape} must be ({n},)')
-        if (self.geometry is None or self.geometry != geometry or n < self._n
-                or p_dtype != self._points.dtype or c_dtype != self._conf.dtype):
-            self._rebuild(geometry, p_dtype, c_dtype)
+        if self.geometry is None or self.geometry != geometry or n < self._n:
+            self._rebuild(geometry)
             rows = None
         m = self._n
-        if rows is None:
-            ne = self._points[:m] != points[:m]
-            differ = (ne[:, 0] | ne[:, 1] | ne[:, 2] | (self._labels[:m] != labels[:m])
-                      | (self._conf[:m] != conf[:m]))
-            rows = np.flatnonzero(differ)
-        else:
-            rows = np.asarray(rows, np.int64).reshape(-1)
-            rows = np.unique(rows[(rows >= 0) & (rows < m)])
-            differ = ((self._points[rows] != points[rows]).any(axis=1)
-                      | (self._labels[rows] != labels[rows]) | (self._conf[rows] != conf[rows]))
-            rows = rows[differ]
-        if rows.size:
-            self._apply(self._points[rows], self._labels[rows], self._conf[rows], -1)
-        put = np.concatenate([rows, np.arange(m, n)])
-        p_put, l_put, c_put = points[put], labels[put].astype(np.int64), conf[put]
-        self._apply(p_put, l_put, c_put, +1)
-        reserve_rows(self, ('_points', '_labels', '_conf'), self._n, n)
-        self._points[put], self._labels[put], self._conf[put] = p_put, l_put, c_put
+        rows = np.arange(m) if rows is None else np.asarray(rows, np.int64).reshape(-1)
+        rows = np.unique(rows[(rows >= 0) & (rows < m)])
+        read = np.concatenate([rows, np.arange(m, n)])
+        cell, band, chan = self._row_contributions(points[read], labels[read], conf[read])
+        old = len(rows)
+        differ = np.ones(len(read), bool)
+        differ[:old] = ((cell[:old] != self._cell[rows]) | (band[:old] != self._band[rows])
+                        | (chan[:old] != self._chan[rows]))
+        gone = rows[differ[:old]]
+        if gone.size:
+            self._apply(self._cell[gone], self._band[gone], self._chan[gone], -1)
+        put = read[differ]
+        cell, band, chan = cell[differ], band[differ], chan[differ]
+        self._apply(cell, band, chan, +1)
+        reserve_rows(self, ('_cell', '_band', '_chan'), self._n, n)
+        self._cell[put], self._band[put], self._chan[put] = cell, band, chan
         self._n = n
         return self.map
 
-    def _apply(self, points, labels, conf, sign: int) -> None:
-        if not len(points):
-            return
+    def _row_contributions(self, points, labels, conf):
+        """Per row: (cell (N,) int32 flat index, -1 outside the grid; band (N,) uint8, bit 0
+        obstacle band, bit 1 floor; chan (N,) int8 map channel of the category count, -1
+        none)."""
+        n = len(points)
         c = _contributions(points, labels, conf, self.geometry, self.cfg, self._lut)
+        cell = np.full(n, -1, np.int32)
+        band = np.zeros(n, np.uint8)
+        chan = np.full(n, -1, self._chan.dtype)
+        cell[c.inside] = c.cell
+        band[c.inside] = c.obstacle.astype(np.uint8) | (c.floor.astype(np.uint8) << 1)
+        hw = self.geometry.shape[0] * self.geometry.shape[1]
+        chan[c.inside] = np.where(c.cat_key >= 0, c.cat_key // hw, -1)
+        return cell, band, chan
+
+    def _apply(self, cell, band, chan, sign: int) -> None:
+        """Add (``sign`` +1) or take out (-1) the contributions of rows (``_row_contributions``)."""
+        inside = cell >= 0
+        if not inside.any():
+            return
+        cell = cell[inside].astype(np.int64)
+        band, chan = band[inside], chan[inside].astype(np.int64)
+        hw = self.geometry.shape[0] * self.geometry.shape[1]
+        c = _Contributions(cell, (band & 1) > 0, (band & 2) > 0,
+                           np.where(chan >= 0, chan * hw + cell, -1))
         touched, inverse = np.unique(c.cell, return_inverse=True)    # one sort for the three
         for name, sel in (('_count', None), ('_obstacle', c.obstacle), ('_floor', c.floor)):
             k = np.bincount(inverse if sel is None else inverse[sel], minlength=len(touched))
             some = np.flatnonzero(k)
             self._add(name, touched[some], sign * k[some])
-        data = self.map.data.reshape(self.map.data.shape[0], -1)
         obstacle = self._obstacle[touched] > 0
         free = (self._floor[touched] > 0) & ~obstacle
-        data[OBSTACLE_CHANNEL, touched] = obstacle
-        data[FREE_CHANNEL, touched] = free
+        if self.map is not None:
+            data = self.map.data.reshape(self.map.data.shape[0], -1)
+            data[OBSTACLE_CHANNEL, touched] = obstacle
+            data[FREE_CHANNEL, touched] = free
         if self.occupancy is not None:
             unknown, free_code, obstacle_code = self.occupancy_codes
             self.occupancy.reshape(-1)[touched] = np.where(
@@ -263,8 +318,9 @@ class LiveProjection:
         keys = c.cat_key[c.cat_key >= 0]
         if keys.size:
             u, k = np.unique(keys, return_counts=True)
-            self.map.data.reshape(-1)[u] = _category_value(self._cat.add(u, sign * k),
-                                                           self.cfg)
+            counts = self._cat.add(u, sign * k)
+            if self.map is not None:
+                self.map.data.reshape(-1)[u] = _category_value(counts, self.cfg)
 
     def _add(self, name: str, index: np.ndarray, delta: np.ndarray) -> np.ndarray:
         """counts[index] += delta for the count array ``name``; the counts start as uint16
@@ -307,6 +363,12 @@ class SparseCounts:
         counts = self._counts[rows].astype(np.int64) + delta
         self._counts[rows] = counts
         return counts
+
+    def items(self):
+        """(keys (M,) int64, counts (M,) int64) of every key ever counted (in table order;
+        counts may be 0)."""
+        keys, rows = self._index.items()
+        return keys, self._counts[rows].astype(np.int64)
 
     def get(self, keys: np.ndarray) -> np.ndarray:
         """(N,) int64 counts of ``keys`` (0 for keys never counted)."""

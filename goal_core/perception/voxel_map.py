@@ -150,9 +150,96 @@ class KeyIndex:
         self._place(keys, rows)
         self.size = len(keys)
 
+    def items(self):
+        """(keys (N,) int64, rows (N,) int64) of every key held, in table order."""
+        used = self._keys != _EMPTY
+        return self._keys[used], self._rows[used].astype(np.int64)
+
     def clear(self) -> None:
         """Forget every key (the table keeps its size)."""
         self._keys[:] = _EMPTY
+        self.size = 0
+
+
+class RowIndex:
+    """``KeyIndex`` for keys that the caller already keeps per row (a voxel store's key
+    column): the table holds ``row + 1`` only (int32, 0 = empty) and a probe compares the
+    caller's key of that row, so a slot costs 4 bytes instead of 12 (at a load of 1/4 to
+    1/2: 8 to 16 bytes per key instead of 24 to 48) and growing the table allocates a third
+    of what ``KeyIndex`` allocates. ``row_keys`` is the caller's (R,) int64 key column: the
+    key of every row in the table must be written there before the row is inserted, and
+    stay there while the row is in it.
+    """
+
+    def __init__(self, capacity: int = 1024):
+        self._alloc(max(4, int(np.ceil(np.log2(2 * max(1, int(capacity)) + 1)))))
+
+    def _alloc(self, bits: int) -> None:
+        self._bits = bits
+        self._shift = np.uint64(64 - bits)
+        self._mask = (1 << bits) - 1
+        self._table = np.zeros(1 << bits, dtype=np.int32)      # row + 1; rows < 2^31 - 1
+        self.size = 0
+
+    @property
+    def capacity(self) -> int:
+        """Keys the table holds before it grows (half its slots)."""
+        return (1 << self._bits) // 2
+
+    def _slots(self, keys: np.ndarray) -> np.ndarray:
+        with np.errstate(over='ignore'):
+            return ((keys.astype(np.uint64) * _GOLDEN) >> self._shift).astype(np.int64)
+
+    def lookup(self, keys: np.ndarray, row_keys: np.ndarray) -> np.ndarray:
+        """(N,) int64 rows of (N,) ``keys``, -1 where absent."""
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        rows = np.full(len(keys), -1, dtype=np.int64)
+        slots = self._slots(keys)
+        pending = np.arange(len(keys))
+        while pending.size:
+            s = slots[pending]
+            r = self._table[s].astype(np.int64) - 1
+            used = r >= 0
+            hit = np.zeros(len(s), bool)
+            hit[used] = row_keys[r[used]] == keys[pending[used]]
+            rows[pending[hit]] = r[hit]
+            probe = used & ~hit
+            pending = pending[probe]
+            slots[pending] = (s[probe] + 1) & self._mask
+        return rows
+
+    def insert_absent(self, rows: np.ndarray, row_keys: np.ndarray) -> None:
+        """Insert ``rows`` (distinct, their keys absent and already in ``row_keys``)."""
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        if self.size + len(rows) > self.capacity:
+            old = self._table[self._table > 0].astype(np.int64) - 1
+            bits = self._bits
+            while (1 << bits) // 2 < self.size + len(rows):
+                bits += 1
+            self._alloc(bits)
+            self._place(old, row_keys)
+            self.size = len(old)
+        self._place(rows, row_keys)
+        self.size += len(rows)
+
+    def _place(self, rows: np.ndarray, row_keys: np.ndarray) -> None:
+        # KeyIndex._place's protocol: every pending row claims its slot if empty, the slot
+        # read back names the one writer that won, the others probe the next slot.
+        slots = self._slots(row_keys[rows])
+        mark = (rows + 1).astype(np.int32)
+        pending = np.arange(len(rows))
+        while pending.size:
+            s = slots[pending]
+            free = self._table[s] == 0
+            self._table[s[free]] = mark[pending[free]]
+            won = free & (self._table[s] == mark[pending])
+            lost = ~won
+            pending = pending[lost]
+            slots[pending] = (s[lost] + 1) & self._mask
+
+    def clear(self) -> None:
+        """Forget every row (the table keeps its size)."""
+        self._table[:] = 0
         self.size = 0
 
 

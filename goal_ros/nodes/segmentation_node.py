@@ -5,7 +5,8 @@
 Keeps the voxel cloud (whole clouds replace it, per-frame updates merge into it, each voxel
 counting the frames it was sighted in: ``CloudStore``), labels it (the cloud's own labels, or
 the network run incrementally: only windows around voxels never labelled before, so a run
-costs what the new part of the cloud costs, ``IncrementalSegmenter``), projects it top-down
+costs what the new part of the cloud costs; its labels are kept per row of the store, so
+the cloud is held once: ``RowSegmenter``), projects it top-down
 (``project_to_map``), keeps only the object cells that pass the detection rule of
 ``goal eval --mode learned`` (``detection``: confidence, height band, voxels per cell,
 sightings) and publishes, all with the cloud's stamp and in the cloud's frame. The map and
@@ -28,6 +29,7 @@ while maps go on being built from the labels so far.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from collections import deque
@@ -126,7 +128,7 @@ class SegmentationNode(Node):
         self.store = CloudStore(0.05)
         self.row_labels = RowLabels()
         self.log_map = Every(10.0)
-        self.live = core.live_projection(cfg.projection, self.categories, cv.OCCUPANCY_CODES)
+        self.live = self._live_projection(cfg)
         self.detections = core.live_detections(self.categories, cfg.detection)
         self.synced_version = None    # store version the live map and detections are at
         self.reset()
@@ -141,8 +143,8 @@ class SegmentationNode(Node):
     def reset(self) -> None:
         # A new segmenter state: a worker still running on the old one fuses into that.
         if self.segmenter is not None:
-            self.incremental = core.incremental_segmenter(self.segmenter,
-                                                          self.params.config.incremental)
+            self.incremental = core.row_segmenter(self.segmenter,
+                                                  self.params.config.incremental)
         self.geometry = None
         self.last_outputs = {}
         self.last_stamp = -1
@@ -184,19 +186,24 @@ class SegmentationNode(Node):
                                    'reset')
             self.reset()
         self.last_seen[topic] = stamp
-        if full:
-            changes = [self.store.replace(part.points, part.colors, part.labels, stamp)]
-            later = [(t, u) for t, u in self.recent_updates if t > stamp]
-            for t, u in later:              # updates that overtook this cloud still count
-                changes.append(self.store.update(u.points, u.colors, u.labels, t))
-            self.recent_updates.clear()
-            self.recent_updates.extend(later)
-        else:
-            changes = [self.store.update(part.points, part.colors, part.labels, stamp)]
-            self.recent_updates.append((stamp, part))
-        if self.incremental is not None:
-            for ch in changes:              # the network only ever sees what is new
-                self.incremental.observe(ch.points, ch.colors)
+        inc = self.incremental
+        # A pass on the worker reads the store's rows under the segmenter's lock.
+        with inc.lock if inc is not None else contextlib.nullcontext():
+            if full:
+                changes = [self.store.replace(part.points, part.colors, part.labels, stamp)]
+                later = [(t, u) for t, u in self.recent_updates if t > stamp]
+                for t, u in later:          # updates that overtook this cloud still count
+                    changes.append(self.store.update(u.points, u.colors, u.labels, t))
+                self.recent_updates.clear()
+                self.recent_updates.extend(later)
+            else:
+                changes = [self.store.update(part.points, part.colors, part.labels, stamp)]
+                self.recent_updates.append((stamp, part))
+            if inc is not None:             # the network only ever sees the new rows
+                for ch in changes:
+                    if ch.rebuilt_from is not None:
+                        inc.remap(ch.rebuilt_from)      # labels follow their voxels
+                    inc.observe(ch.n_rows)
         self.clouds += 1
         self.clouds_since_pass += 1
         if stamp <= self.last_stamp:
@@ -253,14 +260,14 @@ class SegmentationNode(Node):
                 else:
                     self._segment(self.incremental)
             # only the rows added since the last map, unless the labels moved (a pass)
-            labels, conf = self.row_labels.get(self.store, self.incremental, snap.points)
+            labels, conf = self.row_labels.get(self.incremental, len(snap.points))
             label_rows = self.row_labels.changed_rows
             if keep is not None:
                 labels, conf = labels[keep], conf[keep]
         self.geometry = core.geometry_for_extent(extent, self.geometry, cfg.map_margin_m,
                                                  cfg.min_map_size_m)
         if self.live.cfg != cfg.projection:         # a new projection parameter
-            self.live = core.live_projection(cfg.projection, self.categories, cv.OCCUPANCY_CODES)
+            self.live = self._live_projection(cfg)
         # Only the rows that may have changed since the last map are looked at: those the
         # store's messages wrote and those the segmenter relabelled (every row after a
         # reset, a rebuild, a map left unfinished or with far points left out).
@@ -273,12 +280,18 @@ class SegmentationNode(Node):
         # detection rule only selects its object cells (a cell dropped now may be confirmed
         # by later sightings); a copy with the rule applied is made for viewers only.
         self.maps_from_changes += rows is not None
-        live = self.live.update(cloud.points, labels, conf, self.geometry, rows=rows)
+        self.live.update(cloud.points, labels, conf, self.geometry, rows=rows)
         found = self.detections.sync(cloud.points, labels, conf, sightings, self.geometry,
                                      rows=rows)
         if keep is None:
             self.synced_version = store_version
-        self._publish(header, cloud, labels, live, found)
+        self._publish(header, cloud, labels, found)
+
+    def _live_projection(self, cfg):
+        # No dense (C, H, W) map: the node reads the detected object cells only; viewers
+        # get one built on demand (``semantic_map``).
+        return core.live_projection(cfg.projection, self.categories, cv.OCCUPANCY_CODES,
+                                    dense_categories=False)
 
     def _inside_cap(self, pts, extent) -> Optional[np.ndarray]:
         """(N,) bool: points inside a ``max_map_size_m`` window around the cloud's median;
@@ -298,7 +311,7 @@ class SegmentationNode(Node):
     def _segment(self, incremental) -> None:
         """Up to ``max_passes`` incremental passes (each within the voxel budget)."""
         for _ in range(self.params.config.max_passes):
-            stats = incremental.run_pass()
+            stats = incremental.run_pass(self._store_rows)
             if stats is None:
                 return
             self.segmentations += 1
@@ -307,15 +320,20 @@ class SegmentationNode(Node):
             if stats.n_dirty_left == 0:
                 return
 
+    def _store_rows(self):
+        """(points (N, 3) float32, colours (N, 3) uint8) views of the store's rows."""
+        return self.store.points, self.store.colors
+
     def _segment_in_background(self) -> None:
         """A pass on the worker thread, unless one is running (the next map asks again)."""
         incremental = self.incremental        # a reset swaps it; this run keeps the old
         self.worker.submit(lambda: self._segment(incremental))
 
-    def _publish(self, header, cloud, labels, live, found) -> None:
-        """``live``: the projected map (not to be edited); ``found``: the object cells the
-        detection rule keeps (``VoxelDetections``)."""
+    def _publish(self, header, cloud, labels, found) -> None:
+        """The map is ``self.live`` (the projection, not to be edited); ``found``: the object
+        cells the detection rule keeps (``VoxelDetections``)."""
         frame = header.frame_id
+        live = self.live
         flat, values = core.confirmed_cells(live, found)
         # objects first: a reader pairing by stamp usually has them when the grid comes
         outs = {'objects': (self.pub_objects, cv.object_cells_to_cloud(
@@ -327,7 +345,7 @@ class SegmentationNode(Node):
         smap = None
         if self.pub_sem.get_subscription_count() > 0 or \
                 self.pub_pic.get_subscription_count() > 0:
-            smap = core.confirm_objects(live.copy(), found)
+            smap = core.confirm_objects(live.semantic_map(), found)
         if self.pub_sem.get_subscription_count() > 0:
             outs['semantic_map'] = (self.pub_sem, cv.semantic_map_to_image(
                 smap, frame, header.stamp, self.params.config.semantic_encoding))

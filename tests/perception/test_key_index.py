@@ -1,8 +1,9 @@
-"""KeyIndex: the growable hash index under the voxel map and the ROS cloud store."""
+"""KeyIndex and RowIndex: the growable hash indexes under the voxel map and the ROS cloud
+store."""
 
 import numpy as np
 
-from goal_core.perception.voxel_map import KeyIndex
+from goal_core.perception.voxel_map import KeyIndex, RowIndex
 
 
 def test_key_index_grows_and_finds_every_key():
@@ -46,3 +47,30 @@ def test_voxel_map_index_follows_the_voxels_not_max_voxels():
     found = vox.lookup(pack_keys(np.floor(pts / 0.05).astype(np.int64)))
     assert (found >= 0).all() and len(np.unique(found)) == len(pts)
     np.testing.assert_allclose(vox.xyz[found], pts, atol=1e-6)   # each point its own voxel
+
+
+def test_row_index_finds_the_rows_of_an_external_key_column_as_it_grows():
+    rng = np.random.default_rng(3)
+    keys = np.unique(rng.integers(0, 2 ** 62, 20_000))
+    rng.shuffle(keys)
+    column = np.zeros(len(keys), np.int64)            # the caller's key per row
+    index = RowIndex(16)
+    start = index.capacity
+    for part in np.array_split(np.arange(len(keys)), 7):
+        column[part] = keys[part]                     # written before the rows go in
+        index.insert_absent(part, column)
+    assert index.capacity >= len(keys) > start and index.size == len(keys)
+    assert index._table.nbytes == 4 * 2 * index.capacity   # 4 bytes a slot
+    np.testing.assert_array_equal(index.lookup(keys, column), np.arange(len(keys)))
+    absent = np.setdiff1d(rng.integers(0, 2 ** 62, 500), keys)
+    assert (index.lookup(absent, column) == -1).all()
+    # colliding keys, one batch: distinct slots, each found
+    small = RowIndex(4)
+    pool = np.arange(1, 200, dtype=np.int64)
+    slots = small._slots(pool)
+    same = pool[slots == np.bincount(slots).argmax()][:5]
+    assert len(same) == 5
+    small.insert_absent(np.arange(5), same)
+    np.testing.assert_array_equal(small.lookup(same[::-1], same), np.arange(5)[::-1])
+    index.clear()
+    assert index.size == 0 and (index.lookup(keys[:10], column) == -1).all()

@@ -36,10 +36,11 @@ def assert_same(live, pts, lab, conf, geom, rows=None):
     return got
 
 
+@pytest.mark.parametrize('dense', [True, False])
 @pytest.mark.parametrize('codes', [None, (-1, 0, 100)])
-def test_live_projection_follows_appends_and_changes_exactly(codes):
+def test_live_projection_follows_appends_and_changes_exactly(codes, dense):
     rng = np.random.default_rng(3)
-    live = LiveProjection(CFG, occupancy_codes=codes)
+    live = LiveProjection(CFG, occupancy_codes=codes, dense_categories=dense)
     pts, lab, conf = random_rows(rng, 400)
     got = assert_same(live, pts, lab, conf, GEOM)
     assert (got.semantic.data[2:] > 0).any() and (got.semantic.data[1] > 0).any()
@@ -53,8 +54,12 @@ def test_live_projection_follows_appends_and_changes_exactly(codes):
         conf[rows[:10]] = 0.1                                # one falls below the threshold
         pts = pts.copy()
         pts[rows[10:15], 2] += 0.4                           # a voxel's mean moved
-        assert_same(live, pts, lab, conf, GEOM)
+        got = assert_same(live, pts, lab, conf, GEOM)
+        flat = np.arange(got.semantic.data[2:].size)         # every (category, cell) pair
+        np.testing.assert_array_equal(live.category_values(flat),
+                                      got.semantic.data[2:].reshape(-1))
     assert live.rebuilds == 1
+    assert (live.map is None) == (not dense)                 # never a dense map kept
 
 
 def test_named_rows_are_the_only_rows_compared_and_give_the_same_map():

@@ -1,6 +1,7 @@
 """Incremental clouds: the per-frame updates rebuild exactly the mapper's cloud."""
 
 import numpy as np
+import pytest
 
 from foreign_bag import CAMERA_RPY_DEG, CAMERA_XYZ, BagSpec, base_pose, intrinsics, render
 from goal_core.extrinsics import base_to_optical
@@ -84,44 +85,129 @@ def test_store_keeps_the_xy_extent_of_what_it_holds():
     assert store.xy_extent() is None and store.generation == gen + 2
 
 
-def test_row_labels_look_up_only_new_and_relabelled_rows_and_match_a_full_lookup():
-    """RowLabels gives what IncrementalSegmenter.lookup of every row gives, after updates,
-    passes, an eviction and a rebuild, while looking up only the added rows and the rows a
-    pass relabelled."""
-    from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
+def _by_height():
     from goal_core.perception.segmenter import Segmentation
-    from goal_ros.cloud_store import RowLabels
 
     class ByHeight:
         def segment(self, points, colors):
             lab = np.where(points[:, 2] > 0.3, 0, 1).astype(np.int16)
             return Segmentation(lab, np.full(len(points), 0.9, np.float32))
+    return ByHeight()
 
-    seg = IncrementalSegmenter(ByHeight(), IncrementalConfig(cell_m=0.5, context_m=0.5,
-                                                             min_new_voxels=1))
+
+def test_row_segmenter_labels_the_rows_as_a_segmenter_with_its_own_voxel_map_does():
+    """Store rows + RowSegmenter give exactly the labels IncrementalSegmenter (its own hash
+    map of the same voxels) gives, message for message and pass for pass."""
+    from goal_core.perception.incremental import (IncrementalConfig, IncrementalSegmenter,
+                                                  RowSegmenter)
+    cfg = IncrementalConfig(cell_m=0.5, context_m=0.5, min_new_voxels=1,
+                            max_context_voxels=900)
+    own = IncrementalSegmenter(_by_height(), cfg)
+    rows = RowSegmenter(_by_height(), cfg)
+    store = CloudStore(0.05)
+    rng = np.random.default_rng(5)
+    cells = rng.permutation(40 * 20 * 20)[:3000]            # distinct 5 cm voxels
+    ijk = np.stack(np.unravel_index(cells, (40, 20, 20)), 1)
+    pts = ((ijk + 0.5) * 0.05).astype(np.float32)
+    cols = rng.integers(0, 255, (len(pts), 3)).astype(np.uint8)
+    for k, part in enumerate(np.array_split(np.arange(len(pts)), 10)):
+        ch = store.update(pts[part], cols[part], stamp_ns=k + 1)
+        own.observe(ch.points, ch.colors)
+        rows.observe(ch.n_rows)
+        a = own.run_pass()
+        b = rows.run_pass(lambda: (store.points, store.colors))
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert (a.n_context, a.n_updated, a.n_dirty_left) == \
+                (b.n_context, b.n_updated, b.n_dirty_left)
+        want_l, want_c = own.lookup(store.points)
+        got_l, got_c = rows.labels_of()
+        np.testing.assert_array_equal(got_l, want_l)
+        np.testing.assert_array_equal(got_c, want_c)
+    assert (got_l == 0).any() and (got_l == 1).any() and (got_l == -1).any()
+
+
+def test_row_segmenter_labels_follow_their_voxels_through_a_rebuild():
+    from goal_core.perception.incremental import IncrementalConfig, RowSegmenter
+    seg = RowSegmenter(_by_height(), IncrementalConfig(cell_m=0.5, context_m=0.5,
+                                                       min_new_voxels=1))
+    store = CloudStore(0.05)
+    rng = np.random.default_rng(3)
+    pts = rng.uniform([0, 0, 0], [2, 2, 1], (400, 3)).astype(np.float32)
+    ch = store.update(pts, np.zeros((400, 3), np.uint8), stamp_ns=1)
+    seg.observe(ch.n_rows)
+    seg.run_pass(lambda: (store.points, store.colors), force=True)
+    before = dict(zip(map(tuple, store.keys[:, None].tolist()), seg.labels_of()[0]))
+    assert ch.rebuilt_from is None
+    # a whole cloud that lacks half the voxels and brings new ones: a rebuild
+    kept = store.points[::2]
+    fresh = rng.uniform([3, 0, 0], [4, 1, 1], (50, 3)).astype(np.float32)
+    ch = store.replace(np.r_[fresh[:25], kept, fresh[25:]], None, None, stamp_ns=2)
+    assert ch.rebuilt_from is not None and len(ch.rebuilt_from) == ch.n_rows == len(store)
+    version, generation = seg.label_version, seg.generation
+    seg.remap(ch.rebuilt_from)
+    seg.observe(ch.n_rows)
+    assert seg.generation == generation + 1 and seg.relabelled_since(version) is None
+    labels, conf = seg.labels_of()
+    old = ch.rebuilt_from >= 0
+    assert old.sum() == len(kept) and (labels[~old] == -1).all() and (conf[~old] == 0).all()
+    np.testing.assert_array_equal(labels[old], [before[(k,)] for k in store.keys[old]])
+    seg.run_pass(lambda: (store.points, store.colors), force=True)   # the new ones only
+    assert (seg.labels_of()[0] >= 0).all()
+    with pytest.raises(ValueError, match='only appended'):
+        seg.observe(len(store) - 1)
+
+
+def test_a_pass_whose_rows_moved_during_the_network_is_dropped():
+    from goal_core.perception.incremental import IncrementalConfig, RowSegmenter
+    store = CloudStore(0.05)
+    pts = np.random.default_rng(1).uniform(0, 1, (200, 3)).astype(np.float32)
+    store.update(pts, stamp_ns=1)
+
+    class RemapsMeanwhile:
+        def segment(self, points, colors):
+            seg.remap(np.arange(len(store)))         # the executor rebuilt the store
+            return _by_height().segment(points, colors)
+
+    seg = RowSegmenter(RemapsMeanwhile(), IncrementalConfig(min_new_voxels=1))
+    seg.observe(len(store))
+    stats = seg.run_pass(lambda: (store.points, store.colors), force=True)
+    assert stats.n_context > 0 and stats.n_updated == 0
+    assert (seg.labels_of()[0] == -1).all() and seg.n_passes == 0
+
+
+def test_row_labels_read_only_new_and_relabelled_rows_and_match_a_full_read():
+    """RowLabels gives what RowSegmenter.labels_of of every row gives, after updates,
+    passes, a reset and a remap, while reading only the added rows and the rows a pass
+    relabelled."""
+    from goal_core.perception.incremental import IncrementalConfig, RowSegmenter
+    from goal_ros.cloud_store import RowLabels
+    seg = RowSegmenter(_by_height(), IncrementalConfig(cell_m=0.5, context_m=0.5,
+                                                       min_new_voxels=1))
     store, cache = CloudStore(0.05), RowLabels()
     rng = np.random.default_rng(5)
+    fused = 0
     for k in range(8):
         pts = rng.uniform([k, 0, 0], [k + 1, 1, 1], (300, 3)).astype(np.float32)
         ch = store.update(pts, np.zeros((300, 3), np.uint8), stamp_ns=k + 1)
-        seg.observe(ch.points, ch.colors)
+        seg.observe(ch.n_rows)
         if k % 3 == 2:
-            seg.run_pass(force=True)
-        labels, conf = cache.get(store, seg, store.points)
-        want_l, want_c = seg.lookup(store.points)
+            fused += seg.run_pass(lambda: (store.points, store.colors), force=True).n_updated
+        labels, conf = cache.get(seg, len(store))
+        want_l, want_c = seg.labels_of()
         np.testing.assert_array_equal(labels, want_l)
         np.testing.assert_array_equal(conf, want_c)
     assert (labels >= 0).any() and (labels == -1).any()  # passes labelled part of it
     assert cache.full_lookups == 1                       # the first call only
     # every row once as it was added, plus the rows of the three passes' windows
-    relabelled = len(seg.relabelled_since(0))
-    assert cache.rows_looked_up <= len(store) + relabelled < 3 * len(store)
-    seg.reset()                      # a change not named per voxel: every row again
-    labels, _ = cache.get(store, seg, store.points)
-    assert cache.full_lookups == 2 and (labels == -1).all()
-    store.replace(store.points[:100], store.colors[:100])   # fewer rows: a rebuild
-    labels, _ = cache.get(store, seg, store.points)
-    np.testing.assert_array_equal(labels, seg.lookup(store.points)[0])
+    assert cache.rows_looked_up <= len(store) + fused < 3 * len(store)
+    seg.remap(np.arange(len(store))[::-1])   # a change not named per row: every row again
+    labels, _ = cache.get(seg, len(store))
+    assert cache.full_lookups == 2
+    np.testing.assert_array_equal(labels, seg.labels_of()[0])
+    seg.reset()
+    labels, _ = cache.get(seg, 0)
+    assert cache.full_lookups == 3 and len(labels) == 0
 
 
 def test_rows_written_since_names_the_rows_of_each_message_until_a_rebuild():
@@ -153,7 +239,7 @@ def test_rows_written_since_names_the_rows_of_each_message_until_a_rebuild():
 
 
 def test_row_labels_name_the_rows_they_changed():
-    from goal_core.perception.incremental import IncrementalConfig, IncrementalSegmenter
+    from goal_core.perception.incremental import IncrementalConfig, RowSegmenter
     from goal_core.perception.segmenter import Segmentation
     from goal_ros.cloud_store import RowLabels
 
@@ -162,25 +248,23 @@ def test_row_labels_name_the_rows_they_changed():
             return Segmentation(np.zeros(len(points), np.int16),
                                 np.full(len(points), 0.9, np.float32))
 
-    seg = IncrementalSegmenter(Up(), IncrementalConfig(cell_m=0.5, context_m=0.0,
-                                                       min_new_voxels=1))
+    seg = RowSegmenter(Up(), IncrementalConfig(cell_m=0.5, context_m=0.0, min_new_voxels=1))
     store, cache = CloudStore(0.05), RowLabels()
+    rows_of = lambda: (store.points, store.colors)   # noqa: E731
     rng = np.random.default_rng(2)
     pts = rng.uniform([0, 0, 0], [1, 1, 1], (50, 3)).astype(np.float32)
-    ch = store.update(pts, np.zeros((50, 3), np.uint8), stamp_ns=1)
-    seg.observe(ch.points, ch.colors)
-    seg.run_pass(force=True)
-    cache.get(store, seg, store.points)
+    seg.observe(store.update(pts, np.zeros((50, 3), np.uint8), stamp_ns=1).n_rows)
+    seg.run_pass(rows_of, force=True)
+    cache.get(seg, len(store))
     assert cache.changed_rows is None                            # the first call: every row
     far = rng.uniform([5, 0, 0], [6, 1, 1], (30, 3)).astype(np.float32)
-    ch = store.update(far, np.zeros((30, 3), np.uint8), stamp_ns=2)
-    seg.observe(ch.points, ch.colors)
+    seg.observe(store.update(far, np.zeros((30, 3), np.uint8), stamp_ns=2).n_rows)
     m = len(cache.labels)
-    cache.get(store, seg, store.points)
+    cache.get(seg, len(store))
     np.testing.assert_array_equal(np.sort(cache.changed_rows), np.arange(m, len(store)))
-    seg.run_pass(force=True)                                     # labels the far voxels
-    labels, _ = cache.get(store, seg, store.points)
+    seg.run_pass(rows_of, force=True)                            # labels the far voxels
+    labels, _ = cache.get(seg, len(store))
     assert (labels == 0).all()
     assert set(cache.changed_rows) == set(range(m, len(store)))  # only they were relabelled
-    cache.get(store, seg, store.points)
+    cache.get(seg, len(store))
     assert cache.changed_rows.size == 0

@@ -167,14 +167,14 @@ def test_maps_from_the_changed_rows_equal_maps_from_the_whole_cloud(ros):
         Parameter('incremental.min_new_voxels', value=1),
         Parameter('publish_gap_ratio', value=0.0)])
     hints = []
-    sync = node.live.sync
+    update = node.live.update
 
-    def recording_sync(*args, rows=None):
+    def recording_update(*args, rows=None):
         hints.append(rows is not None)
-        return sync(*args, rows=rows)
+        return update(*args, rows=rows)
     try:
         node.segmenter = node.incremental.segmenter = Unsure()
-        node.live.sync = recording_sync
+        node.live.update = recording_update
         rng = np.random.default_rng(11)
         xy = rng.uniform(0, 3, (30, 2))
         columns = np.c_[np.repeat(xy, 8, axis=0), np.tile(0.2 + 0.05 * np.arange(8), 30)]
@@ -194,10 +194,10 @@ def test_maps_from_the_changed_rows_equal_maps_from_the_whole_cloud(ros):
                 node._cloud(cv.arrays_to_cloud(node.store.points.copy(), 'odom', stamp + 1),
                             full=True)
             cfg = node.params.config
-            labels, conf = node.incremental.lookup(node.store.points)
+            labels, conf = node.incremental.labels_of()
             want_map = project_to_map(node.store.points, labels, conf, node.geometry,
                                       cfg.projection, CATS)
-            np.testing.assert_array_equal(node.live.map.data, want_map.semantic.data)
+            np.testing.assert_array_equal(node.live.semantic_map().data, want_map.semantic.data)
             np.testing.assert_array_equal(cv.grid_to_arrays(node.last_outputs['map']).values,
                                           cv.semantic_to_occupancy(want_map.semantic))
             want = detect_voxel_cells(node.store.points, category_index(labels, CATS), conf,
@@ -207,6 +207,7 @@ def test_maps_from_the_changed_rows_equal_maps_from_the_whole_cloud(ros):
             np.testing.assert_array_equal(got.cells, want.cells)
             np.testing.assert_array_equal(got.candidates, want.candidates)
         assert want.cells.size > 0 and (labels == TABLE).any() and node.segmentations > 5
+        assert len(hints) >= 25                     # every cloud made a map
         assert sum(hints) >= len(hints) - 4         # all but a few maps read changed rows only
     finally:
         node.destroy_node()
