@@ -5,9 +5,10 @@ tells the node's ``RowSegmenter`` (labels per store row) and keeps its ``RowLabe
 the live projection and the detection rule up to date as the node does, until the cloud
 holds the largest of ``--voxels``. The same points also go to an ``IncrementalSegmenter``
 (``observe`` only: no network), what the node used until session 21: a voxel hash map of
-its own beside the store, for comparison (not part of "traced in all"). At each mark it prints the bytes the numpy arrays of each
-structure hold (their allocated capacity, doubling buffers included; the resident share is
-smaller where a buffer's tail was never written) and what ``tracemalloc`` traces in all.
+its own beside the store, for comparison (its arrays are subtracted from "traced in all").
+At each mark it prints the bytes the numpy arrays of each structure hold (their allocated
+capacity, doubling buffers included; the resident share is smaller where a buffer's tail
+was never written) and what ``tracemalloc`` traces in all.
 The "per added voxel" row divides the growth between the first two marks by the voxels
 added (the pipeline benchmark's "growth after warm-up" window on its walk is ~165k -> 265k).
 

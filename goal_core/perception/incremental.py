@@ -423,13 +423,9 @@ class RowSegmenter:
     LOG_PASSES = 32
     CHUNK_ROWS = 65_536      # rows converted per block in ``labels_of`` (bounded temporaries)
 
-    def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig(),
-                 max_passes: int = 1):
-        if max_passes < 1:
-            raise ValueError('max_passes must be >= 1')
+    def __init__(self, segmenter, cfg: IncrementalConfig = IncrementalConfig()):
         self.segmenter = segmenter
         self.cfg = cfg
-        self.max_passes = int(max_passes)
         self.lock = threading.RLock()
         self.label_version = 0
         self.generation = 0          # goes up with every reset and remap

@@ -142,10 +142,10 @@ class LiveProjection:
     bands and category channel: 6 bytes a row) is compared with the last call's (O(N), or
     O(rows named) when the caller names the rows that may have changed); only the rows whose
     contribution differs and the new rows are taken out and put back. A new geometry, fewer
-    rows than before or ``reset()`` rebuild it from scratch. Per-cell counts of points, obstacle and floor points (H, W) are uint16,
-    widened to int32 if one ever overflows; category points are counted sparsely per
-    (channel, cell) pair that ever held one (``SparseCounts``). The returned map is the live
-    one: copy it before changing it.
+    rows than before or ``reset()`` rebuild it from scratch. Per-cell counts of points,
+    obstacle and floor points (H, W) are uint16, widened to int32 if one ever overflows;
+    category points are counted sparsely per (channel, cell) pair that ever held one
+    (``SparseCounts``). The returned map is the live one: copy it before changing it.
 
     ``dense_categories=False`` keeps no dense map at all: free/obstacle follow from the
     per-cell counts (and ``occupancy``), category values from the sparse counts

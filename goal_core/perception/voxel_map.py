@@ -70,25 +70,26 @@ class MergeStats:
     n_evicted: int
 
 
-class KeyIndex:
-    """Open-addressing hash index from int64 keys (>= 0, e.g. ``pack_keys``) to int64 rows.
-
-    Linear probing with Fibonacci hashing, probed for a whole batch of keys at a time, so a
-    lookup or an insertion costs O(keys in the batch), not O(keys stored). The table holds
-    ``capacity`` keys at a load of at most 1/2 and doubles (one O(n) rehash) when an
-    insertion would pass that.
-    """
+class _ProbeTable:
+    """What ``KeyIndex`` and ``RowIndex`` share: a power-of-two table of slots probed
+    linearly from a Fibonacci hash of the key, at a load of at most 1/2."""
 
     def __init__(self, capacity: int = 1024):
         self._alloc(max(4, int(np.ceil(np.log2(2 * max(1, int(capacity)) + 1)))))
 
     def _alloc(self, bits: int) -> None:
+        """A table of ``2**bits`` empty slots (subclasses allocate their arrays too)."""
         self._bits = bits
         self._shift = np.uint64(64 - bits)
         self._mask = (1 << bits) - 1
-        self._keys = np.full(1 << bits, _EMPTY, dtype=np.int64)
-        self._rows = np.zeros(1 << bits, dtype=np.int32)     # rows < 2^31
         self.size = 0
+
+    def _bits_for(self, n_keys: int) -> int:
+        """The table size (bits) that holds ``n_keys`` at a load of at most 1/2."""
+        bits = self._bits
+        while (1 << bits) // 2 < n_keys:
+            bits += 1
+        return bits
 
     @property
     def capacity(self) -> int:
@@ -98,6 +99,21 @@ class KeyIndex:
     def _slots(self, keys: np.ndarray) -> np.ndarray:
         with np.errstate(over='ignore'):
             return ((keys.astype(np.uint64) * _GOLDEN) >> self._shift).astype(np.int64)
+
+
+class KeyIndex(_ProbeTable):
+    """Open-addressing hash index from int64 keys (>= 0, e.g. ``pack_keys``) to int64 rows.
+
+    Linear probing with Fibonacci hashing, probed for a whole batch of keys at a time, so a
+    lookup or an insertion costs O(keys in the batch), not O(keys stored). The table holds
+    ``capacity`` keys at a load of at most 1/2 and doubles (one O(n) rehash) when an
+    insertion would pass that.
+    """
+
+    def _alloc(self, bits: int) -> None:
+        super()._alloc(bits)
+        self._keys = np.full(1 << bits, _EMPTY, dtype=np.int64)
+        self._rows = np.zeros(1 << bits, dtype=np.int32)     # rows < 2^31
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         """(N,) int64 rows of (N,) ``keys``, -1 where absent."""
@@ -143,10 +159,7 @@ class KeyIndex:
     def _grow(self, n_keys: int) -> None:
         used = self._keys != _EMPTY
         keys, rows = self._keys[used], self._rows[used]
-        bits = self._bits
-        while (1 << bits) // 2 < n_keys:
-            bits += 1
-        self._alloc(bits)
+        self._alloc(self._bits_for(n_keys))
         self._place(keys, rows)
         self.size = len(keys)
 
@@ -161,7 +174,7 @@ class KeyIndex:
         self.size = 0
 
 
-class RowIndex:
+class RowIndex(_ProbeTable):
     """``KeyIndex`` for keys that the caller already keeps per row (a voxel store's key
     column): the table holds ``row + 1`` only (int32, 0 = empty) and a probe compares the
     caller's key of that row, so a slot costs 4 bytes instead of 12 (at a load of 1/4 to
@@ -171,24 +184,9 @@ class RowIndex:
     stay there while the row is in it.
     """
 
-    def __init__(self, capacity: int = 1024):
-        self._alloc(max(4, int(np.ceil(np.log2(2 * max(1, int(capacity)) + 1)))))
-
     def _alloc(self, bits: int) -> None:
-        self._bits = bits
-        self._shift = np.uint64(64 - bits)
-        self._mask = (1 << bits) - 1
+        super()._alloc(bits)
         self._table = np.zeros(1 << bits, dtype=np.int32)      # row + 1; rows < 2^31 - 1
-        self.size = 0
-
-    @property
-    def capacity(self) -> int:
-        """Keys the table holds before it grows (half its slots)."""
-        return (1 << self._bits) // 2
-
-    def _slots(self, keys: np.ndarray) -> np.ndarray:
-        with np.errstate(over='ignore'):
-            return ((keys.astype(np.uint64) * _GOLDEN) >> self._shift).astype(np.int64)
 
     def lookup(self, keys: np.ndarray, row_keys: np.ndarray) -> np.ndarray:
         """(N,) int64 rows of (N,) ``keys``, -1 where absent."""
@@ -213,10 +211,7 @@ class RowIndex:
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         if self.size + len(rows) > self.capacity:
             old = self._table[self._table > 0].astype(np.int64) - 1
-            bits = self._bits
-            while (1 << bits) // 2 < self.size + len(rows):
-                bits += 1
-            self._alloc(bits)
+            self._alloc(self._bits_for(self.size + len(rows)))
             self._place(old, row_keys)
             self.size = len(old)
         self._place(rows, row_keys)
