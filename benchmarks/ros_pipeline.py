@@ -25,7 +25,8 @@ stage table says where a frame waits or is lost: the first arrival of stamp S on
 and ``goal/plan`` (planner_node). (Not ``goal/semantic_map``: one more reader of a 21 MB map
 costs the publisher and this process ~50 ms of CPU per map and would skew the figures.)
 Memory: RSS sampled every 5 s; "growth" compares the mean of the last fifth of the run with
-the mean of the second fifth (after warm-up).
+the mean of the second fifth (after warm-up), split into anonymous memory (the process's own
+heap and arrays) and shared memory (pages of Fast DDS's shared-memory segments it touched).
 
 The feeder stands for the camera driver. ``--camera-dds shipped`` (the default) starts it
 with the shipped Fast DDS profile, as the README tells a robot user to start theirs
@@ -60,13 +61,21 @@ TICKS = os.sysconf('SC_CLK_TCK')
 
 
 def proc_sample(pid: int):
-    """(cpu seconds, rss MiB) of a process from /proc."""
+    """(cpu seconds, rss MiB, anonymous MiB, file-backed MiB, shared-memory MiB) of a
+    process from /proc: ``RssShmem`` holds the pages of Fast DDS's shared-memory segments
+    (ours and the peers' we read samples from) that the process has touched."""
     with open(f'/proc/{pid}/stat') as fh:
         parts = fh.read().rsplit(')', 1)[1].split()
     cpu = (int(parts[11]) + int(parts[12])) / TICKS
     with open(f'/proc/{pid}/statm') as fh:
         rss = int(fh.read().split()[1]) * PAGE / 2 ** 20
-    return cpu, rss
+    kinds = {'RssAnon:': 0.0, 'RssFile:': 0.0, 'RssShmem:': 0.0}
+    with open(f'/proc/{pid}/status') as fh:
+        for line in fh:
+            key = line.split(':', 1)[0] + ':'
+            if key in kinds:
+                kinds[key] = int(line.split()[1]) / 1024
+    return (cpu, rss) + tuple(kinds.values())
 
 
 class Feeder:
@@ -246,7 +255,8 @@ def main(argv=None) -> int:
                **{k: (round(v[t], 4) if t in v else None) for k, v in stages.items()}}
               for t, at in sorted(sent.items())]
     (Path(args.out) / 'frames.json').write_text(json.dumps(frames))
-    # per node, every 5 s: (seconds since start, CPU seconds, RSS MiB)
+    # per node, every 5 s: (seconds since start, CPU seconds, RSS MiB, of which anonymous,
+    # file-backed and shared-memory MiB)
     (Path(args.out) / 'processes.json').write_text(json.dumps(
         {name: [[round(float(x), 3) for x in row] for row in rows]
          for name, rows in samples.items()}))
@@ -313,18 +323,19 @@ def report(args, n_frames, stages, ilat, samples, elapsed, codes) -> None:
         print(f'| {label} | {len(v)} ({len(v) / max(n_frames, 1):.0%}) | '
               f'{_pct(v, 50):.2f} / {_pct(v, 90):.2f} |')
     print('\n| node | CPU (% of one core) | RSS start (MiB) | RSS end (MiB) | '
-          'growth after warm-up (MiB) | exit |')
-    print('|---|---|---|---|---|---|')
+          'growth after warm-up (MiB) | of which anonymous / shared memory | exit |')
+    print('|---|---|---|---|---|---|---|')
     for name, rows in samples.items():
         if len(rows) < 2:
             continue
         a = np.array(rows)
         cpu = (a[-1, 1] - a[0, 1]) / max(a[-1, 0] - a[0, 0], 1e-9) * 100
         n = len(a)
-        early = a[n // 5:2 * n // 5 or 1, 2].mean()
-        late = a[-max(n // 5, 1):, 2].mean()
-        print(f'| {name} | {cpu:.0f} | {a[0, 2]:.0f} | {a[-1, 2]:.0f} | {late - early:+.0f} | '
-              f'{codes.get(name)} |')
+        early = a[n // 5:2 * n // 5 or 1, 2:].mean(axis=0)
+        late = a[-max(n // 5, 1):, 2:].mean(axis=0)
+        grow = late - early                 # rss, anonymous, file-backed, shared memory
+        print(f'| {name} | {cpu:.0f} | {a[0, 2]:.0f} | {a[-1, 2]:.0f} | {grow[0]:+.1f} | '
+              f'{grow[1]:+.1f} / {grow[3]:+.1f} | {codes.get(name)} |')
 
 
 if __name__ == '__main__':

@@ -204,7 +204,7 @@ class CloudStore:
         if replace:
             # The usual whole cloud holds every stored voxel once, plus new ones: merged in
             # place, O(cloud) without a sort. Anything else rebuilds the store.
-            rows = self._index.lookup(keys, self._keys)
+            rows = self._rows_of_whole_cloud(keys)
             if not self._holds_store_once(keys, rows):
                 _, first = np.unique(keys[::-1], return_index=True)   # last copy wins,
                 idx = np.sort(len(pts) - 1 - first)                   # in message order
@@ -228,8 +228,10 @@ class CloudStore:
         hit = rows >= 0
         old = rows[hit]
         changed = ~hit
-        changed[hit] = ((self._points[old] != pts[hit]).any(axis=1)
-                        | (self._colors[old] != colors[hit]).any(axis=1))
+        moved = self._points[old] != pts[hit]           # (M, 3); column by column below:
+        recoloured = self._colors[old] != colors[hit]   # any(axis=1) is ~10x slower
+        changed[hit] = (moved[:, 0] | moved[:, 1] | moved[:, 2]
+                        | recoloured[:, 0] | recoloured[:, 1] | recoloured[:, 2])
         sightings = np.zeros(len(keys), np.int64)
         sighted_ns = np.full(len(keys), np.iinfo(np.int64).min)
         sightings[hit] = self._sightings[old]
@@ -268,6 +270,18 @@ class CloudStore:
         return Changes(pts[changed], colors[changed], int(sight.sum()), self._n,
                        rebuilt_from.astype(np.int64) if rebuild else None)
 
+    def _rows_of_whole_cloud(self, keys: np.ndarray) -> np.ndarray:
+        """(N,) int64 stored rows of a whole cloud's keys, -1 for new voxels. A cloud from
+        mapping_node lists the voxels in the order this store appended them (both append
+        new voxels at the end), so a prefix equal to the stored keys needs no hashing."""
+        n = self._n
+        if 0 < n <= len(keys) and np.array_equal(keys[:n], self._keys[:n]):
+            rows = np.empty(len(keys), np.int64)
+            rows[:n] = np.arange(n)
+            rows[n:] = self._index.lookup(keys[n:], self._keys)
+            return rows
+        return self._index.lookup(keys, self._keys)
+
     def _holds_store_once(self, keys: np.ndarray, rows: np.ndarray) -> bool:
         """Whether a whole cloud (``keys``, their stored ``rows`` or -1) names every stored
         voxel exactly once and its new voxels once each (then it can be merged in place)."""
@@ -290,8 +304,9 @@ class RowLabels:
     labels them (``labels_of``), read again only where they may have changed: the rows added
     since the previous call and the rows the passes relabelled since then
     (``relabelled_since``); every row after a reset, a remap or another segmenter. A copy
-    of its own (int8 labels, float16 confidences, both exact: 3 bytes per row), so the map
-    built from it stays consistent while a pass fuses on the worker thread. Returns views of its
+    of its own (int8 labels, float32 confidences: 5 bytes per row, the segmenter's values
+    exactly), so the map built from it stays consistent while a pass fuses on the worker
+    thread. Returns views of its
     buffers (grown by doubling), valid until the next call. ``changed_rows`` names the rows
     whose labels the last call may have changed (new rows included), or is ``None`` after
     a call that read every row.
@@ -300,7 +315,7 @@ class RowLabels:
     def __init__(self):
         self._key, self._version = None, -1
         self._labels = np.zeros(0, np.int8 if NUM_CLASSES < 128 else np.int16)
-        self._conf = np.zeros(0, np.float16)     # the max of float16 probabilities
+        self._conf = np.zeros(0, np.float32)     # k / 255: not exact in float16
         self._n = 0
         self.full_lookups = 0
         self.rows_looked_up = 0
@@ -315,7 +330,7 @@ class RowLabels:
         return self._conf[:self._n]
 
     def get(self, segmenter, n: int):
-        """(labels (n,) int8, confidence (n,) float16) of the store's first ``n`` rows."""
+        """(labels (n,) int8, confidence (n,) float32) of the store's first ``n`` rows."""
         m = self._n
         version = segmenter.label_version               # read before any lookup
         key = (id(segmenter), segmenter.generation)

@@ -32,6 +32,7 @@ from typing import Callable, Optional, Tuple
 
 import numpy as np
 
+from goal_core.perception.fused import FUSED_DTYPE, decode_fused, encode_fused
 from goal_core.perception.labels import NUM_CLASSES
 from goal_core.rows import reserve_rows
 
@@ -214,7 +215,8 @@ def fuse(prob_store: np.ndarray, count_store: np.ndarray, rows: np.ndarray,
     """Running mean of ``prob`` (len(rows), C) into ``prob_store[rows]`` (in place);
     ``count_store[rows]`` (passes that labelled the voxel) goes up by one."""
     n = np.minimum(count_store[rows].astype(np.float32), max_weight)[:, None]
-    prob_store[rows] = (prob_store[rows].astype(np.float32) * n + prob) / (n + 1.0)
+    prob_store[rows] = encode_fused((decode_fused(prob_store[rows]) * n + prob) / (n + 1.0),
+                                    prob_store.dtype)
     count_store[rows] = np.minimum(count_store[rows].astype(np.int64) + 1,
                                    np.iinfo(count_store.dtype).max)
 
@@ -355,7 +357,7 @@ class IncrementalSegmenter:
             ok = rows >= 0
             rows, prob = rows[ok], prob[ok]
             fuse(vox.seg_prob, vox.seg_count, rows, prob, self.cfg.max_fusion_weight)
-            fused = vox.seg_prob[rows].astype(np.float32)
+            fused = decode_fused(vox.seg_prob[rows])
             best = fused.max(axis=1)
             vox.seg_label[rows] = np.where(best > 0, fused.argmax(axis=1), -1).astype(np.int16)
             vox.seg_conf[rows] = best
@@ -405,9 +407,9 @@ class RowSegmenter:
     the fused probabilities), a second copy of what the store already holds. Here row ``i``
     *is* the store's row ``i``: positions and colours are read from the store when a pass
     runs (``rows_of``), and only the labelling state is kept per row: the fused class
-    probabilities (float16, ``NUM_CLASSES``), the passes that labelled the row and the
-    message it appeared in (the window's priority): 54 bytes. Labels and confidences are
-    derived from the probabilities when read (``labels_of``).
+    probabilities (``NUM_CLASSES`` bytes, ``goal_core.perception.fused``), the passes that
+    labelled the row and the message it appeared in (the window's priority): 30 bytes.
+    Labels and confidences are derived from the probabilities when read (``labels_of``).
 
     The store's rows must only be appended (``observe(n_rows)`` after each message); a
     rebuild that moves rows is told with ``remap`` (labels follow their voxels), a clear
@@ -439,7 +441,7 @@ class RowSegmenter:
         with self.lock:
             self._n = 0
             self.calls = 0
-            self._prob = np.zeros((0, NUM_CLASSES), np.float16)
+            self._prob = np.zeros((0, NUM_CLASSES), FUSED_DTYPE)
             self._count = np.zeros(0, np.uint16)      # passes that labelled the row
             self._first = np.zeros(0, np.int32)       # message the row appeared in
             self.generation += 1
@@ -473,7 +475,7 @@ class RowSegmenter:
             keep = (old_rows >= 0) & (old_rows < self._n)
             src = old_rows[keep]
             n = len(old_rows)
-            prob = np.zeros((n, NUM_CLASSES), np.float16)
+            prob = np.zeros((n, NUM_CLASSES), FUSED_DTYPE)
             count = np.zeros(n, np.uint16)
             first = np.full(n, min(self.calls, np.iinfo(np.int32).max), np.int32)
             prob[keep], count[keep], first[keep] = self._prob[src], self._count[src], \
@@ -543,7 +545,7 @@ class RowSegmenter:
             for i in range(0, len(ok), self.CHUNK_ROWS):
                 at = ok[i:i + self.CHUNK_ROWS]
                 r = rows[at]
-                prob = self._prob[r].astype(np.float32)
+                prob = decode_fused(self._prob[r])
                 best = prob.max(axis=1)
                 good = (best > 0) & (self._count[r] > 0)
                 labels[at] = np.where(good, prob.argmax(axis=1), -1)

@@ -34,6 +34,7 @@ from goal_core.categories import get_category_set
 from goal_core.geometry import CameraIntrinsics
 from goal_core.maps import CELL_SIZE_M, MapGeometry
 from goal_core.perception.config import MappingConfig, ProjectionConfig
+from goal_core.perception.fused import decode_fused, encode_fused
 from goal_core.perception.incremental import IncrementalConfig, segment_pass, segmenter_probabilities
 from goal_core.perception.labels import NUM_CLASSES
 from goal_core.perception.pointcloud import IntegrationResult, PointCloudMapper
@@ -63,7 +64,7 @@ class VoxelLabels:
             (sightings; saturates at 65535).
         first_seen, last_seen: int64 frame indices (``PointCloudMapper.frame_index``) of the
             first and latest observation.
-        probabilities: (N, NUM_CLASSES) float16 fused class probabilities (segmenter only,
+        probabilities: (N, NUM_CLASSES) float32 fused class probabilities (segmenter only,
             with ``with_probabilities=True``), else None.
     """
 
@@ -180,7 +181,8 @@ class SemanticMapper:
         n = vox.n
         pts, cols = self.mapper.cloud()
         if full if full is not None else self.cfg.segmentation == 'full':
-            vox.seg_prob[:n] = segmenter_probabilities(self.segmenter, pts, cols)
+            vox.seg_prob[:n] = encode_fused(segmenter_probabilities(self.segmenter, pts, cols),
+                                            vox.seg_prob.dtype)
             vox.seg_count[:n] = np.minimum(vox.seg_count[:n].astype(np.int64) + 1, 2 ** 16 - 1)
             rows = np.arange(n)
             passes, seen = 1, n
@@ -199,7 +201,7 @@ class SemanticMapper:
                     break
             rows = np.unique(np.concatenate(rows)) if rows else np.zeros(0, np.int64)
         if len(rows):
-            prob = vox.seg_prob[rows].astype(np.float32)
+            prob = decode_fused(vox.seg_prob[rows])
             vox.seg_label[rows] = prob.argmax(axis=1).astype(np.int16)
             vox.seg_conf[rows] = prob.max(axis=1)
         self.last_segment_s = time.perf_counter() - t0
@@ -214,7 +216,7 @@ class SemanticMapper:
         pts, _ = self.mapper.cloud()
         if self.segmenter is not None:
             lab, conf = vox.seg_label[:n].copy(), vox.seg_conf[:n].copy()
-            prob = vox.seg_prob[:n].copy() if with_probabilities else None
+            prob = decode_fused(vox.seg_prob[:n]) if with_probabilities else None
         else:
             hist = vox.label_hist[:n]
             lab = vox.majority_labels()

@@ -14,7 +14,7 @@ position (metres) and colour, the frame indices it was first and last observed i
 number of frames it was observed in (``frames_seen``), an optional label histogram, the
 segmentation label/confidence, the number of times it was labelled (``seg_count``:
 segmentation passes, or frames with a per-pixel label) and, when ``n_prob_classes`` > 0, the
-fused class probabilities (``seg_prob``, float16).
+fused class probabilities (``seg_prob``, uint8: ``goal_core.perception.fused``).
 
 Eviction policy: when a frame would take the map past ``max_voxels``, the least recently
 observed voxels (smallest ``last_seen``; among equals, an arbitrary but deterministic
@@ -32,6 +32,8 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
+
+from goal_core.perception.fused import FUSED_DTYPE
 
 logger = logging.getLogger(__name__)
 
@@ -267,7 +269,7 @@ class VoxelHashMap:
         if self.n_label_classes:
             fields['label_hist'] = ((self.n_label_classes,), np.uint16)
         if self.n_prob_classes:
-            fields['seg_prob'] = ((self.n_prob_classes,), np.float16)
+            fields['seg_prob'] = ((self.n_prob_classes,), FUSED_DTYPE)
         for name, (shape, dtype) in fields.items():
             arr = np.zeros((capacity,) + shape, dtype=dtype)
             if name == 'seg_label':

@@ -31,6 +31,12 @@ CAMERA_PUB_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.VOLATILE)
 
+# A whole accumulated cloud (``goal/cloud``): reliable, but only the newest one counts (it
+# replaces everything before it), so writer and readers keep one. Each sample kept costs its
+# size in the history (4 MiB at 260k voxels), and histories grow with the cloud.
+WHOLE_CLOUD_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
 
 
 INPUT_QOS_NAMES = ('auto', 'sensor', 'reliable')
@@ -51,21 +57,30 @@ def use_shipped_dds_profile(env=None) -> None:
         pass
 
 
-def input_qos(name: str) -> QoSProfile:
+def input_qos(name: str, depth: Optional[int] = None) -> QoSProfile:
     """QoS of a sensor-like subscription by name ('sensor', 'reliable'; 'auto' starts as
-    'sensor' and is adapted by ``AdaptiveSubscription``)."""
+    'sensor' and is adapted by ``AdaptiveSubscription``), keeping ``depth`` samples when
+    given (else the profile's 5)."""
     if name in ('sensor', 'auto'):
-        return SENSOR_QOS
+        return _with_depth(SENSOR_QOS, depth)
     if name == 'reliable':
-        return CAMERA_PUB_QOS
+        return _with_depth(CAMERA_PUB_QOS, depth)
     raise SystemExit(f"input_qos must be one of {', '.join(INPUT_QOS_NAMES)}, got {name!r}")
+
+
+def _with_depth(qos: QoSProfile, depth: Optional[int]) -> QoSProfile:
+    if depth is None or depth == qos.depth:
+        return qos
+    return QoSProfile(depth=int(depth), history=qos.history, reliability=qos.reliability,
+                      durability=qos.durability)
 
 
 class AdaptiveSubscription:
     """A subscription whose reliability follows the publishers (like ``ros2 bag record``):
     reliable when every publisher of the topic offers reliable (no frame is lost to a
     dropped fragment), best effort as soon as one publisher is best effort (it would not
-    match a reliable reader). ``mode`` 'sensor'/'reliable' fixes the QoS instead.
+    match a reliable reader). ``mode`` 'sensor'/'reliable' fixes the QoS instead;
+    ``depth`` samples are kept (None: the profiles' 5).
 
     Publishers are re-checked every ``period_s``. A switch adds the other subscription and
     forwards only the active one's messages; nothing is ever destroyed while the node spins
@@ -73,10 +88,11 @@ class AdaptiveSubscription:
     """
 
     def __init__(self, node, msg_type, topic: str, callback, mode: str = 'auto',
-                 callback_group=None, period_s: float = 1.0):
+                 callback_group=None, period_s: float = 1.0, depth: Optional[int] = None):
         self._node, self._type, self._topic = node, msg_type, topic
         self._callback, self._group = callback, callback_group
-        self.qos = input_qos(mode)
+        self._depth = depth
+        self.qos = input_qos(mode, depth)
         self.active = self.qos.reliability
         self._subs = {}
         self._subscribe(self.qos)
@@ -105,7 +121,7 @@ class AdaptiveSubscription:
         if not infos:
             return
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-        want = CAMERA_PUB_QOS if reliable else SENSOR_QOS
+        want = _with_depth(CAMERA_PUB_QOS if reliable else SENSOR_QOS, self._depth)
         if want.reliability == self.active:
             return
         if want.reliability not in self._subs:

@@ -30,8 +30,8 @@ from goal_core.timesync import ApproximateSync, PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros.config import MappingNodeConfig
-from goal_ros.nodes.common import (CAMERA_PUB_QOS, AdaptiveSubscription, Every,
-                                   InputErrors, guarded, spin_node)
+from goal_ros.nodes.common import (CAMERA_PUB_QOS, WHOLE_CLOUD_QOS, AdaptiveSubscription,
+                                   Every, InputErrors, guarded, spin_node)
 from goal_ros.params import ConfigParameters
 
 RANGES = {'publish_period_s': (0.0, 3600.0), 'sync_queue': (1, 1000),
@@ -75,7 +75,7 @@ class MappingNode(Node):
         self.poses = PoseBuffer(int(cfg.pose_max_age_s * NS))
         self.watch = StampWatch()
         self.waiting = deque()          # matched frames waiting for a pose
-        self.pub = self.create_publisher(PointCloud2, 'goal/cloud', CAMERA_PUB_QOS)
+        self.pub = self.create_publisher(PointCloud2, 'goal/cloud', WHOLE_CLOUD_QOS)
         self.pub_updates = self.create_publisher(PointCloud2, 'goal/cloud/updates',
                                                  CAMERA_PUB_QOS)
         self.since_full = 0

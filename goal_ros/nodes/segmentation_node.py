@@ -133,8 +133,9 @@ class SegmentationNode(Node):
         self.synced_version = None    # store version the live map and detections are at
         self.reset()
         self.cloud_subs = [
+            # only the newest whole cloud counts (WHOLE_CLOUD_QOS): one is kept
             AdaptiveSubscription(self, PointCloud2, 'goal/cloud', self.on_cloud,
-                                 cfg.input_qos, callback_group=group),
+                                 cfg.input_qos, callback_group=group, depth=1),
             AdaptiveSubscription(self, PointCloud2, 'goal/cloud/updates', self.on_update,
                                  cfg.input_qos, callback_group=group)]
         # the map held back by publish_gap_ratio goes out when its gap has passed

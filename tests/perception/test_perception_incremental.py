@@ -229,3 +229,36 @@ def test_incremental_config_from_strings_parses_and_refuses():
     for bad in (['nope=1'], ['context_m'], ['fuse_context=maybe'], ['context_m=-1']):
         with pytest.raises(ValueError):
             IncrementalConfig.from_strings(bad)
+
+
+def test_fused_probabilities_are_stored_in_a_byte_and_fuse_like_floats():
+    from goal_core.perception.fused import FUSED_DTYPE, decode_fused, encode_fused
+    assert FUSED_DTYPE == np.uint8
+    p = np.array([[0.0, 1.0, 0.5, 0.2, -0.1, 1.3]], np.float32)
+    code = encode_fused(p)
+    assert code.dtype == np.uint8 and code.tolist() == [[0, 255, 128, 51, 0, 255]]
+    assert np.allclose(decode_fused(code), np.clip(p, 0, 1), atol=0.5 / 255)
+    assert decode_fused(code).dtype == np.float32
+    # a float store is kept as is (older callers, tests)
+    assert encode_fused(p, np.float16).dtype == np.float16
+    # passes fused into a byte store stay within a step of the float running mean
+    rng = np.random.default_rng(0)
+    n, c, passes = 400, NUM_CLASSES, 12
+    byte_store, float_store = np.zeros((n, c), np.uint8), np.zeros((n, c), np.float32)
+    counts = [np.zeros(n, np.uint16), np.zeros(n, np.uint16)]
+    rows = np.arange(n)
+    truth = rng.integers(0, c, n)
+    for _ in range(passes):
+        logits = rng.normal(0, 1.5, (n, c))
+        logits[rows, truth] += rng.uniform(0, 3, n)       # a class the passes lean to
+        prob = np.exp(logits) / np.exp(logits).sum(1, keepdims=True)
+        fuse(byte_store, counts[0], rows, prob.astype(np.float32), 8)
+        fuse(float_store, counts[1], rows, prob.astype(np.float32), 8)
+    assert (counts[0] == passes).all()
+    err = np.abs(decode_fused(byte_store) - float_store)
+    assert err.max() < 4.0 / 255
+    # the label (argmax) changes only where two classes are within a few steps
+    top2 = np.sort(float_store, axis=1)[:, -2:]
+    clear = top2[:, 1] - top2[:, 0] > 8.0 / 255
+    assert clear.mean() > 0.5
+    assert (decode_fused(byte_store)[clear].argmax(1) == float_store[clear].argmax(1)).all()

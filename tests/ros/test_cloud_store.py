@@ -268,3 +268,40 @@ def test_row_labels_name_the_rows_they_changed():
     assert set(cache.changed_rows) == set(range(m, len(store)))  # only they were relabelled
     cache.get(seg, len(store))
     assert cache.changed_rows.size == 0
+
+
+def test_a_whole_cloud_merges_in_place_in_the_mappers_order_or_any_other():
+    """A whole cloud from mapping_node lists the voxels in the order the store appended them
+    (the store matches that prefix without hashing); a shuffled one gives the same rows."""
+    import copy
+    from goal_ros.cloud_store import voxel_keys
+    spec = BagSpec(width=80, height=60)
+    mapper = core.make_mapper(MappingConfig(pixel_stride=1))
+    intr = CameraIntrinsics(spec.width, spec.height, *intrinsics(spec))
+    store = CloudStore(0.05)
+    for k in range(8):
+        t = k * 0.25
+        rgb, depth = render(t, spec)
+        pose = Pose2D(*base_pose(t, spec)).matrix() @ base_to_optical(CAMERA_XYZ,
+                                                                      CAMERA_RPY_DEG)
+        assert not mapper.integrate(rgb, depth, intr, pose).skipped
+        rows = core.changed_voxels(mapper)
+        points, colors = mapper.cloud()
+        store.update(points[rows], colors[rows], stamp_ns=k + 1)
+    points, colors = mapper.cloud()
+    assert np.array_equal(voxel_keys(points, 0.05), store.keys)     # the same order
+    extra = np.array([[9.0, 9.0, 0.5]], np.float32)                   # and one new voxel
+    whole_pts = np.concatenate([points, extra])
+    whole_cols = np.concatenate([colors, [[1, 2, 3]]]).astype(np.uint8)
+    perm = np.random.default_rng(0).permutation(len(whole_pts))
+    results = []
+    for order in (np.arange(len(whole_pts)), perm):
+        s = copy.deepcopy(store)
+        ch = s.replace(whole_pts[order], whole_cols[order], stamp_ns=100)
+        assert ch.rebuilt_from is None and len(ch.points) == 1 and ch.n_rows == len(store) + 1
+        results.append(s)
+    a, b = results
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.colors, b.colors)
+    assert np.array_equal(a.sightings, b.sightings)
+    assert np.array_equal(a.points[:len(store)], store.points)
+    assert np.allclose(a.points[-1], extra[0])
