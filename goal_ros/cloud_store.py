@@ -306,10 +306,9 @@ class RowLabels:
     (``relabelled_since``); every row after a reset, a remap or another segmenter. A copy
     of its own (int8 labels, float32 confidences: 5 bytes per row, the segmenter's values
     exactly), so the map built from it stays consistent while a pass fuses on the worker
-    thread. Returns views of its
-    buffers (grown by doubling), valid until the next call. ``changed_rows`` names the rows
-    whose labels the last call may have changed (new rows included), or is ``None`` after
-    a call that read every row.
+    thread. Returns views of its buffers (grown by doubling), valid until the next call.
+    ``changed_rows`` names the rows whose labels the last call may have changed (new rows
+    included), or is ``None`` after a call that read every row.
     """
 
     def __init__(self):

@@ -98,6 +98,24 @@ class _ProbeTable:
         """Keys the table holds before it grows (half its slots)."""
         return (1 << self._bits) // 2
 
+    def _probe(self, keys: np.ndarray, match) -> np.ndarray:
+        """(N,) int64 rows of (N,) ``keys``, -1 where absent, by linear probing from each
+        key's slot. ``match(slots, keys)`` -> (hit (M,) bool, the rows of the hits (K,) int64,
+        occupied (M,) bool) for ``keys`` at ``slots``; a key whose slot is occupied by
+        another key moves on to the next slot, one at an empty slot is absent."""
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        rows = np.full(len(keys), -1, dtype=np.int64)
+        slots = self._slots(keys)
+        pending = np.arange(len(keys))
+        while pending.size:
+            s = slots[pending]
+            hit, found, occupied = match(s, keys[pending])
+            rows[pending[hit]] = found
+            probe = occupied & ~hit
+            pending = pending[probe]
+            slots[pending] = (s[probe] + 1) & self._mask
+        return rows
+
     def _slots(self, keys: np.ndarray) -> np.ndarray:
         with np.errstate(over='ignore'):
             return ((keys.astype(np.uint64) * _GOLDEN) >> self._shift).astype(np.int64)
@@ -119,19 +137,11 @@ class KeyIndex(_ProbeTable):
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         """(N,) int64 rows of (N,) ``keys``, -1 where absent."""
-        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
-        rows = np.full(len(keys), -1, dtype=np.int64)
-        slots = self._slots(keys)
-        pending = np.arange(len(keys))
-        while pending.size:
-            s = slots[pending]
-            tk = self._keys[s]
-            hit = tk == keys[pending]
-            rows[pending[hit]] = self._rows[s[hit]]
-            probe = ~hit & (tk != _EMPTY)
-            pending = pending[probe]
-            slots[pending] = (s[probe] + 1) & self._mask
-        return rows
+        def match(s, k):
+            held = self._keys[s]
+            hit = held == k
+            return hit, self._rows[s[hit]], held != _EMPTY
+        return self._probe(keys, match)
 
     def insert_absent(self, keys: np.ndarray, rows: np.ndarray) -> None:
         """Insert distinct ``keys`` known to be absent, pointing at ``rows``."""
@@ -192,21 +202,13 @@ class RowIndex(_ProbeTable):
 
     def lookup(self, keys: np.ndarray, row_keys: np.ndarray) -> np.ndarray:
         """(N,) int64 rows of (N,) ``keys``, -1 where absent."""
-        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
-        rows = np.full(len(keys), -1, dtype=np.int64)
-        slots = self._slots(keys)
-        pending = np.arange(len(keys))
-        while pending.size:
-            s = slots[pending]
+        def match(s, k):
             r = self._table[s].astype(np.int64) - 1
             used = r >= 0
             hit = np.zeros(len(s), bool)
-            hit[used] = row_keys[r[used]] == keys[pending[used]]
-            rows[pending[hit]] = r[hit]
-            probe = used & ~hit
-            pending = pending[probe]
-            slots[pending] = (s[probe] + 1) & self._mask
-        return rows
+            hit[used] = row_keys[r[used]] == k[used]
+            return hit, r[hit], used
+        return self._probe(keys, match)
 
     def insert_absent(self, rows: np.ndarray, row_keys: np.ndarray) -> None:
         """Insert ``rows`` (distinct, their keys absent and already in ``row_keys``)."""

@@ -11,18 +11,29 @@ from goal_ros import core
 from goal_ros.cloud_store import CloudStore
 
 
+SPEC = BagSpec(width=80, height=60)
+
+
+def _walk(mapper, n_frames: int, labels=None):
+    """Integrate the first ``n_frames`` frames (0.25 s apart) of the foreign bag's walk into
+    ``mapper``, yielding each frame's index once it is in; ``labels(k, depth)`` gives a
+    frame's per-pixel labels."""
+    intr = CameraIntrinsics(SPEC.width, SPEC.height, *intrinsics(SPEC))
+    for k in range(n_frames):
+        t = k * 0.25
+        rgb, depth = render(t, SPEC)
+        pose = Pose2D(*base_pose(t, SPEC)).matrix() @ base_to_optical(CAMERA_XYZ,
+                                                                      CAMERA_RPY_DEG)
+        lab = None if labels is None else labels(k, depth)
+        assert not mapper.integrate(rgb, depth, intr, pose, labels=lab).skipped
+        yield k
+
+
 def test_updates_rebuild_the_mappers_cloud():
-    spec = BagSpec(width=80, height=60)
     mapper = core.make_mapper(MappingConfig(pixel_stride=1))
-    intr = CameraIntrinsics(spec.width, spec.height, *intrinsics(spec))
     store = CloudStore(0.05)
     sizes = []
-    for k in range(12):
-        t = k * 0.25
-        rgb, depth = render(t, spec)
-        pose = Pose2D(*base_pose(t, spec)).matrix() @ base_to_optical(CAMERA_XYZ,
-                                                                      CAMERA_RPY_DEG)
-        assert not mapper.integrate(rgb, depth, intr, pose).skipped
+    for _ in _walk(mapper, 12):
         points, colors = mapper.cloud()
         rows = core.changed_voxels(mapper)
         sizes.append((len(rows), len(points)))
@@ -38,17 +49,10 @@ def test_updates_rebuild_the_mappers_cloud():
 def test_update_rows_equal_the_rows_of_the_whole_cloud():
     """mapping_node builds an update from the changed rows only (core.cloud_rows): the same
     points, colours and labels as indexing the whole cloud."""
-    spec = BagSpec(width=80, height=60)
     mapper = core.make_mapper(MappingConfig(pixel_stride=1, n_label_classes=5))
-    intr = CameraIntrinsics(spec.width, spec.height, *intrinsics(spec))
     partial = 0
-    for k in range(6):
-        t = k * 0.25
-        rgb, depth = render(t, spec)
-        labels = (np.arange(depth.size).reshape(depth.shape) + k) % 5
-        pose = Pose2D(*base_pose(t, spec)).matrix() @ base_to_optical(CAMERA_XYZ,
-                                                                      CAMERA_RPY_DEG)
-        assert not mapper.integrate(rgb, depth, intr, pose, labels=labels).skipped
+    for _ in _walk(mapper, 6, lambda k, depth: (np.arange(depth.size).reshape(depth.shape)
+                                                + k) % 5):
         rows = core.changed_voxels(mapper)
         points, colors = mapper.cloud()
         p, c = core.cloud_rows(mapper, rows)
@@ -275,16 +279,9 @@ def test_a_whole_cloud_merges_in_place_in_the_mappers_order_or_any_other():
     (the store matches that prefix without hashing); a shuffled one gives the same rows."""
     import copy
     from goal_ros.cloud_store import voxel_keys
-    spec = BagSpec(width=80, height=60)
     mapper = core.make_mapper(MappingConfig(pixel_stride=1))
-    intr = CameraIntrinsics(spec.width, spec.height, *intrinsics(spec))
     store = CloudStore(0.05)
-    for k in range(8):
-        t = k * 0.25
-        rgb, depth = render(t, spec)
-        pose = Pose2D(*base_pose(t, spec)).matrix() @ base_to_optical(CAMERA_XYZ,
-                                                                      CAMERA_RPY_DEG)
-        assert not mapper.integrate(rgb, depth, intr, pose).skipped
+    for k in _walk(mapper, 8):
         rows = core.changed_voxels(mapper)
         points, colors = mapper.cloud()
         store.update(points[rows], colors[rows], stamp_ns=k + 1)
