@@ -24,7 +24,8 @@ stage table says where a frame waits or is lost: the first arrival of stamp S on
 ``goal/cloud/updates`` (or ``goal/cloud``: mapping_node), ``goal/map`` (segmentation_node)
 and ``goal/plan`` (planner_node). (Not ``goal/semantic_map``: one more reader of a 21 MB map
 costs the publisher and this process ~50 ms of CPU per map and would skew the figures.)
-Memory: RSS sampled every 5 s; "growth" compares the mean of the last fifth of the run with
+Memory: RSS sampled every 5 s, each node's child processes too (planner_node's march worker);
+"growth" compares the mean of the last fifth of the run with
 the mean of the second fifth (after warm-up), split into anonymous memory (the process's own
 heap and arrays) and shared memory (pages of Fast DDS's shared-memory segments it touched).
 
@@ -76,6 +77,25 @@ def proc_sample(pid: int):
             if key in kinds:
                 kinds[key] = int(line.split()[1]) / 1024
     return (cpu, rss) + tuple(kinds.values())
+
+
+def child_processes(pid: int):
+    """[(label, pid)] of a node's child processes (planner_node's march worker and the
+    resource tracker of its pool), labelled from their command lines."""
+    try:
+        with open(f'/proc/{pid}/task/{pid}/children') as fh:
+            kids = [int(k) for k in fh.read().split()]
+    except OSError:
+        return []
+    out = []
+    for kid in kids:
+        try:
+            with open(f'/proc/{kid}/cmdline', 'rb') as fh:
+                cmd = fh.read().replace(b'\0', b' ').decode(errors='replace')
+        except OSError:
+            continue
+        out.append(('resource tracker' if 'resource_tracker' in cmd else 'worker', kid))
+    return out
 
 
 class Feeder:
@@ -223,14 +243,20 @@ def main(argv=None) -> int:
             raise SystemExit(f'the camera feeder exited ({camera.exitcode}) before it started')
     procs = [(p.name, p.popen.pid) for p in lx.procs] + [('camera feeder', camera.pid)]
     samples = {name: [] for name, _ in procs}
+    nodes = [(p.name, p.popen.pid) for p in lx.procs]
     go.set()
     t0 = time.monotonic()
     next_sample, next_imagine, pending = t0, t0 + args.imagine_every, None
     while not done.is_set() and camera.is_alive():
         now = time.monotonic()
         if now >= next_sample:
-            for name, pid in procs:
-                samples[name].append((now - t0,) + proc_sample(pid))
+            kids = [(f'{name} {label}', kid) for name, pid in nodes
+                    for label, kid in child_processes(pid)]
+            for name, pid in procs + kids:
+                try:
+                    samples.setdefault(name, []).append((now - t0,) + proc_sample(pid))
+                except OSError:         # a child that just ended
+                    pass
             next_sample += 5.0
         if pending is None and now >= next_imagine:
             pending = (client.call_async(GetMap.Request()), now)

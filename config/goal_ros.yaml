@@ -119,6 +119,7 @@ planner_node:
     base_frame: base_link
     pose_max_age_s: 0.2
     field_refresh_steps: 10
+    background_march: true
     planner:
       agent_radius_m: 0.18
       inflation_margin_m: 0.05

@@ -213,6 +213,10 @@ class PlannerNodeConfig:
         field_refresh_steps: a goal's distance field is reused while the path down it
             stays open, and recomputed at least every this many decisions (the in-process
             agent's rule, ``ObjectNavConfig.field_refresh_steps``; 1 = every decision).
+        background_march: when not in lockstep, a new goal's field (or a refreshed one) is
+            marched in a worker process while decisions follow the field they have, as
+            long as its path is still open (a target's field, or a cut path, is marched in
+            place); false marches every field in the decision.
         planner: core FMM planner settings.
         goal_update: core adaptive re-imagination rule.
         policy: core waypoint-policy settings.
@@ -232,6 +236,7 @@ class PlannerNodeConfig:
     base_frame: str = 'base_link'
     pose_max_age_s: float = 0.2
     field_refresh_steps: int = ObjectNavConfig.field_refresh_steps
+    background_march: bool = True
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     goal_update: GoalUpdateConfig = field(default_factory=GoalUpdateConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)

@@ -17,7 +17,7 @@ field, or the field is ``refresh_steps`` old (cells freed by visits are picked u
 from __future__ import annotations
 
 import hashlib
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from typing import Callable, Hashable, Optional, Tuple
 
 import numpy as np
@@ -90,8 +90,26 @@ class FieldMemo:
         return field, note
 
 
+def reframed(field: np.ndarray, row_offset: int, col_offset: int,
+             shape: Tuple[int, int]) -> Optional[np.ndarray]:
+    """``field`` moved into a ``shape`` grid whose cell ``(row_offset, col_offset)`` is its
+    cell (0, 0) (the map grew on the same lattice); new cells ``inf``. None when it does not
+    fit inside."""
+    h, w = field.shape
+    if row_offset < 0 or col_offset < 0 or row_offset + h > shape[0] or \
+            col_offset + w > shape[1]:
+        return None
+    out = np.full(shape, np.inf)
+    out[row_offset:row_offset + h, col_offset:col_offset + w] = field
+    return out
+
+
 class DistanceFieldCache:
-    """One cached (H, W) field, keyed by a caller-chosen goal key."""
+    """One cached (H, W) field, keyed by a caller-chosen goal key. ``miss_reasons`` counts
+    why a field was computed: ``'new goal'`` (another key, or none cached), ``'refresh'``
+    (``refresh_steps`` old), ``'left the field'`` (another grid, or the agent's cell is
+    ``inf``), ``'path cut'`` (the descent no longer reaches the goal, or crosses a cell that
+    is no longer traversible)."""
 
     def __init__(self, refresh_steps: int = 10):
         self.refresh_steps = refresh_steps
@@ -101,6 +119,7 @@ class DistanceFieldCache:
         self._path: Optional[Tuple[np.ndarray, Tuple[int, int], np.ndarray]] = None
         self.hits = 0
         self.misses = 0
+        self.miss_reasons: Counter = Counter()
 
     def clear(self) -> None:
         self._key, self._field, self._age, self._path = None, None, 0, None
@@ -126,35 +145,61 @@ class DistanceFieldCache:
         False (and the cache cleared) when the old grid does not fit inside the new one."""
         if self._field is None:
             return False
-        h, w = self._field.shape
-        if row_offset < 0 or col_offset < 0 or row_offset + h > shape[0] or \
-                col_offset + w > shape[1]:
+        out = reframed(self._field, row_offset, col_offset, shape)
+        if out is None:
             self.clear()
             return False
-        out = np.full(shape, np.inf)
-        out[row_offset:row_offset + h, col_offset:col_offset + w] = self._field
         self._field, self._path = out, None
         return True
 
     def get(self, key: Hashable, traversible: np.ndarray, agent: Tuple[int, int],
             compute: Callable[[], np.ndarray]) -> np.ndarray:
         """The field for ``key``: the cached one if still valid, else ``compute()``."""
-        if self._valid(key, traversible, agent):
+        why = self.miss_reason(key, traversible, agent)
+        if why is None:
             self._age += 1
             self.hits += 1
             return self._field
         self._field, self._key, self._age, self._path = compute(), key, 0, None
         self.misses += 1
+        self.miss_reasons[why] += 1
         return self._field
 
-    def _valid(self, key, traversible: np.ndarray, agent: Tuple[int, int]) -> bool:
+    @property
+    def key(self) -> Optional[Hashable]:
+        """The goal key of the cached field (None: empty)."""
+        return self._key
+
+    def put(self, key: Hashable, field: np.ndarray) -> None:
+        """Installs a field computed elsewhere (a background march) for ``key``, age 0
+        (the caller counts why it was marched in ``miss_reasons``)."""
+        self._field, self._key, self._age, self._path = field, key, 0, None
+        self.misses += 1
+
+    def serving(self, traversible: np.ndarray, agent: Tuple[int, int]):
+        """(key, field) of the cached field while its path from ``agent`` is still open to
+        its own goal, however old (what a decision may follow while a new field is
+        marched elsewhere); else None."""
+        if self.miss_reason(self._key, traversible, agent, ignore_age=True) is not None:
+            return None
+        self._age += 1
+        self.hits += 1
+        return self._key, self._field
+
+    def miss_reason(self, key, traversible: np.ndarray, agent: Tuple[int, int],
+                    ignore_age: bool = False) -> Optional[str]:
+        """None while the cached field serves ``key`` from ``agent``, else why not."""
         field = self._field
-        if field is None or key != self._key or self._age >= self.refresh_steps:
-            return False
+        if field is None or key != self._key:
+            return 'new goal'
+        if self._age >= self.refresh_steps and not ignore_age:
+            return 'refresh'
         if field.shape != traversible.shape or not np.isfinite(field[agent]):
-            return False
+            return 'left the field'
         path = self.path(field, agent)
         if field[tuple(path[-1])] > 0:
-            return False  # the descent no longer reaches the goal
+            return 'path cut'   # the descent no longer reaches the goal
         inner = path[1:]
-        return bool(traversible[inner[:, 0], inner[:, 1]].all()) if len(inner) else True
+        if len(inner) and not traversible[inner[:, 0], inner[:, 1]].all():
+            return 'path cut'
+        return None

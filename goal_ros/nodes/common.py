@@ -9,9 +9,10 @@ import signal
 import sys
 import time
 import traceback
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from typing import Callable, Dict, Optional, Sequence, Tuple
 
+import numpy as np
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 
@@ -149,6 +150,30 @@ class Every:
             return False
         self._next = now + self.period_s
         return True
+
+
+class Durations:
+    """Wall times of one kind of callback (seconds in, milliseconds out) for a node's
+    summary: count, p50 / p90 / max, and how many took longer than ``slow_s``. Keeps the
+    last ``keep`` samples (a long run does not grow the node)."""
+
+    def __init__(self, slow_s: float, keep: int = 20000):
+        self.slow_s = float(slow_s)
+        self._last = deque(maxlen=int(keep))
+        self.count = 0
+        self.slow = 0
+
+    def add(self, seconds: float) -> None:
+        self.count += 1
+        self.slow += seconds > self.slow_s
+        self._last.append(float(seconds))
+
+    def summary(self) -> str:
+        if not self._last:
+            return 'none'
+        p50, p90 = np.percentile(self._last, [50, 90]) * 1e3
+        return (f'{self.count}, p50 / p90 / max {p50:.0f} / {p90:.0f} / '
+                f'{max(self._last) * 1e3:.0f} ms, {self.slow} over {self.slow_s * 1e3:.0f} ms')
 
 
 def steady_timer(node, period_s: float, callback, callback_group=None):

@@ -61,6 +61,15 @@ class ImagineClientMixin:
         if self.pending is None or self.pending[0] != stamp:
             return
         self.pending = None
+        start = time.monotonic()
+        try:
+            self._take_answer(future)
+            self._step_after_imagine(stamp)
+        finally:
+            self.timing['answer'].add(time.monotonic() - start)
+
+    def _take_answer(self, future) -> None:
+        """Takes an answer's waypoint (none from a failed or empty answer: explore a while)."""
         try:
             grid = future.result().map
         except Exception as exc:  # noqa: BLE001
@@ -75,7 +84,6 @@ class ImagineClientMixin:
             self.waypoint_steps, self.waypoint_reached = 0, False
         if self.waypoint_xy is None:
             self.no_waypoint_steps = self.params.config.retry_imagine_steps
-        self._step_after_imagine(stamp)
 
     @guarded('imagine')
     def _choose_waypoint(self, grid):

@@ -17,7 +17,8 @@ import math
 import sys
 import threading
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
@@ -31,15 +32,17 @@ from std_msgs.msg import String
 from goal_core.categories import get_category_set
 from goal_core.geometry import Pose2D
 from goal_core.maps import OBSTACLE_CHANNEL
-from goal_core.planning.field_cache import DistanceFieldCache, FieldMemo, mask_digest
+from goal_core.planning.field_cache import DistanceFieldCache, FieldMemo, mask_digest, reframed
 from goal_core.planning.planner import FieldPlan, agent_cell, plan_from_field
 from goal_core.timesync import PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros import planning as pl
+from goal_ros.background_march import BackgroundMarcher, MarchRequest
 from goal_ros.config import PlannerNodeConfig
-from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, Every, InputErrors,
-                                   StampSync, Wakeup, guarded, spin_node, steady_timer)
+from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, Durations, Every,
+                                   InputErrors, StampSync, Wakeup, guarded, spin_node,
+                                   steady_timer)
 from goal_ros.nodes.planner_imagine import ImagineClientMixin, serialized
 from goal_ros.params import ConfigParameters
 
@@ -49,6 +52,13 @@ RANGES = {'imagine_timeout_s': (0.1, 3600.0), 'control_period_s': (0.01, 60.0),
 RUNTIME = ('goal_category', 'imagine_timeout_s', 'policy_name')
 # goal/plan: the path's corners and a pose at least every 5 cells (0.25 m) of a straight run
 PATH_SPACING_CELLS = 5
+
+
+@dataclass(frozen=True)
+class Followed(FieldPlan):
+    """A step down the field of an earlier goal, taken while the current goal's field is
+    marched in the worker: its distance is not the current goal's (the adaptive rule does
+    not read it)."""
 
 
 class PlannerNode(ImagineClientMixin, Node):
@@ -78,6 +88,14 @@ class PlannerNode(ImagineClientMixin, Node):
         self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0,
                       'waypoints_forbidden': 0, 'waypoints_never_reachable': 0}
         self.log_step = Every(5.0)
+        # on a timer, new fields are marched in a worker process (goal_ros.background_march)
+        self.marcher = BackgroundMarcher() if cfg.background_march and not cfg.lockstep \
+            else None
+        # wall times for the summary: a map pair's wait for the decision loop, decisions,
+        # the distance-field marches in them, imagine answers (a decision of their own)
+        self.timing = {name: Durations(0.1) for name in ('map wait', 'decision', 'march',
+                                                         'answer')}
+        self.latest_at = 0.0            # monotonic time the latest pair completed
         self.reset_episode()
         self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
         self.pub_cmd = self.create_publisher(TwistStamped if cfg.cmd_vel_stamped else Twist,
@@ -140,7 +158,7 @@ class PlannerNode(ImagineClientMixin, Node):
         # a goal's field, reused while its path stays open (the in-process agent's rule)
         self.fields = DistanceFieldCache(self.params.config.field_refresh_steps)
         self.memo = FieldMemo(4)        # fields of identical inputs (an unreachable goal's)
-        self.marches = getattr(self, 'marches', 0)
+        self.marches = getattr(self, 'marches', Counter())    # goal kind -> fields marched
         self.field_geometry = None      # the grid the cached field is on
         self.last_distance_m = 0.0      # the last plan's distance: the next FMM band's hint
 
@@ -247,6 +265,7 @@ class PlannerNode(ImagineClientMixin, Node):
         if self.latest is not None and stamp < self.latest[0]:
             self.sync.reset()           # nothing of the old episode may pair with the new
         self.latest = (stamp, grid, sem)
+        self.latest_at = time.monotonic()
         self.new_map.trigger()
 
     def _on_timer(self) -> None:
@@ -264,6 +283,7 @@ class PlannerNode(ImagineClientMixin, Node):
         """(decision group) A new map pair: reset on a jump back, then decide."""
         latest = self.latest
         if latest is not None and latest[0] != self.last_stamp:
+            self.timing['map wait'].add(time.monotonic() - self.latest_at)
             if latest[0] < self.last_stamp:
                 self.get_logger().info('map stamps jumped back: new episode or bag loop; '
                                        'state reset')
@@ -276,8 +296,8 @@ class PlannerNode(ImagineClientMixin, Node):
     @guarded('goal/map')
     def _step(self) -> None:
         """Lock-step: one decision per new map, none while imagining. Timer mode: act every
-        tick on the latest map; the adaptive rule runs once per new map, and while an
-        imagine call is out the robot keeps exploring."""
+        tick on the latest map; the adaptive rule runs once per new map, and from the
+        frame that asks for a waypoint until the answer comes the robot keeps exploring."""
         if self.latest is None:
             return
         stamp, grid, sem = self.latest
@@ -296,8 +316,9 @@ class PlannerNode(ImagineClientMixin, Node):
             return
         if allow_imagine:
             self.decided_stamp = stamp
-        self.last_decision_t = time.monotonic()
+        self.last_decision_t = start = time.monotonic()
         self._decide(stamp, grid, sem, pose, allow_imagine)
+        self.timing['decision'].add(time.monotonic() - start)
 
     def _imagine_not_ready(self) -> bool:
         """True while a lock-stepped planner should wait for the imagine service to appear
@@ -367,9 +388,12 @@ class PlannerNode(ImagineClientMixin, Node):
             if self.waypoint_xy is not None:
                 goal = pl.disk_mask(g.geometry, self.waypoint_xy, 0.0)
                 plan = self._plan(g, pose, goal, False, 'waypoint')
-            if allow_imagine and self._needs_new_waypoint(
+            if allow_imagine and not isinstance(plan, Followed) and self._needs_new_waypoint(
                     pose, None if plan is None else plan.result, g.geometry):
-                if self._call_imagine(stamp):
+                # Lock-step waits for the answer (the in-process agent imagines before it
+                # acts); on a timer this frame is acted on at once, toward a frontier, and
+                # the answer steers the next decision: no frame goes without an action.
+                if self._call_imagine(stamp) and cfg.lockstep:
                     return
                 goal = plan = None
             if plan is not None:
@@ -435,13 +459,11 @@ class PlannerNode(ImagineClientMixin, Node):
 
     def _reframe_field(self, old, new) -> None:
         """The cached field follows a map that grew on the same lattice."""
-        res = new.resolution_m
-        dc = (old.origin_xy_m[0] - new.origin_xy_m[0]) / res
-        dr = (old.origin_xy_m[1] - new.origin_xy_m[1]) / res
-        if old.resolution_m != res or abs(dc - round(dc)) > 1e-6 or abs(dr - round(dr)) > 1e-6:
+        offset = _lattice_offset(old, new)
+        if offset is None:
             self.fields.clear()
         else:
-            self.fields.reframe(int(round(dr)), int(round(dc)), new.shape)
+            self.fields.reframe(*offset, new.shape)
 
     def _plan(self, g, pose, goal_mask, is_target: bool, mode: str = ''):
         """``FieldPlan``: the step and the field it descends. As in the in-process agent,
@@ -459,15 +481,70 @@ class PlannerNode(ImagineClientMixin, Node):
             (mode, mask_digest(goal_mask), bool(is_target), geo)
 
         def compute():
-            self.marches += 1
-            return core.plan_step_field(g.traversible, goal_mask, pose, g.geometry, cfg.planner,
-                                        is_target, g.known, g.goal_walls, self.memo,
-                                        banded=True, band_hint_m=self.last_distance_m).field
+            self.marches[mode] += 1
+            start = time.monotonic()
+            field = core.plan_step_field(g.traversible, goal_mask, pose, g.geometry,
+                                         cfg.planner, is_target, g.known, g.goal_walls,
+                                         self.memo, banded=True,
+                                         band_hint_m=self.last_distance_m).field
+            self.timing['march'].add(time.monotonic() - start)
+            return field
 
-        field = self.fields.get(key, g.traversible, agent_cell(pose, g.geometry), compute)
-        result = plan_from_field(field, goal_mask, pose, g.geometry, cfg.planner, is_target)
+        agent = agent_cell(pose, geo)
+        if self.marcher is not None:
+            followed = self._follow_while_marching(key, g, pose, goal_mask, is_target, mode)
+            if followed is not None:
+                return followed
+        field = self.fields.get(key, g.traversible, agent, compute)
+        result = plan_from_field(field, goal_mask, pose, geo, cfg.planner, is_target)
         self.last_distance_m = result.distance_m
         return FieldPlan(result, field)
+
+    def _follow_while_marching(self, key, g, pose, goal_mask, is_target: bool, mode: str):
+        """Timer mode (``background_march``): a finished background field goes into the
+        cache; when the cache does not serve ``key`` but still holds a field whose path is
+        open, the new field is marched in the worker and this decision follows the held
+        one: a ``FieldPlan`` when it is ``key``'s own (only old), a ``Followed`` when it
+        belongs to an earlier goal. None: march here (a target, whose stop reads its own
+        field; nothing open to follow; no worker)."""
+        geo, agent = g.geometry, g.agent_cell
+        self._take_marched(key, geo)
+        why = None if is_target else self.fields.miss_reason(key, g.traversible, agent)
+        if why is None:
+            return None
+        if not self.marcher.available:
+            self.marcher = None
+            self.get_logger().warning('background march unavailable; marching in process')
+            return None
+        served = self.fields.serving(g.traversible, agent)
+        if served is None:
+            return None
+        if not self.marcher.busy():
+            self.marcher.submit(key, MarchRequest(
+                g.traversible, goal_mask, pose, geo, self.params.config.planner, False,
+                g.known, g.goal_walls, self.last_distance_m))
+            self.marches[mode] += 1
+            self.fields.miss_reasons[f'{why} (in the worker)'] += 1
+        held_key, field = served
+        result = plan_from_field(field, goal_mask, pose, geo, self.params.config.planner)
+        if held_key == key:
+            self.last_distance_m = result.distance_m
+            return FieldPlan(result, field)
+        return Followed(result, field)
+
+    def _take_marched(self, key, geo) -> None:
+        """A background field that finished goes into the cache, on the current grid,
+        unless the cache meanwhile holds a field of the current goal marched here."""
+        done = self.marcher.take()
+        if done is None or (self.fields.key == key and done.key != key):
+            return
+        self.timing['march'].add(done.seconds)
+        field = done.field
+        if done.geometry != geo:
+            offset = _lattice_offset(done.geometry, geo)
+            field = None if offset is None else reframed(field, *offset, geo.shape)
+        if field is not None:
+            self.fields.put(done.key, field)
 
     def _act(self, stamp, g, pose, goal_mask, is_target: bool, mode: str, plan=None) -> None:
         if plan is None:
@@ -542,14 +619,34 @@ class PlannerNode(ImagineClientMixin, Node):
         return cv.xy_to_path(pl.full_path(g, mask, cfg.planner), self.frame)
 
     def close(self) -> None:
+        if self.marcher is not None:
+            self.marcher.close()
         s = self.stats
         self.get_logger().info(
             f"summary: {s['actions']} actions ({s['stops']} stop), {s['imagine_calls']} imagine "
             f"calls ({s['imagine_failed']} without a result, {s['waypoints_forbidden']} "
             f"published waypoints inside invalid areas, {s['waypoints_never_reachable']} "
-            f"waypoints never reachable), {self.marches} distance fields "
-            f"marched ({self.fields.hits} reused), "
-            f'{self.input_errors.total()} bad messages dropped')
+            f"waypoints never reachable), {sum(self.marches.values())} distance fields "
+            f"marched ({_counts(self.marches)}; this episode: {self.fields.hits} reused, "
+            f"marched for {_counts(self.fields.miss_reasons)}), "
+            f'{self.input_errors.total()} bad messages dropped; '
+            + '; '.join(f'{name}: {d.summary()}' for name, d in self.timing.items()))
+
+
+def _lattice_offset(old, new):
+    """(rows, cols) of ``old``'s cell (0, 0) in ``new`` when both grids share one lattice
+    (the map grew), else None."""
+    res = new.resolution_m
+    dc = (old.origin_xy_m[0] - new.origin_xy_m[0]) / res
+    dr = (old.origin_xy_m[1] - new.origin_xy_m[1]) / res
+    if old.resolution_m != res or abs(dc - round(dc)) > 1e-6 or abs(dr - round(dr)) > 1e-6:
+        return None
+    return int(round(dr)), int(round(dc))
+
+
+def _counts(counter) -> str:
+    """'3 frontier, 1 target' (most first; 'none' when empty)."""
+    return ', '.join(f'{n} {what}' for what, n in counter.most_common()) or 'none'
 
 
 def main(args=None):

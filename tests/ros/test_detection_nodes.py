@@ -337,6 +337,37 @@ def test_planner_timer_only_fills_the_gaps_between_maps(ros, monkeypatch):
         node.destroy_node()
 
 
+def test_planner_on_a_timer_acts_on_the_frame_that_asks_for_a_waypoint(ros, monkeypatch):
+    """Lock-step holds the frame that calls ``imagine`` until the answer (the in-process
+    agent imagines before it acts); on a timer the same frame is acted on at once, toward a
+    frontier, so no frame goes without an action while the call is out."""
+    from rclpy.parameter import Parameter
+    from goal_core.geometry import Pose2D
+    from goal_core.maps import MapGeometry, SemanticMap
+    from goal_ros import convert as cv
+    from goal_ros.nodes.planner_node import PlannerNode
+    geo = MapGeometry(60, 60, (-1.0, -1.0), 0.05)
+    sm = SemanticMap.empty(geo, CATS)
+    sm.data[0][:, :30] = 1.0                         # the left half seen, free; no table
+    grid = cv.array_to_grid(cv.semantic_to_occupancy(sm), geo, 'map', 5)
+    sem = cv.semantic_to_object_cells(sm, 'map', 5)
+    pose = Pose2D(-0.5, 0.5, 0.0)
+    for lockstep, acted in ((True, []), (False, ['frontier'])):
+        node = PlannerNode(context=ros.context, parameter_overrides=[
+            Parameter('goal_category', value='table'), Parameter('lockstep', value=lockstep)])
+        try:
+            calls, modes = [], []
+            monkeypatch.setattr(node, '_call_imagine', lambda stamp: calls.append(stamp) or True)
+            monkeypatch.setattr(node, '_act', lambda stamp, g, p, goal, is_target, mode,
+                                plan=None: modes.append((stamp, mode)))
+            node.latest = (5, grid, sem)
+            node._decide(5, grid, sem, pose, allow_imagine=True)
+            assert calls == [5]
+            assert modes == [(5, m) for m in acted]
+        finally:
+            node.destroy_node()
+
+
 def test_planner_does_not_take_a_published_waypoint_inside_an_invalid_area(ros):
     """imagination_node does not know which waypoints proved unreachable: the planner keeps
     its published waypoint only outside the invalid areas, else takes the most likely cell

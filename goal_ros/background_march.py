@@ -1,0 +1,139 @@
+"""Distance-field marches in a worker process, for the planner on a timer.
+
+On a robot the planner acts on a timer (``lockstep: false``), and a decision that marches a
+new field (a new goal, a refresh) took 65 ms at the median and up to 0.35 s on a 600 x 700
+map on the 2-core CPU this project is measured on; every map that arrived meanwhile was
+superseded. The split Nav2 makes between its planner server and its controller is the model:
+the march goes to a worker process (scikit-fmm holds the GIL, so a thread would not run
+beside the executor) and the decision follows the field it already has while that field
+still leads somewhere (its path open), until the new one comes. What a decision may follow
+and when it must wait is the planner's rule (``PlannerNode._plan``); this module only runs
+marches: one at a time, the newest result kept.
+
+The worker is started with ``spawn`` (a fork of a process with DDS threads is unsafe), on
+the first march; its start (~1 s of imports) overlaps the decisions, which march in process
+until the worker answers. A worker that dies or raises is logged and replaced by marching in
+process (``available`` turns false): a decision never waits on a broken pool.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import signal
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Hashable, Optional
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class MarchRequest:
+    """The inputs of one march (``goal_ros.core.plan_step_field``'s, banded, no memo).
+
+    ``traversible``, ``goal_mask``, ``known`` and ``walls`` are (H, W) bool on
+    ``geometry``'s grid; ``pose`` the agent's ``Pose2D`` (metres, rad); ``cfg`` the
+    ``PlannerConfig``; ``band_hint_m`` the band's hint (metres)."""
+
+    traversible: np.ndarray
+    goal_mask: np.ndarray
+    pose: object
+    geometry: object
+    cfg: object
+    is_target: bool
+    known: np.ndarray
+    walls: Optional[np.ndarray]
+    band_hint_m: float
+
+
+@dataclass(frozen=True)
+class MarchedField:
+    """A finished march: the goal ``key`` it was asked for, the grid it is on, the
+    (H, W) float64 field (geodesic metres, inf = unreachable) and its wall time (s)."""
+
+    key: Hashable
+    geometry: object
+    field: np.ndarray
+    seconds: float
+
+
+def march(request: MarchRequest) -> np.ndarray:
+    """The field of one request (what the worker runs; also the in-process fallback)."""
+    from goal_ros import core
+    return core.plan_step_field(request.traversible, request.goal_mask, request.pose,
+                                request.geometry, request.cfg, request.is_target,
+                                request.known, request.walls, None, banded=True,
+                                band_hint_m=request.band_hint_m).field
+
+
+def _ignore_interrupts() -> None:
+    """The worker leaves Ctrl-C (SIGINT to the whole process group) to the node, which
+    shuts it down; SIGTERM and a parent that died still end it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _timed_march(request: MarchRequest):
+    start = time.monotonic()
+    field = march(request)
+    return field, time.monotonic() - start
+
+
+class BackgroundMarcher:
+    """One worker process that marches distance fields, one request at a time.
+
+    ``submit(key, request)`` starts a march unless one is running (False then: ask again
+    at a later decision); ``take()`` returns the finished ``MarchedField`` once, or None;
+    ``busy()``: a march is running. ``close()`` stops the worker."""
+
+    def __init__(self) -> None:
+        self._pool: Optional[ProcessPoolExecutor] = None
+        self._job: Optional[tuple] = None           # (key, geometry, future)
+        self.available = True
+        self.submitted = 0
+        self.failed = 0
+
+    def busy(self) -> bool:
+        return self._job is not None and not self._job[2].done()
+
+    def submit(self, key: Hashable, request: MarchRequest) -> bool:
+        if not self.available or self._job is not None:
+            return False
+        try:
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(
+                    1, mp_context=multiprocessing.get_context('spawn'),
+                    initializer=_ignore_interrupts)
+            future: Future = self._pool.submit(_timed_march, request)
+        except Exception as exc:  # noqa: BLE001 - a broken pool: march in process
+            self._give_up(f'cannot start the march worker: {exc}')
+            return False
+        self._job = (key, request.geometry, future)
+        self.submitted += 1
+        return True
+
+    def take(self) -> Optional[MarchedField]:
+        if self._job is None or not self._job[2].done():
+            return None
+        key, geometry, future = self._job
+        self._job = None
+        try:
+            field, seconds = future.result()
+        except Exception as exc:  # noqa: BLE001 - the worker died or raised
+            self.failed += 1
+            self._give_up(f'background march failed ({type(exc).__name__}: {exc})')
+            return None
+        return MarchedField(key, geometry, field, seconds)
+
+    def _give_up(self, why: str) -> None:
+        logger.warning('%s; marching in process from now on', why)
+        self.available = False
+        self.close()
+
+    def close(self) -> None:
+        pool, self._pool, self._job = self._pool, None, None
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
