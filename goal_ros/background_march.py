@@ -87,7 +87,7 @@ class BackgroundMarcher:
 
     ``submit(key, request)`` starts a march unless one is running (False then: ask again
     at a later decision); ``take()`` returns the finished ``MarchedField`` once, or None;
-    ``busy()``: a march is running. ``close()`` stops the worker."""
+    ``busy()``: a march is running; ``discard()`` forgets it. ``close()`` stops the worker."""
 
     def __init__(self) -> None:
         self._pool: Optional[ProcessPoolExecutor] = None
@@ -127,6 +127,10 @@ class BackgroundMarcher:
             self._give_up(f'background march failed ({type(exc).__name__}: {exc})')
             return None
         return MarchedField(key, geometry, field, seconds)
+
+    def discard(self) -> None:
+        """Forgets the running march (a new episode): its field is never returned."""
+        self._job = None
 
     def _give_up(self, why: str) -> None:
         logger.warning('%s; marching in process from now on', why)

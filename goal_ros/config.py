@@ -201,7 +201,8 @@ class PlannerNodeConfig:
         retry_imagine_steps: after an imagine call that gave no waypoint, or a waypoint that
             proved unreachable without ever having been reachable, explore frontiers for
             this many steps before asking again.
-        lockstep: act once per new map stamp (simulation, bags); false acts on a timer.
+        lockstep: act once per new map stamp (simulation, bags: the in-process agent's
+            decisions); false acts on a timer, as a robot does (msgs_doc/README.md).
         control_period_s: timer period when not in lockstep: every new map is decided on
             at once, and the timer acts again on the latest map when no decision came
             within this long.

@@ -157,6 +157,8 @@ class PlannerNode(ImagineClientMixin, Node):
         self.decided_stamp = -1
         # a goal's field, reused while its path stays open (the in-process agent's rule)
         self.fields = DistanceFieldCache(self.params.config.field_refresh_steps)
+        if getattr(self, 'marcher', None) is not None:
+            self.marcher.discard()      # a field of the old episode never enters the new
         self.memo = FieldMemo(4)        # fields of identical inputs (an unreachable goal's)
         self.marches = getattr(self, 'marches', Counter())    # goal kind -> fields marched
         self.field_geometry = None      # the grid the cached field is on

@@ -63,7 +63,11 @@ def test_the_worker_marches_the_field_the_process_would_one_at_a_time():
         # around the wall's end (column 80): longer than the 3.0 m straight line
         assert done.field[10, 10] > 3.0 + 1.0
         assert marcher.take() is None and not marcher.busy()     # taken once
-        assert marcher.submit('again', req) and marcher.submitted == 2
+        assert marcher.submit('old episode', req)
+        marcher.discard()                                   # a new episode: never returned
+        assert marcher.submit('again', req) and marcher.submitted == 3
+        done = wait_taken(marcher)
+        assert done is not None and done.key == 'again'
     finally:
         marcher.close()
 
@@ -104,6 +108,9 @@ class InstantMarcher:
     def take(self):
         done, self.done = self.done, None
         return done
+
+    def discard(self):
+        self.job = None
 
     def close(self):
         pass
@@ -157,6 +164,11 @@ def test_a_timer_planner_follows_the_held_field_while_the_new_one_is_marched(ros
         plan = node._plan(g_cut, pose, second, False, 'frontier')
         assert not isinstance(plan, Followed) and len(fake.keys) == 2
         assert plan.field is not target_field and np.isinf(plan.field[10, 10])
+        node._plan(g, pose, first, False, 'frontier')      # held again, its path open
+        assert isinstance(node._plan(g, pose, cells((70, 50)), False, 'frontier'), Followed)
+        assert fake.busy()
+        node.reset_episode()                                # a new episode forgets it
+        assert not fake.busy()
     finally:
         node.destroy_node()
 
