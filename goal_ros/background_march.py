@@ -6,9 +6,9 @@ map on the 2-core CPU this project is measured on; every map that arrived meanwh
 superseded. The split Nav2 makes between its planner server and its controller is the model:
 the march goes to a worker process (scikit-fmm holds the GIL, so a thread would not run
 beside the executor) and the decision follows the field it already has while that field
-still leads somewhere (its path open), until the new one comes. What a decision may follow
-and when it must wait is the planner's rule (``PlannerNode._plan``); this module only runs
-marches: one at a time, the newest result kept.
+still leads somewhere (its path open), until the new one comes. ``BackgroundMarcher`` runs
+the marches, one at a time; ``MarchAhead`` is the rule of what a decision may follow and
+when it marches in place (``PlannerNode._follow`` uses it).
 
 The worker is started with ``spawn`` (a fork of a process with DDS threads is unsafe), on
 the first march; its start (~1 s of imports) overlaps the decisions, which march in process
@@ -24,9 +24,12 @@ import signal
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import Hashable, Optional
+from typing import Callable, Hashable, Optional, Tuple
 
 import numpy as np
+
+from goal_core.planning.field_cache import DistanceFieldCache, reframed
+from goal_core.planning.planner import agent_cell
 
 logger = logging.getLogger(__name__)
 
@@ -141,3 +144,80 @@ class BackgroundMarcher:
         pool, self._pool, self._job = self._pool, None, None
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
+
+
+@dataclass(frozen=True)
+class Held:
+    """What a decision follows while a march runs: the cached field and its goal ``key``;
+    ``sent``: why a march for the decision's goal was sent to the worker with this
+    decision (a ``DistanceFieldCache`` miss reason), None when one was already running."""
+
+    key: Hashable
+    field: np.ndarray
+    sent: Optional[str]
+
+
+class MarchAhead:
+    """The timer-mode planner's rule around a ``BackgroundMarcher``.
+
+    ``follow(fields, key, request)`` first moves a finished background field into ``fields``
+    (on the request's grid), unless ``fields`` meanwhile holds a field of ``key`` marched in
+    the decision. Then, when ``fields`` does not serve ``key`` but holds a field whose path
+    from the agent is still open to its own goal, it sends ``request`` to the worker (unless
+    a march is running) and returns that field (``Held``) for the decision to follow. None:
+    march in the decision (a target, whose stop reads its own field; nothing open to follow;
+    ``fields`` serves ``key`` already; the worker is gone, ``available`` false).
+    ``on_finished(seconds)`` is told each finished march's wall time."""
+
+    def __init__(self, marcher: Optional[BackgroundMarcher] = None,
+                 on_finished: Optional[Callable[[float], None]] = None):
+        self.marcher = marcher if marcher is not None else BackgroundMarcher()
+        self.on_finished = on_finished
+
+    @property
+    def available(self) -> bool:
+        return self.marcher.available
+
+    def follow(self, fields: DistanceFieldCache, key: Hashable,
+               request: MarchRequest) -> Optional[Held]:
+        geo = request.geometry
+        agent = agent_cell(request.pose, geo)
+        self._take(fields, key, geo)
+        why = None if request.is_target else fields.miss_reason(key, request.traversible, agent)
+        if why is None or not self.marcher.available:
+            return None
+        served = fields.serving(request.traversible, agent)
+        if served is None:
+            return None
+        sent = why if not self.marcher.busy() and self.marcher.submit(key, request) else None
+        return Held(served[0], served[1], sent)
+
+    def discard(self) -> None:
+        self.marcher.discard()
+
+    def close(self) -> None:
+        self.marcher.close()
+
+    def _take(self, fields: DistanceFieldCache, key: Hashable, geo) -> None:
+        done = self.marcher.take()
+        if done is None or (fields.key == key and done.key != key):
+            return
+        if self.on_finished is not None:
+            self.on_finished(done.seconds)
+        field = done.field
+        if done.geometry != geo:
+            offset = lattice_offset(done.geometry, geo)
+            field = None if offset is None else reframed(field, *offset, geo.shape)
+        if field is not None:
+            fields.put(done.key, field)
+
+
+def lattice_offset(old, new) -> Optional[Tuple[int, int]]:
+    """(rows, cols) of ``old``'s cell (0, 0) in ``new`` (``MapGeometry``s) when both grids
+    share one lattice (the map grew), else None."""
+    res = new.resolution_m
+    dc = (old.origin_xy_m[0] - new.origin_xy_m[0]) / res
+    dr = (old.origin_xy_m[1] - new.origin_xy_m[1]) / res
+    if old.resolution_m != res or abs(dc - round(dc)) > 1e-6 or abs(dr - round(dr)) > 1e-6:
+        return None
+    return int(round(dr)), int(round(dc))

@@ -32,13 +32,13 @@ from std_msgs.msg import String
 from goal_core.categories import get_category_set
 from goal_core.geometry import Pose2D
 from goal_core.maps import OBSTACLE_CHANNEL
-from goal_core.planning.field_cache import DistanceFieldCache, FieldMemo, mask_digest, reframed
+from goal_core.planning.field_cache import DistanceFieldCache, FieldMemo, mask_digest
 from goal_core.planning.planner import FieldPlan, agent_cell, plan_from_field
 from goal_core.timesync import PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros import planning as pl
-from goal_ros.background_march import BackgroundMarcher, MarchRequest
+from goal_ros.background_march import MarchAhead, MarchRequest, lattice_offset
 from goal_ros.config import PlannerNodeConfig
 from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, Durations, Every,
                                    InputErrors, StampSync, Wakeup, guarded, spin_node,
@@ -88,14 +88,14 @@ class PlannerNode(ImagineClientMixin, Node):
         self.stats = {'actions': 0, 'imagine_calls': 0, 'imagine_failed': 0, 'stops': 0,
                       'waypoints_forbidden': 0, 'waypoints_never_reachable': 0}
         self.log_step = Every(5.0)
-        # on a timer, new fields are marched in a worker process (goal_ros.background_march)
-        self.marcher = BackgroundMarcher() if cfg.background_march and not cfg.lockstep \
-            else None
         # wall times for the summary: a map pair's wait for the decision loop, decisions,
         # the distance-field marches in them, imagine answers (a decision of their own)
         self.timing = {name: Durations(0.1) for name in ('map wait', 'decision', 'march',
                                                          'answer')}
         self.latest_at = 0.0            # monotonic time the latest pair completed
+        # on a timer, new fields are marched in a worker process (goal_ros.background_march)
+        self.ahead = MarchAhead(on_finished=self.timing['march'].add) \
+            if cfg.background_march and not cfg.lockstep else None
         self.reset_episode()
         self.pub_action = self.create_publisher(String, 'action', RELIABLE_QOS)
         self.pub_cmd = self.create_publisher(TwistStamped if cfg.cmd_vel_stamped else Twist,
@@ -157,8 +157,8 @@ class PlannerNode(ImagineClientMixin, Node):
         self.decided_stamp = -1
         # a goal's field, reused while its path stays open (the in-process agent's rule)
         self.fields = DistanceFieldCache(self.params.config.field_refresh_steps)
-        if getattr(self, 'marcher', None) is not None:
-            self.marcher.discard()      # a field of the old episode never enters the new
+        if getattr(self, 'ahead', None) is not None:
+            self.ahead.discard()        # a field of the old episode never enters the new
         self.memo = FieldMemo(4)        # fields of identical inputs (an unreachable goal's)
         self.marches = getattr(self, 'marches', Counter())    # goal kind -> fields marched
         self.field_geometry = None      # the grid the cached field is on
@@ -461,7 +461,7 @@ class PlannerNode(ImagineClientMixin, Node):
 
     def _reframe_field(self, old, new) -> None:
         """The cached field follows a map that grew on the same lattice."""
-        offset = _lattice_offset(old, new)
+        offset = lattice_offset(old, new)
         if offset is None:
             self.fields.clear()
         else:
@@ -492,61 +492,38 @@ class PlannerNode(ImagineClientMixin, Node):
             self.timing['march'].add(time.monotonic() - start)
             return field
 
-        agent = agent_cell(pose, geo)
-        if self.marcher is not None:
-            followed = self._follow_while_marching(key, g, pose, goal_mask, is_target, mode)
+        if self.ahead is not None:
+            followed = self._follow(key, g, pose, goal_mask, is_target, mode)
             if followed is not None:
                 return followed
-        field = self.fields.get(key, g.traversible, agent, compute)
+        field = self.fields.get(key, g.traversible, agent_cell(pose, geo), compute)
         result = plan_from_field(field, goal_mask, pose, geo, cfg.planner, is_target)
         self.last_distance_m = result.distance_m
         return FieldPlan(result, field)
 
-    def _follow_while_marching(self, key, g, pose, goal_mask, is_target: bool, mode: str):
-        """Timer mode (``background_march``): a finished background field goes into the
-        cache; when the cache does not serve ``key`` but still holds a field whose path is
-        open, the new field is marched in the worker and this decision follows the held
-        one: a ``FieldPlan`` when it is ``key``'s own (only old), a ``Followed`` when it
-        belongs to an earlier goal. None: march here (a target, whose stop reads its own
-        field; nothing open to follow; no worker)."""
-        geo, agent = g.geometry, g.agent_cell
-        self._take_marched(key, geo)
-        why = None if is_target else self.fields.miss_reason(key, g.traversible, agent)
-        if why is None:
+    def _follow(self, key, g, pose, goal_mask, is_target: bool, mode: str):
+        """Timer mode (``background_march``, ``MarchAhead``'s rule): the held field's
+        step while ``key``'s field is marched in the worker: a ``FieldPlan`` when it is
+        ``key``'s own (only older), a ``Followed`` when it is an earlier goal's; None:
+        march in the decision."""
+        cfg = self.params.config
+        held = self.ahead.follow(self.fields, key, MarchRequest(
+            g.traversible, goal_mask, pose, g.geometry, cfg.planner, is_target, g.known,
+            g.goal_walls, self.last_distance_m))
+        if not self.ahead.available:
+            self.get_logger().warning('the march worker failed; marching in process')
+            self.ahead.close()
+            self.ahead = None
+        if held is None:
             return None
-        if not self.marcher.available:
-            self.marcher = None
-            self.get_logger().warning('background march unavailable; marching in process')
-            return None
-        served = self.fields.serving(g.traversible, agent)
-        if served is None:
-            return None
-        if not self.marcher.busy():
-            self.marcher.submit(key, MarchRequest(
-                g.traversible, goal_mask, pose, geo, self.params.config.planner, False,
-                g.known, g.goal_walls, self.last_distance_m))
+        if held.sent is not None:
             self.marches[mode] += 1
-            self.fields.miss_reasons[f'{why} (in the worker)'] += 1
-        held_key, field = served
-        result = plan_from_field(field, goal_mask, pose, geo, self.params.config.planner)
-        if held_key == key:
-            self.last_distance_m = result.distance_m
-            return FieldPlan(result, field)
-        return Followed(result, field)
-
-    def _take_marched(self, key, geo) -> None:
-        """A background field that finished goes into the cache, on the current grid,
-        unless the cache meanwhile holds a field of the current goal marched here."""
-        done = self.marcher.take()
-        if done is None or (self.fields.key == key and done.key != key):
-            return
-        self.timing['march'].add(done.seconds)
-        field = done.field
-        if done.geometry != geo:
-            offset = _lattice_offset(done.geometry, geo)
-            field = None if offset is None else reframed(field, *offset, geo.shape)
-        if field is not None:
-            self.fields.put(done.key, field)
+            self.fields.miss_reasons[f'{held.sent} (in the worker)'] += 1
+        result = plan_from_field(held.field, goal_mask, pose, g.geometry, cfg.planner)
+        if held.key != key:
+            return Followed(result, held.field)
+        self.last_distance_m = result.distance_m
+        return FieldPlan(result, held.field)
 
     def _act(self, stamp, g, pose, goal_mask, is_target: bool, mode: str, plan=None) -> None:
         if plan is None:
@@ -621,8 +598,8 @@ class PlannerNode(ImagineClientMixin, Node):
         return cv.xy_to_path(pl.full_path(g, mask, cfg.planner), self.frame)
 
     def close(self) -> None:
-        if self.marcher is not None:
-            self.marcher.close()
+        if self.ahead is not None:
+            self.ahead.close()
         s = self.stats
         self.get_logger().info(
             f"summary: {s['actions']} actions ({s['stops']} stop), {s['imagine_calls']} imagine "
@@ -633,17 +610,6 @@ class PlannerNode(ImagineClientMixin, Node):
             f"marched for {_counts(self.fields.miss_reasons)}), "
             f'{self.input_errors.total()} bad messages dropped; '
             + '; '.join(f'{name}: {d.summary()}' for name, d in self.timing.items()))
-
-
-def _lattice_offset(old, new):
-    """(rows, cols) of ``old``'s cell (0, 0) in ``new`` when both grids share one lattice
-    (the map grew), else None."""
-    res = new.resolution_m
-    dc = (old.origin_xy_m[0] - new.origin_xy_m[0]) / res
-    dr = (old.origin_xy_m[1] - new.origin_xy_m[1]) / res
-    if old.resolution_m != res or abs(dc - round(dc)) > 1e-6 or abs(dr - round(dr)) > 1e-6:
-        return None
-    return int(round(dr)), int(round(dc))
 
 
 def _counts(counter) -> str:

@@ -123,9 +123,9 @@ def test_a_timer_planner_follows_the_held_field_while_the_new_one_is_marched(ros
     node = PlannerNode(context=ros.context, parameter_overrides=[
         Parameter('lockstep', value=False)])
     try:
-        assert node.marcher is not None                     # on a timer: a worker
-        node.marcher.close()
-        node.marcher = fake = InstantMarcher()
+        assert node.ahead is not None                       # on a timer: a worker
+        node.ahead.close()
+        node.ahead.marcher = fake = InstantMarcher()
         trav = room()
         pose = Pose2D(0.5, 0.5, 0.0)                        # cell (10, 10)
         g = pl.Grids(GEO, ~trav, np.ones(GEO.shape, bool), trav, trav, (10, 10))
@@ -173,11 +173,32 @@ def test_a_timer_planner_follows_the_held_field_while_the_new_one_is_marched(ros
         node.destroy_node()
 
 
+def test_a_timer_planner_whose_worker_failed_marches_in_process(ros):
+    from rclpy.parameter import Parameter
+    from goal_ros import planning as pl
+    from goal_ros.nodes.planner_node import Followed, PlannerNode
+    node = PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('lockstep', value=False)])
+    try:
+        node.ahead.close()
+        node.ahead.marcher = fake = InstantMarcher()
+        trav = room()
+        g = pl.Grids(GEO, ~trav, np.ones(GEO.shape, bool), trav, trav, (10, 10))
+        pose = Pose2D(0.5, 0.5, 0.0)
+        node._plan(g, pose, cells((70, 10)), False, 'frontier')
+        fake.available = False                              # the worker died
+        plan = node._plan(g, pose, cells((70, 90)), False, 'frontier')
+        assert not isinstance(plan, Followed) and fake.keys == [] and node.ahead is None
+        assert plan.field[70, 90] == 0.0                    # marched here, for this goal
+    finally:
+        node.destroy_node()
+
+
 def test_a_lockstep_planner_marches_in_process(ros):
     """Lock-step decides exactly as the in-process agent: no worker."""
     from goal_ros.nodes.planner_node import PlannerNode
     node = PlannerNode(context=ros.context)
     try:
-        assert node.params.config.lockstep and node.marcher is None
+        assert node.params.config.lockstep and node.ahead is None
     finally:
         node.destroy_node()
