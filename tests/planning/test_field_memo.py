@@ -231,3 +231,34 @@ def test_distance_field_cache_shares_its_check_descent(monkeypatch):
     cache.path(copy, (20, 5))
     cache.path(copy, (20, 5))
     assert calls == [(5, 5), (20, 5), (20, 5)]
+
+
+def test_distance_field_cache_says_why_it_misses_and_what_stays_followable():
+    """Each miss has its reason; ``serving`` gives the held field while its own path is
+    open, however old, and nothing once the path is cut; ``put`` installs a field marched
+    elsewhere."""
+    from goal_core.planning.field_cache import DistanceFieldCache
+    trav = np.ones((40, 60), bool)
+    goal = np.zeros(trav.shape, bool)
+    goal[20, 50] = True
+    geo = MapGeometry(40, 60, (0.0, 0.0), RES)
+    cache = DistanceFieldCache(2)
+    assert cache.miss_reason('w', trav, (20, 5)) == 'new goal'
+    assert cache.serving(trav, (20, 5)) is None
+    field = cache.get('w', trav, (20, 5), lambda: distance_field(trav, goal, geo))
+    assert cache.miss_reason('w', trav, (20, 5)) is None
+    assert cache.miss_reason('other', trav, (20, 5)) == 'new goal'
+    cache.get('w', trav, (20, 5), lambda: pytest.fail('recomputed'))
+    cache.get('w', trav, (20, 5), lambda: pytest.fail('recomputed'))
+    assert cache.miss_reason('w', trav, (20, 5)) == 'refresh'     # two decisions old
+    key, held = cache.serving(trav, (20, 5))                      # still followable
+    assert key == 'w' and held is field
+    walled = trav.copy()
+    walled[:, 30] = False                                         # across the path
+    assert cache.miss_reason('w', walled, (20, 5), ignore_age=True) == 'path cut'
+    assert cache.serving(walled, (20, 5)) is None
+    unknown = np.full(trav.shape, np.inf)
+    cache.put('v', unknown)                                       # marched elsewhere
+    assert cache.key == 'v' and cache.miss_reason('v', trav, (20, 5)) == 'left the field'
+    cache.get('v', trav, (20, 5), lambda: distance_field(trav, goal, geo))
+    assert cache.miss_reasons == {'new goal': 1, 'left the field': 1}
