@@ -36,7 +36,7 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class MarchRequest:
-    """The inputs of one march (``goal_ros.core.plan_step_field``'s, banded, no memo).
+    """The inputs of one march (``goal_ros.core.plan_step_field``'s, banded).
 
     ``traversible``, ``goal_mask``, ``known`` and ``walls`` are (H, W) bool on
     ``geometry``'s grid; ``pose`` the agent's ``Pose2D`` (metres, rad); ``cfg`` the
@@ -64,12 +64,13 @@ class MarchedField:
     seconds: float
 
 
-def march(request: MarchRequest) -> np.ndarray:
-    """The field of one request (what the worker runs; also the in-process fallback)."""
+def march(request: MarchRequest, memo=None) -> np.ndarray:
+    """The field of one request: what the worker runs, and the planner in a decision
+    (there with its ``FieldMemo``, which reuses the field of identical inputs)."""
     from goal_ros import core
     return core.plan_step_field(request.traversible, request.goal_mask, request.pose,
                                 request.geometry, request.cfg, request.is_target,
-                                request.known, request.walls, None, banded=True,
+                                request.known, request.walls, memo, banded=True,
                                 band_hint_m=request.band_hint_m).field
 
 
@@ -189,7 +190,7 @@ class MarchAhead:
         served = fields.serving(request.traversible, agent)
         if served is None:
             return None
-        sent = why if not self.marcher.busy() and self.marcher.submit(key, request) else None
+        sent = why if self.marcher.submit(key, request) else None   # none while one runs
         return Held(served[0], served[1], sent)
 
     def discard(self) -> None:

@@ -38,7 +38,7 @@ from goal_core.timesync import PoseBuffer, StampWatch
 from goal_ros import convert as cv
 from goal_ros import core
 from goal_ros import planning as pl
-from goal_ros.background_march import MarchAhead, MarchRequest, lattice_offset
+from goal_ros.background_march import MarchAhead, MarchRequest, lattice_offset, march
 from goal_ros.config import PlannerNodeConfig
 from goal_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, Durations, Every,
                                    InputErrors, StampSync, Wakeup, guarded, spin_node,
@@ -482,18 +482,18 @@ class PlannerNode(ImagineClientMixin, Node):
         key = ('waypoint', self.waypoint_xy) if mode == 'waypoint' else \
             (mode, mask_digest(goal_mask), bool(is_target), geo)
 
+        request = MarchRequest(g.traversible, goal_mask, pose, geo, cfg.planner, is_target,
+                               g.known, g.goal_walls, self.last_distance_m)
+
         def compute():
             self.marches[mode] += 1
             start = time.monotonic()
-            field = core.plan_step_field(g.traversible, goal_mask, pose, g.geometry,
-                                         cfg.planner, is_target, g.known, g.goal_walls,
-                                         self.memo, banded=True,
-                                         band_hint_m=self.last_distance_m).field
+            field = march(request, self.memo)
             self.timing['march'].add(time.monotonic() - start)
             return field
 
         if self.ahead is not None:
-            followed = self._follow(key, g, pose, goal_mask, is_target, mode)
+            followed = self._follow(key, request, mode)
             if followed is not None:
                 return followed
         field = self.fields.get(key, g.traversible, agent_cell(pose, geo), compute)
@@ -501,15 +501,12 @@ class PlannerNode(ImagineClientMixin, Node):
         self.last_distance_m = result.distance_m
         return FieldPlan(result, field)
 
-    def _follow(self, key, g, pose, goal_mask, is_target: bool, mode: str):
+    def _follow(self, key, request: MarchRequest, mode: str):
         """Timer mode (``background_march``, ``MarchAhead``'s rule): the held field's
         step while ``key``'s field is marched in the worker: a ``FieldPlan`` when it is
         ``key``'s own (only older), a ``Followed`` when it is an earlier goal's; None:
         march in the decision."""
-        cfg = self.params.config
-        held = self.ahead.follow(self.fields, key, MarchRequest(
-            g.traversible, goal_mask, pose, g.geometry, cfg.planner, is_target, g.known,
-            g.goal_walls, self.last_distance_m))
+        held = self.ahead.follow(self.fields, key, request)
         if not self.ahead.available:
             self.get_logger().warning('the march worker failed; marching in process')
             self.ahead.close()
@@ -519,7 +516,8 @@ class PlannerNode(ImagineClientMixin, Node):
         if held.sent is not None:
             self.marches[mode] += 1
             self.fields.miss_reasons[f'{held.sent} (in the worker)'] += 1
-        result = plan_from_field(held.field, goal_mask, pose, g.geometry, cfg.planner)
+        result = plan_from_field(held.field, request.goal_mask, request.pose,
+                                 request.geometry, request.cfg)
         if held.key != key:
             return Followed(result, held.field)
         self.last_distance_m = result.distance_m
