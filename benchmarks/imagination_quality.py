@@ -62,9 +62,10 @@ def nearest_distance_m(cell, target_mask: np.ndarray, res: float) -> float:
     return float(np.sqrt(((rows - cell[0]) ** 2 + (cols - cell[1]) ** 2).min()) * res)
 
 
-def load_methods(names, n_steps: int, extra=None, smoothing_m=None):
+def load_methods(names, n_steps: int, extra=None, smoothing_m=None, overrides=None):
     """``extra``: {name: checkpoint path} of further models (e.g. a run's best.pt);
-    ``smoothing_m``: {name or '*': waypoint_smoothing_m} of learned methods (else the file's)."""
+    ``smoothing_m``: {name or '*': waypoint_smoothing_m} of learned methods (else the file's);
+    ``overrides``: {name: {ImaginationConfig field or 'draws': value as text}}."""
     from goal_core.imagination.imagine import Imaginer, PriorOnlyImaginer
     from goal_core.assets import find_asset
     out = {}
@@ -90,6 +91,17 @@ def load_methods(names, n_steps: int, extra=None, smoothing_m=None):
         sigma = smoothing_m.get(name, smoothing_m.get('*')) if smoothing_m else None
         if sigma is not None and m is not None and hasattr(m, 'cfg'):
             m.cfg.waypoint_smoothing_m = sigma
+    for name, fields in (overrides or {}).items():
+        m = out.get(name)
+        if m is None or not hasattr(m, 'cfg'):
+            raise SystemExit(f'--cfg {name}: not a learned method in --methods')
+        for field, value in fields.items():
+            if field == 'draws':
+                m.card_samples_per_call = int(value)
+            elif not hasattr(m.cfg, field):
+                raise SystemExit(f'--cfg {name}: ImaginationConfig has no field {field!r}')
+            else:
+                setattr(m.cfg, field, type(getattr(m.cfg, field))(value))
     return out
 
 
@@ -279,6 +291,9 @@ def main(argv=None) -> int:
                     help="the waypoint rule's Gaussian sigma in m (ImaginationConfig."
                          "waypoint_smoothing_m) for method NAME, or for every learned method; "
                          "default: each file's own")
+    ap.add_argument('--cfg', action='append', default=[], metavar='NAME:FIELD=VALUE',
+                    help='set an ImaginationConfig field of method NAME (e.g. goal_tta:'
+                         'test_time_transforms=8); FIELD draws = noise draws averaged per call')
     ap.add_argument('--baselines', default='prior_only',
                     help='comma list: paired differences of every method against each')
     args = ap.parse_args(argv)
@@ -288,6 +303,14 @@ def main(argv=None) -> int:
         name, _, sigma = item.rpartition('=')
         smoothing[name or '*'] = float(sigma)
     args.smoothing_m = smoothing
+    overrides = defaultdict(dict)
+    for item in args.cfg:
+        name, _, setting = item.partition(':')
+        field, _, value = setting.partition('=')
+        if not (name and field and value):
+            raise SystemExit(f'--cfg wants NAME:FIELD=VALUE, not {item!r}')
+        overrides[name][field] = value
+    args.overrides = overrides
     import torch
     torch.set_num_threads(args.threads)
     if Path(args.data, 'manifest.json').exists():
@@ -305,7 +328,7 @@ def main(argv=None) -> int:
               'hit@2m (thresholded) | AUROC | s / imagination |')
         print('|---|---|---|---|---|---|---|---|---|')
         for n in [int(x) for x in args.steps_sweep.split(',')]:
-            rows, timing = evaluate(ds, load_methods(names, n, extra, args.smoothing_m), n,
+            rows, timing = evaluate(ds, load_methods(names, n, extra, args.smoothing_m, args.overrides), n,
                                     args.max_samples)
             for (m, _), s in summarise(rows).items():
                 print(f"| {m} | {n} | {s['n']} | {s['median_forced_m']:.2f} | {s['hit2_forced']:.3f} | "
@@ -314,7 +337,7 @@ def main(argv=None) -> int:
                 result[f'{m}@{n}'] = {**s, 's_per_imagination': timing.get(m)}
             sys.stdout.flush()
     else:
-        rows, timing = evaluate(ds, load_methods(names, args.n_steps, extra, args.smoothing_m),
+        rows, timing = evaluate(ds, load_methods(names, args.n_steps, extra, args.smoothing_m, args.overrides),
                                 args.n_steps,
                                 args.max_samples)
         overall, per_cat = summarise(rows), summarise(rows, 'category')

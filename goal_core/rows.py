@@ -1,11 +1,21 @@
 """Per-row buffers that grow by doubling (a cloud store, a live projection, the live detection
-rule): appending rows costs amortised O(rows appended), not a copy of every row per call."""
+rule): appending rows costs amortised O(rows appended), not a copy of every row per call.
+Buffers of ``MAPPED_MIN_BYTES`` or more live in anonymous memory maps of their own
+(``mapped_zeros``), so a buffer left behind by a doubling goes back to the system at once.
+In a node fed a growing cloud that is ~10 % less resident memory per voxel and ~2-3 MiB less
+growth over the pipeline benchmark's five minutes (benchmarks/results/ros_pipeline.md,
+session 24)."""
 
 from __future__ import annotations
 
+import mmap
 from typing import Dict, Optional, Sequence
 
 import numpy as np
+
+# Smaller buffers come from malloc's heap as before (a map per small array would cost a
+# system call and a page each).
+MAPPED_MIN_BYTES = 1 << 16
 
 
 def reserve_rows(owner, names: Sequence[str], n_used: int, n_needed: int,
@@ -25,6 +35,19 @@ def reserve_rows(owner, names: Sequence[str], n_used: int, n_needed: int,
             continue
         fill = (fills or {}).get(name, 0)
         shape = (cap,) + old.shape[1:]
-        buf = np.zeros(shape, old.dtype) if fill == 0 else np.full(shape, fill, old.dtype)
+        buf = mapped_zeros(shape, old.dtype)
+        if fill != 0:
+            buf[n_used:] = fill
         buf[:n_used] = old[:n_used]
         setattr(owner, name, buf)
+
+
+def mapped_zeros(shape, dtype) -> np.ndarray:
+    """A zero-filled array in its own anonymous memory map: its pages are the kernel's zero
+    pages until written, and go back to the system when the array is freed (a buffer from
+    malloc's heap may stay resident after ``free``: the heap only shrinks from the top)."""
+    dtype = np.dtype(dtype)
+    n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    if n < MAPPED_MIN_BYTES:
+        return np.zeros(shape, dtype)
+    return np.ndarray(shape, dtype, buffer=mmap.mmap(-1, n, flags=mmap.MAP_PRIVATE))

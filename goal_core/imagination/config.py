@@ -134,6 +134,11 @@ class ImaginationConfig:
     (``PolicyConfig.waypoint_smoothing_m`` None): on 150 VAL ObjectNav episodes it raised
     goal's SPL by +5.6 [+1.3, +10.0] (benchmarks/results/goal_smoothing_val.md), so 1.25 is
     the default; 0 gives the plain argmax of the paper.
+
+    ``test_time_transforms``: 1 (default), 2, 4 or 8 symmetries of the square the crop is also
+    imagined under, in one batch; the fields are turned back and averaged. Screened on VAL
+    (session 24, docs/imagination.md): +0.005 / +0.003 argmax hit@2m for 4 / 8 views on 160
+    maps, CIs across 0, at 1.5x / 2x the time, so it stays off.
     """
 
     n_steps: int = 96
@@ -144,3 +149,4 @@ class ImaginationConfig:
     bf16: bool = False
     seed: Optional[int] = 0
     waypoint_smoothing_m: float = 1.25
+    test_time_transforms: int = 1

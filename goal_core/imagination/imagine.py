@@ -62,6 +62,28 @@ def _waypoint(prob: np.ndarray, threshold: float, smoothing_cells: float = 0.0,
     return ((int(r), int(c)) if ok else None), ok
 
 
+def dihedral_views(n: int) -> Tuple[Tuple[int, bool], ...]:
+    """The first ``n`` (1, 2, 4 or 8) of the square's symmetries as (quarter turns, flip)."""
+    if n not in (1, 2, 4, 8):
+        raise ValueError(f'test_time_transforms must be 1, 2, 4 or 8, not {n}')
+    return ((0, False), (0, True), (1, False), (1, True),
+            (2, False), (2, True), (3, False), (3, True))[:n]
+
+
+def to_view(x: torch.Tensor, view: Tuple[int, bool]) -> torch.Tensor:
+    """(N, C, H, W) -> the map seen under ``view`` (flip the columns, then turn)."""
+    k, flip = view
+    x = x.flip(-1) if flip else x
+    return torch.rot90(x, k, dims=(-2, -1)) if k else x
+
+
+def from_view(x: torch.Tensor, view: Tuple[int, bool]) -> torch.Tensor:
+    """Inverse of :func:`to_view`."""
+    k, flip = view
+    x = torch.rot90(x, -k, dims=(-2, -1)) if k else x
+    return x.flip(-1) if flip else x
+
+
 def _empty_result(partial: SemanticMap, t0: float) -> ImaginationResult:
     return ImaginationResult(partial.copy(), np.zeros(partial.geometry.shape, np.float32), None,
                              False, time.monotonic() - t0)
@@ -137,13 +159,7 @@ class Imaginer:
     def imagine_crops(self, crops: torch.Tensor, n_steps: int) -> torch.Tensor:
         """Integrate the flow on (N, C, L, L) cropped partial maps; unknown cells change."""
         known = (crops.abs().amax(dim=1, keepdim=True) > 0).float()
-        unknown = (1.0 - known).expand_as(crops)
-        noise = torch.randn(crops.shape, generator=self._gen).to(self.device)
-        if self.coupling_kind == 'independent':
-            x0, cond, mask = self.source_std * noise, crops, None
-        else:
-            x0, cond, mask = crops + self.cfg.noise_std * noise * unknown, None, unknown
-        return sample(self._velocity(cond), x0, n_steps, mask)
+        return self._flow(crops, 1.0 - known, 1.0 - known, n_steps)
 
     @torch.no_grad()
     def imagine_grid(self, grid: ModelGrid, n_samples: int, n_steps: int) -> torch.Tensor:
@@ -153,12 +169,29 @@ class Imaginer:
         crop = torch.from_numpy(grid.partial)[None].to(self.device).repeat(n_samples, 1, 1, 1)
         unknown = torch.from_numpy((~grid.seen_any).astype(np.float32))[None, None].to(self.device)
         move = torch.from_numpy((~grid.frozen).astype(np.float32))[None, None].to(self.device)
+        return self._flow(crop, unknown.expand(n_samples, -1, -1, -1),
+                          move.expand(n_samples, -1, -1, -1), n_steps)
+
+    def _flow(self, crop: torch.Tensor, unknown: torch.Tensor, move: torch.Tensor,
+              n_steps: int) -> torch.Tensor:
+        """Euler from (N, C, L, L) ``crop``: source noise on ``unknown`` (N, 1, L, L) pixels,
+        only ``move`` pixels change. With ``test_time_transforms`` > 1 every map is also
+        integrated under that many symmetries of the square (one batch) and the results,
+        turned back, are averaged."""
+        views = dihedral_views(self.cfg.test_time_transforms)
+        n = crop.shape[0]
+        if len(views) > 1:
+            crop, unknown, move = (torch.cat([to_view(x, v) for v in views])
+                                   for x in (crop, unknown, move))
         noise = torch.randn(crop.shape, generator=self._gen).to(self.device)
         if self.coupling_kind == 'independent':
             x0, cond, mask = self.source_std * noise, crop, None
         else:
             x0, cond, mask = crop + self.cfg.noise_std * noise * unknown, None, move.expand_as(crop)
-        return sample(self._velocity(cond), x0, n_steps, mask)
+        out = sample(self._velocity(cond), x0, n_steps, mask)
+        if len(views) == 1:
+            return out
+        return torch.stack([from_view(part, v) for part, v in zip(out.split(n), views)]).mean(0)
 
     def imagine(self, partial: SemanticMap, target: str, n_steps: int = None,
                 n_samples: Optional[int] = None) -> ImaginationResult:

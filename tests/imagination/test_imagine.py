@@ -1,5 +1,6 @@
 """Imaginer/PriorOnlyImaginer: observed cells stay, waypoints from the target channel."""
 
+import pytest
 import numpy as np
 import torch
 from torch import nn
@@ -104,3 +105,48 @@ def test_sparse_smoothing_is_the_whole_map_gaussian_bit_for_bit():
         np.testing.assert_array_equal(smooth_sparse(prob, sigma),
                                       ndimage.gaussian_filter(prob, sigma))
     assert not smooth_sparse(np.zeros((8, 8), np.float32), 2.0).any()
+
+
+class RampVelocity(nn.Module):
+    """Velocity = column + 10 x row on every channel: a field that knows left from right and
+    up from down."""
+
+    def __init__(self, size=32):
+        super().__init__()
+        self.cfg = model_config('DiT-tiny/8-32', input_size=size)
+
+    def forward(self, x, t, cond=None):
+        rows, cols = torch.meshgrid(torch.arange(x.shape[-2], dtype=x.dtype),
+                                    torch.arange(x.shape[-1], dtype=x.dtype), indexing='ij')
+        return (cols + 10 * rows).expand_as(x).clone()
+
+
+def test_dihedral_views_are_eight_distinct_invertible_maps():
+    from goal_core.imagination.imagine import dihedral_views, from_view, to_view
+    x = torch.arange(2 * 3 * 4 * 4, dtype=torch.float32).reshape(2, 3, 4, 4)
+    seen = []
+    for v in dihedral_views(8):
+        y = to_view(x, v)
+        assert torch.equal(from_view(y, v), x)
+        assert not any(torch.equal(y, s) for s in seen)
+        seen.append(y)
+    assert dihedral_views(1) == ((0, False),) and dihedral_views(2)[1] == (0, True)
+    with pytest.raises(ValueError, match='1, 2, 4 or 8'):
+        dihedral_views(3)
+
+
+def test_test_time_transforms_average_the_turned_back_fields():
+    """One Euler step from an all-unknown crop returns the velocity: the field itself with one
+    view; with two (itself and its mirror) the columns average to 15.5 and the rows stay; with
+    all eight symmetries of the square both average out, 11 x 15.5 = 170.5 everywhere."""
+    crops = torch.zeros(2, 23, 32, 32)
+    rows = torch.arange(32, dtype=torch.float32)[:, None].expand(32, 32)
+    cols = rows.T
+    out = {}
+    for n in (1, 2, 8):
+        im = Imaginer(RampVelocity(), ImaginationConfig(n_steps=1, test_time_transforms=n))
+        out[n] = im.imagine_crops(crops, n_steps=1)
+        assert out[n].shape == crops.shape
+    assert torch.allclose(out[1][1, 5], cols + 10 * rows)
+    assert torch.allclose(out[2][0, 5], 15.5 + 10 * rows)
+    assert torch.allclose(out[8], torch.full_like(out[8], 170.5))
