@@ -150,3 +150,8 @@ class ImaginationConfig:
     seed: Optional[int] = 0
     waypoint_smoothing_m: float = 1.25
     test_time_transforms: int = 1
+
+    def __post_init__(self):
+        if self.test_time_transforms not in (1, 2, 4, 8):
+            raise ValueError(f'test_time_transforms must be 1, 2, 4 or 8, not '
+                             f'{self.test_time_transforms}')

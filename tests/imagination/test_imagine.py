@@ -133,6 +133,8 @@ def test_dihedral_views_are_eight_distinct_invertible_maps():
     assert dihedral_views(1) == ((0, False),) and dihedral_views(2)[1] == (0, True)
     with pytest.raises(ValueError, match='1, 2, 4 or 8'):
         dihedral_views(3)
+    with pytest.raises(ValueError, match='1, 2, 4 or 8'):
+        ImaginationConfig(test_time_transforms=6)
 
 
 def test_test_time_transforms_average_the_turned_back_fields():
