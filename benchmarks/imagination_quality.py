@@ -328,8 +328,8 @@ def main(argv=None) -> int:
               'hit@2m (thresholded) | AUROC | s / imagination |')
         print('|---|---|---|---|---|---|---|---|---|')
         for n in [int(x) for x in args.steps_sweep.split(',')]:
-            rows, timing = evaluate(ds, load_methods(names, n, extra, args.smoothing_m, args.overrides), n,
-                                    args.max_samples)
+            methods = load_methods(names, n, extra, args.smoothing_m, args.overrides)
+            rows, timing = evaluate(ds, methods, n, args.max_samples)
             for (m, _), s in summarise(rows).items():
                 print(f"| {m} | {n} | {s['n']} | {s['median_forced_m']:.2f} | {s['hit2_forced']:.3f} | "
                       f"{s['confident']:.2f} | {s['hit2']:.3f} | {s['auroc']:.3f} | "
@@ -337,9 +337,8 @@ def main(argv=None) -> int:
                 result[f'{m}@{n}'] = {**s, 's_per_imagination': timing.get(m)}
             sys.stdout.flush()
     else:
-        rows, timing = evaluate(ds, load_methods(names, args.n_steps, extra, args.smoothing_m, args.overrides),
-                                args.n_steps,
-                                args.max_samples)
+        methods = load_methods(names, args.n_steps, extra, args.smoothing_m, args.overrides)
+        rows, timing = evaluate(ds, methods, args.n_steps, args.max_samples)
         overall, per_cat = summarise(rows), summarise(rows, 'category')
         split = getattr(ds, 'manifest', {}).get('split', 'test')
         print(f'Imagination quality: {len(ds)} {split}-seed partial maps, n_steps={args.n_steps}, '

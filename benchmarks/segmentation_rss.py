@@ -1,9 +1,9 @@
 """Resident memory of a real segmentation_node, in process, fed a growing synthetic cloud.
 
 Where ``segmentation_memory.py`` counts the bytes the node's arrays hold, this one reads what
-the process keeps resident (``/proc/self/status``: RSS, anonymous, shared memory) while a
-``SegmentationNode`` with its default parameters (the shipped UNet; passes run in the
-callback, ``segment_async`` false, so the run is repeatable) takes ``--updates`` update
+the process keeps resident (RSS, anonymous and shared memory from ``/proc``, read by
+``ros_pipeline.proc_sample``) while a ``SegmentationNode`` with its default parameters (the
+shipped UNet; passes run in the callback, ``segment_async`` false, so the run is repeatable) takes ``--updates`` update
 clouds of ``--per-update`` new voxels each (random colours, a 20 x 20 x 2 m block filled row
 by row) and builds a map after each. The gap between RSS growth and the arrays' growth is
 memory the allocator kept after it was freed. Prints a table every ``--every`` updates; no DDS
@@ -17,23 +17,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-
-def status_mib() -> dict:
-    """{'VmRSS', 'RssAnon', 'RssShmem'}: MiB from /proc/self/status."""
-    out = {}
-    with open('/proc/self/status') as fh:
-        for line in fh:
-            key = line.split(':')[0]
-            if key in ('VmRSS', 'RssAnon', 'RssShmem'):
-                out[key] = int(line.split()[1]) / 1024
-    return out
+from ros_pipeline import proc_sample  # noqa: E402 -- benchmarks/ sibling
 
 
 def main(argv=None) -> int:
@@ -62,7 +51,7 @@ def main(argv=None) -> int:
     rows = []
     print('| updates | voxels | RSS (MiB) | anonymous | shared | CPU s |')
     print('|---:|---:|---:|---:|---:|---:|')
-    t0 = time.process_time()
+    cpu0 = proc_sample(os.getpid())[0]
     try:
         for k in range(args.updates):
             ijk = np.stack(np.unravel_index(np.arange(k * n, (k + 1) * n), (400, 400, 40)), 1)
@@ -72,18 +61,18 @@ def main(argv=None) -> int:
             node.next_publish_t = 0.0
             node._publish_pending()
             if (k + 1) % args.every == 0:
-                m = status_mib()
-                rows.append(((k + 1) * n, m))
-                print(f"| {k + 1} | {(k + 1) * n} | {m['VmRSS']:.1f} | {m['RssAnon']:.1f} | "
-                      f"{m['RssShmem']:.1f} | {time.process_time() - t0:.1f} |", flush=True)
+                cpu, rss, anon, _, shared = proc_sample(os.getpid())
+                rows.append(((k + 1) * n, rss, anon))
+                print(f'| {k + 1} | {(k + 1) * n} | {rss:.1f} | {anon:.1f} | {shared:.1f} | '
+                      f'{cpu - cpu0:.1f} |', flush=True)
     finally:
         node.destroy_node()
         rclpy.shutdown()
-    if len(rows) >= 2:
-        (v0, a), (v1, b) = rows[1], rows[-1]
-        print(f"\nRSS per added voxel between {v0} and {v1} voxels: "
-              f"{(b['VmRSS'] - a['VmRSS']) * 2 ** 20 / (v1 - v0):.0f} B "
-              f"(anonymous {(b['RssAnon'] - a['RssAnon']) * 2 ** 20 / (v1 - v0):.0f} B)")
+    if len(rows) >= 2:          # from the second row on (the first holds the warm-up) if it can
+        (v0, rss0, anon0), (v1, rss1, anon1) = rows[1 if len(rows) > 2 else 0], rows[-1]
+        print(f'\nRSS per added voxel between {v0} and {v1} voxels: '
+              f'{(rss1 - rss0) * 2 ** 20 / (v1 - v0):.0f} B '
+              f'(anonymous {(anon1 - anon0) * 2 ** 20 / (v1 - v0):.0f} B)')
     return 0
 
 

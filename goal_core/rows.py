@@ -2,9 +2,9 @@
 rule): appending rows costs amortised O(rows appended), not a copy of every row per call.
 Buffers of ``MAPPED_MIN_BYTES`` or more live in anonymous memory maps of their own
 (``mapped_zeros``), so a buffer left behind by a doubling goes back to the system at once.
-In a node fed a growing cloud that is ~10 % less resident memory per voxel and ~2-3 MiB less
-growth over the pipeline benchmark's five minutes (benchmarks/results/ros_pipeline.md,
-session 24)."""
+Measured (session 24, benchmarks/results/ros_pipeline.md): no change per voxel in process
+(benchmarks/segmentation_rss.py); segmentation_node's growth over the pipeline benchmark's five
+minutes +13.7 to +14.5 MiB in three runs against +13.0 to +24.1 in eight of the code before."""
 
 from __future__ import annotations
 

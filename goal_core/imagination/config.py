@@ -152,6 +152,12 @@ class ImaginationConfig:
     test_time_transforms: int = 1
 
     def __post_init__(self):
-        if self.test_time_transforms not in (1, 2, 4, 8):
-            raise ValueError(f'test_time_transforms must be 1, 2, 4 or 8, not '
-                             f'{self.test_time_transforms}')
+        check_test_time_transforms(self.test_time_transforms)
+
+
+TEST_TIME_TRANSFORMS = (1, 2, 4, 8)     # view counts ImaginationConfig.test_time_transforms takes
+
+
+def check_test_time_transforms(n: int) -> None:
+    if n not in TEST_TIME_TRANSFORMS:
+        raise ValueError(f'test_time_transforms must be one of {TEST_TIME_TRANSFORMS}, not {n}')

@@ -23,7 +23,8 @@ import torch
 from goal_core.config import from_dict
 from goal_core.imagination.checkpoint import (extract_state_dict, check_compatible,
                                               infer_dit_config, read_checkpoint)
-from goal_core.imagination.config import ImaginationConfig, ImaginationTrainConfig
+from goal_core.imagination.config import (ImaginationConfig, ImaginationTrainConfig,
+                                          check_test_time_transforms)
 from goal_core.imagination.crop import (ModelGrid, crop_window, extract, paste, resize,
                                         to_model_grid)
 from goal_core.imagination.data import grid_side_cells
@@ -64,8 +65,7 @@ def _waypoint(prob: np.ndarray, threshold: float, smoothing_cells: float = 0.0,
 
 def dihedral_views(n: int) -> Tuple[Tuple[int, bool], ...]:
     """The first ``n`` (1, 2, 4 or 8) of the square's symmetries as (quarter turns, flip)."""
-    if n not in (1, 2, 4, 8):
-        raise ValueError(f'test_time_transforms must be 1, 2, 4 or 8, not {n}')
+    check_test_time_transforms(n)     # a cfg field set after construction is checked here
     return ((0, False), (0, True), (1, False), (1, True),
             (2, False), (2, True), (3, False), (3, True))[:n]
 

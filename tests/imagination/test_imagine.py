@@ -131,9 +131,9 @@ def test_dihedral_views_are_eight_distinct_invertible_maps():
         assert not any(torch.equal(y, s) for s in seen)
         seen.append(y)
     assert dihedral_views(1) == ((0, False),) and dihedral_views(2)[1] == (0, True)
-    with pytest.raises(ValueError, match='1, 2, 4 or 8'):
+    with pytest.raises(ValueError, match=r'one of \(1, 2, 4, 8\)'):
         dihedral_views(3)
-    with pytest.raises(ValueError, match='1, 2, 4 or 8'):
+    with pytest.raises(ValueError, match=r'one of \(1, 2, 4, 8\)'):
         ImaginationConfig(test_time_transforms=6)
 
 
