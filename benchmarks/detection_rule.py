@@ -13,7 +13,9 @@ then applied to the final labelled cloud, per (house, category):
   ground-truth rule) and the rule detects it within ``--found-m`` of such a cell.
 
 Prints one table row per setting: false-target rate over the (house, category) pairs with
-any detection, found rate over the detectable pairs. Never run on test seeds.
+any detection, found rate over the detectable pairs; with ``--per-category`` also both per
+target category, and what the UNet labels the true voxels of each category (in the band) as.
+Never run on test seeds.
 
 Usage: ``.venv/bin/python benchmarks/detection_rule.py --houses 4 --steps 100``
 """
@@ -42,6 +44,8 @@ def parse_args():
     p.add_argument('--false-m', type=float, default=2.0)
     p.add_argument('--found-m', type=float, default=1.0)
     p.add_argument('--json', default=None, help='also write the per-house numbers here')
+    p.add_argument('--per-category', action='store_true',
+                   help='also print the tables per target category')
     p.add_argument('--segmentation', default='incremental', choices=('incremental', 'full'),
                    help="SemanticMapperConfig.segmentation of the learned pipeline")
     p.add_argument('--incremental', action='append', default=[], metavar='KEY=VALUE',
@@ -142,8 +146,9 @@ def _min_dist(a, b):
     return cKDTree(b).query(a)[0]
 
 
-def score_house(learned, truth, true_map, settings, false_m, found_m):
-    """{setting: (n_false, n_detected_pairs, n_found, n_detectable)} for one house."""
+def score_house(learned, truth, true_map, settings, false_m, found_m, per_category=None):
+    """{setting: (n_false, n_detected_pairs, n_found, n_detectable)} for one house; the same
+    four counts per (setting, category name) are added into ``per_category`` when given."""
     from goal_core.agent.detection import DetectionConfig, detect_voxel_cells
     from goal_core.categories import get_category_set
     from goal_core.perception.projection import category_index, map_geometry_for
@@ -161,19 +166,71 @@ def score_house(learned, truth, true_map, settings, false_m, found_m):
                               min_points_per_cell=m)
         det = detect_voxel_cells(learned.points, l_cat, learned.confidence, learned.frames_seen,
                                  geo, len(cats), cfg).mask()
-        n_false = n_pairs = n_found = n_det = 0
+        total = np.zeros(4, np.int64)
         for c, name in enumerate(cats.names):
             mine = _cells_xy(det[c], geo)
             real = _cells_xy(true_map.category(name) > 0.5, true_map.geometry)
             seen = _cells_xy(detectable[c], geo)
+            one = np.zeros(4, np.int64)
             if len(mine):
-                n_pairs += 1
-                n_false += bool((_min_dist(mine, real) >= false_m).any())
+                one[1] = 1
+                one[0] = bool((_min_dist(mine, real) >= false_m).any())
             if len(seen):
-                n_det += 1
-                n_found += bool(len(mine) and (_min_dist(seen, mine) <= found_m).any())
-        out[(conf, k, m)] = (n_false, n_pairs, n_found, n_det)
+                one[3] = 1
+                one[2] = bool(len(mine) and (_min_dist(seen, mine) <= found_m).any())
+            total += one
+            if per_category is not None:
+                per_category.setdefault(((conf, k, m), name), np.zeros(4, np.int64))[:] += one
+        out[(conf, k, m)] = tuple(int(v) for v in total)
     return out
+
+
+def band_label_counts(learned, truth, counts: dict, min_confidence: float = 0.8,
+                      min_sightings: int = 3) -> None:
+    """Add, per category of the set, what the learned pipeline labels its true voxels in the
+    detection band as: ``counts[name]`` = Counter of label names (plus the keys ' voxels'
+    and ' rule': voxels of the category, and those labelled right that pass the rule's
+    confidence and sightings)."""
+    from collections import Counter
+    from goal_core.agent.detection import DetectionConfig, in_height_band
+    from goal_core.categories import get_category_set
+    from goal_core.perception.labels import LABEL_NAMES
+    from goal_core.perception.projection import category_index
+    cats = get_category_set()
+    band = in_height_band(learned.points[:, 2], DetectionConfig())
+    l_cat = category_index(learned.labels, cats)
+    for c, name in enumerate(cats.names):
+        mask = (truth.labels == c) & band
+        if not mask.any():
+            continue
+        tally = counts.setdefault(name, Counter())
+        tally[' voxels'] += int(mask.sum())
+        tally[' rule'] += int(np.count_nonzero((l_cat[mask] == c)
+                                               & (learned.confidence[mask] >= min_confidence)
+                                               & (learned.frames_seen[mask] >= min_sightings)))
+        lab = learned.labels[mask]
+        for v, n in zip(*np.unique(lab, return_counts=True)):
+            tally[LABEL_NAMES[v] if v >= 0 else 'unlabelled'] += int(n)
+
+
+def print_per_category(settings, per_category: dict, labels: dict) -> None:
+    """The ``--per-category`` tables (markdown)."""
+    print('\nPer target category: false-target pairs / pairs with a detection, found / '
+          'detectable, for each setting (min voxels / confidence / sightings):\n')
+    print('| category | ' + ' | '.join(f'{m} / {c:g} / {k}' for c, k, m in settings) + ' |')
+    print('|---|' + '---|' * len(settings))
+    for name in sorted({n for _, n in per_category}):
+        cells = [per_category[(s, name)] for s in settings]
+        print(f'| {name} | ' + ' | '.join(f'{a}/{b}, {c}/{d}' for a, b, c, d in cells) + ' |')
+    print('\nWhat the learned pipeline labels the true voxels of each category (0-0.85 m band) '
+          'as; "rule": labelled right with the shipped rule\'s confidence and sightings:\n')
+    print('| category | voxels | labelled right | rule | most frequent labels |')
+    print('|---|---:|---:|---:|---|')
+    for name, tally in sorted(labels.items(), key=lambda x: x[1][' rule'] / x[1][' voxels']):
+        n = tally[' voxels']
+        top = [(k, v) for k, v in tally.most_common() if not k.startswith(' ')][:3]
+        print(f'| {name} | {n} | {tally[name] / n:.0%} | {tally[" rule"] / n:.0%} | '
+              + ', '.join(f'{k} {v / n:.0%}' for k, v in top) + ' |')
 
 
 def main() -> int:
@@ -186,11 +243,13 @@ def main() -> int:
     settings = [(float(c), int(k), int(m)) for m in args.min_voxels.split(',')
                 for c in args.confidences.split(',') for k in args.sightings.split(',')]
     totals = {s: np.zeros(4, np.int64) for s in settings}
-    per_house = {}
+    per_house, per_category, labels = {}, {}, {}
     t0 = time.time()
     for seed in split_seeds('val', args.houses, args.offset):
         learned, truth, true_map = cached_house(seed, args, seg)
-        res = score_house(learned, truth, true_map, settings, args.false_m, args.found_m)
+        res = score_house(learned, truth, true_map, settings, args.false_m, args.found_m,
+                          per_category)
+        band_label_counts(learned, truth, labels)
         per_house[seed] = {f'{c}/{k}/{m}': v for (c, k, m), v in res.items()}
         for s, v in res.items():
             totals[s] += v
@@ -204,6 +263,8 @@ def main() -> int:
     for (c, k, m), (nf, npair, nfound, ndet) in totals.items():
         print(f'| {m} | {c:g} | {k} | {nf}/{npair} ({100 * nf / max(npair, 1):.0f} %) | '
               f'{nfound}/{ndet} ({100 * nfound / max(ndet, 1):.0f} %) |')
+    if args.per_category:
+        print_per_category(settings, per_category, labels)
     if args.json:
         with open(args.json, 'w') as fh:
             json.dump(per_house, fh, indent=1)

@@ -39,6 +39,9 @@ def register_train(sub) -> None:
                    help='per-voxel inputs, comma separated (xyz, rgb, normal, height)')
     p.add_argument('--object-crop-fraction', type=float, default=0.5,
                    help='share of training crops centred on an object voxel')
+    p.add_argument('--crop-class-power', type=float, default=0.0,
+                   help="how that voxel's category is drawn: ~ count^(1 - power) "
+                        '(0 = uniform over object voxels, 1 = uniform over categories)')
     p.add_argument('--class-weight-power', type=float, default=0.5,
                    help='CE class weights ~ frequency^-power (0 = unweighted)')
     p.add_argument('--eval-checkpoint', default=None,
@@ -127,6 +130,7 @@ def run_train(args) -> int:
                          crop_points=args.crop_points, eval_every=args.eval_every,
                          checkpoint_every=args.checkpoint_every, threads=args.threads,
                          object_crop_fraction=args.object_crop_fraction,
+                         crop_class_power=args.crop_class_power,
                          class_weight_power=args.class_weight_power,
                          model=UNetConfig.for_features(tuple(args.features.split(',')),
                                                        base_channels=args.base_channels))

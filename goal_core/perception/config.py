@@ -202,6 +202,10 @@ class SegTrainConfig:
         steps: optimiser steps; batch_size: clouds per step.
         crop_points: random spatial crop of each training cloud to at most this many voxels.
         object_crop_fraction: probability that a crop is centred on an object voxel.
+        crop_class_power: how that voxel is drawn: its category first, with probability
+            ~ (the category's voxels in the cloud)^(1 - power), then a voxel of it. 0 =
+            uniform over the cloud's object voxels (common categories dominate), 1 = uniform
+            over the categories present (a sink of 40 voxels is drawn as often as a bed).
         class_weight_power: cross-entropy class weights ~ frequency^-power over the training
             voxels (0 = unweighted; the paper's CE is "weighted"), clipped to [0.1, 10].
         eval_every, checkpoint_every: in steps. threads: torch CPU threads.
@@ -217,8 +221,13 @@ class SegTrainConfig:
     class_weight_power: float = 0.5
     crop_points: int = 60_000
     object_crop_fraction: float = 0.0
+    crop_class_power: float = 0.0
     eval_every: int = 250
     checkpoint_every: int = 50
     threads: int = 1
     seed: int = 0
     model: UNetConfig = field(default_factory=UNetConfig)
+
+    def __post_init__(self):
+        if not 0.0 <= self.crop_class_power <= 1.0:
+            raise ValueError(f'crop_class_power must be in [0, 1], got {self.crop_class_power}')

@@ -44,8 +44,8 @@ def write_model_card(weights: Path, trainer, val_clouds, data_cfgs: dict, comman
         f'[0.1, 10]) + {cfg.lovasz_weight} x Lovasz-softmax; SGD lr {cfg.lr}, momentum '
         f'{cfg.momentum}, wd {cfg.weight_decay}; {cfg.warmup_fraction:.0%} warm-up, cosine.',
         f'- Batch {cfg.batch_size} random crops of <= {cfg.crop_points} voxels, '
-        f'{cfg.object_crop_fraction:.0%} of them centred on an object voxel; rotation/mirror/'
-        'scale/colour augmentation.',
+        f'{cfg.object_crop_fraction:.0%} of them centred on an object voxel (category drawn '
+        f'~ count^{1 - cfg.crop_class_power:g}); rotation/mirror/scale/colour augmentation.',
         f'- **Steps trained: {trainer.step} of {cfg.steps} planned**, '
         f'{trainer.wall_s / 60:.1f} min of training wall time on CPU '
         f'({cfg.threads} thread(s), shared 2-core machine, {platform.processor() or "x86"}).',

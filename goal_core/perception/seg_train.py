@@ -47,16 +47,23 @@ def lr_at(step: int, total: int, base_lr: float, warmup_fraction: float) -> floa
 
 
 def crop(cloud: LabelledCloud, max_points: int, rng: np.random.Generator,
-         object_fraction: float = 0.0) -> LabelledCloud:
+         object_fraction: float = 0.0, class_power: float = 0.0) -> LabelledCloud:
     """The ``max_points`` points nearest (in xy, Chebyshev) to a random point of the cloud.
 
-    With probability ``object_fraction`` the centre is a random object-category point
-    (class balancing at the sampling level: most voxels are wall, floor or ceiling)."""
+    With probability ``object_fraction`` the centre is an object-category point (class
+    balancing at the sampling level: most voxels are wall, floor or ceiling): its category
+    is drawn with probability ~ count^(1 - ``class_power``) over the categories present,
+    then a point of that category uniformly (``class_power`` 0: uniform over object points)."""
     if len(cloud) <= max_points:
         return cloud
     pool = None
     if object_fraction > 0 and rng.random() < object_fraction:
         pool = np.flatnonzero(is_category(cloud.labels))
+        if len(pool) and class_power > 0:
+            cats, inv, counts = np.unique(cloud.labels[pool], return_inverse=True,
+                                          return_counts=True)
+            w = counts.astype(np.float64) ** (1.0 - class_power)
+            pool = pool[inv.reshape(-1) == rng.choice(len(cats), p=w / w.sum())]
     if pool is not None and len(pool):
         centre = cloud.points[pool[rng.integers(len(pool))], :2]
     else:
@@ -237,7 +244,8 @@ class SegTrainer:
         idx = rng.choice(len(self.train_clouds), cfg.batch_size,
                          replace=len(self.train_clouds) < cfg.batch_size)
         clouds = [augment(crop(self.train_clouds[i], cfg.crop_points, rng,
-                                 cfg.object_crop_fraction), rng) for i in idx]
+                               cfg.object_crop_fraction, cfg.crop_class_power), rng)
+                  for i in idx]
         batch = voxelize([(c.points, c.colors) for c in clouds], cfg.model.voxel_size_m,
                          features=cfg.model.features)
         labels = torch.from_numpy(np.concatenate([c.labels for c in clouds]).astype(np.int64))
