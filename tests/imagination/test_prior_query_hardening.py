@@ -78,8 +78,18 @@ class Handler(BaseHTTPRequestHandler):
     do_GET = do_POST
 
 
+class _QuietServer(ThreadingHTTPServer):
+    """The client hanging up on a misbehaving handler is what these tests provoke: not
+    an error worth a traceback in the log; anything else still is."""
+
+    def handle_error(self, request, client_address):
+        import sys
+        if not isinstance(sys.exc_info()[1], ConnectionError):
+            super().handle_error(request, client_address)
+
+
 def _serve():
-    srv = ThreadingHTTPServer(('127.0.0.1', 0), Handler)
+    srv = _QuietServer(('127.0.0.1', 0), Handler)
     srv.daemon_threads = True
     th = threading.Thread(target=srv.serve_forever, daemon=True)
     th.start()
