@@ -185,14 +185,13 @@ def score_house(learned, truth, true_map, settings, false_m, found_m, per_catego
     return out
 
 
-def band_label_counts(learned, truth, counts: dict, min_confidence: float = 0.8,
-                      min_sightings: int = 3) -> None:
+def band_label_counts(learned, truth, counts: dict) -> None:
     """Add, per category of the set, what the learned pipeline labels its true voxels in the
     detection band as: ``counts[name]`` = Counter of label names (plus the keys ' voxels'
-    and ' rule': voxels of the category, and those labelled right that pass the rule's
-    confidence and sightings)."""
+    and ' rule': voxels of the category, and those labelled right that pass the shipped
+    rule's confidence and sightings, ``LEARNED_DETECTION``)."""
     from collections import Counter
-    from goal_core.agent.detection import DetectionConfig, in_height_band
+    from goal_core.agent.detection import LEARNED_DETECTION, DetectionConfig, in_height_band
     from goal_core.categories import get_category_set
     from goal_core.perception.labels import LABEL_NAMES
     from goal_core.perception.projection import category_index
@@ -206,8 +205,10 @@ def band_label_counts(learned, truth, counts: dict, min_confidence: float = 0.8,
         tally = counts.setdefault(name, Counter())
         tally[' voxels'] += int(mask.sum())
         tally[' rule'] += int(np.count_nonzero((l_cat[mask] == c)
-                                               & (learned.confidence[mask] >= min_confidence)
-                                               & (learned.frames_seen[mask] >= min_sightings)))
+                                               & (learned.confidence[mask]
+                                                  >= LEARNED_DETECTION.min_confidence)
+                                               & (learned.frames_seen[mask]
+                                                  >= LEARNED_DETECTION.min_sightings)))
         lab = learned.labels[mask]
         for v, n in zip(*np.unique(lab, return_counts=True)):
             tally[LABEL_NAMES[v] if v >= 0 else 'unlabelled'] += int(n)

@@ -184,20 +184,20 @@ def test_class_balanced_crops_draw_rare_categories_as_often_as_common_ones():
     from goal_core.perception.seg_data import LabelledCloud
     from goal_core.perception.seg_train import crop
     rng = np.random.default_rng(1)
-    # 1 m apart on a line: a 'bed' (id 6) of 990 points at x < 10 m, a 'sink' (id 15) of
-    # 10 points at x = 20 m, wall (id 21) elsewhere; 20-point crops never reach both
+    # along x: a bed (label 6) of 990 points at 0-10 m, a bathtub (15) of 10 points at
+    # 20 m, wall (21) at 30-60 m; a 20-point crop centred on one never reaches the other
     x = np.concatenate([rng.uniform(0, 10, 990), rng.uniform(20, 20.1, 10),
                         rng.uniform(30, 60, 1000)])
     pts = np.stack([x, np.zeros_like(x), np.ones_like(x)], 1).astype(np.float32)
     labels = np.concatenate([np.full(990, 6), np.full(10, 15), np.full(1000, 21)])
     cloud = LabelledCloud(pts, np.zeros((len(x), 3), np.uint8), labels.astype(np.int16), 0)
 
-    def sink_share(power):
+    def rare_share(power):
         r = np.random.default_rng(0)
         return np.mean([(crop(cloud, 20, r, 1.0, power).labels == 15).any()
                         for _ in range(400)])
 
-    assert sink_share(0.0) < 0.05            # uniform over object voxels: 1 % of them
-    assert 0.4 < sink_share(1.0) < 0.6       # uniform over the two categories present
+    assert rare_share(0.0) < 0.05            # uniform over object voxels: 1 % of them
+    assert 0.4 < rare_share(1.0) < 0.6       # uniform over the two categories present
     with pytest.raises(ValueError, match='crop_class_power'):
         SegTrainConfig(crop_class_power=1.5)
