@@ -3,9 +3,9 @@
 Where ``segmentation_memory.py`` counts the bytes the node's arrays hold, this one reads what
 the process keeps resident (RSS, anonymous and shared memory from ``/proc``, read by
 ``ros_pipeline.proc_sample``) while a ``SegmentationNode`` with its default parameters (the
-shipped UNet; passes run in the callback, ``segment_async`` false, so the run is repeatable) takes ``--updates`` update
-clouds of ``--per-update`` new voxels each (random colours, a 20 x 20 x 2 m block filled row
-by row) and builds a map after each. The gap between RSS growth and the arrays' growth is
+shipped UNet; passes run in the callback, ``segment_async`` false, so the run is repeatable)
+takes ``--updates`` update clouds of ``--per-update`` new voxels each (random colours, a
+20 x 20 x 2 m block filled row by row) and builds a map after each. The gap between RSS growth and the arrays' growth is
 memory the allocator kept after it was freed. Prints a table every ``--every`` updates; no DDS
 traffic leaves the process (nothing subscribes).
 

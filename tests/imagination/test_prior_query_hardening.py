@@ -83,7 +83,6 @@ class _QuietServer(ThreadingHTTPServer):
     an error worth a traceback in the log; anything else still is."""
 
     def handle_error(self, request, client_address):
-        import sys
         if not isinstance(sys.exc_info()[1], ConnectionError):
             super().handle_error(request, client_address)
 
