@@ -50,6 +50,8 @@ def parse_args():
                    help="SemanticMapperConfig.segmentation of the learned pipeline")
     p.add_argument('--incremental', action='append', default=[], metavar='KEY=VALUE',
                    help='override an IncrementalConfig field (repeatable), e.g. context_m=1.0')
+    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+                   help="how the houses' objects are drawn (HouseConfig.object_style)")
     return p.parse_args()
 
 
@@ -71,18 +73,22 @@ def cache_tag(args) -> str:
     cfg = mapper_config(args)
     parts = ([] if cfg.segmentation == 'incremental' else [cfg.segmentation])
     parts += [f'{k}{v}' for k, v in cfg.incremental.changed_settings().items()]
+    if getattr(args, 'object_style', 'box') != 'box':
+        parts.append(f'objects{args.object_style}')
     return ''.join('-' + p for p in parts)
 
 
-def observe_house(seed: int, n_steps: int, seg, config=None):
+def observe_house(seed: int, n_steps: int, seg, config=None, object_style: str = 'box'):
     """(learned VoxelLabels, truth VoxelLabels, true SemanticMap) of one trajectory;
-    ``config``: the learned pipeline's SemanticMapperConfig (default: incremental passes)."""
+    ``config``: the learned pipeline's SemanticMapperConfig (default: incremental passes);
+    ``object_style``: ``HouseConfig.object_style`` of the house."""
     from goal_core.perception.semantic_mapper import SemanticMapper, SemanticMapperConfig
     from goal_core.world.house import generate_house
     from goal_core.world.maps import full_semantic_map
     from goal_core.world.render import Renderer
+    from goal_core.world.config import HouseConfig
     from goal_core.world.trajectories import random_trajectory
-    scene = generate_house(seed)
+    scene = generate_house(seed, HouseConfig(object_style=object_style))
     gt = full_semantic_map(scene)
     renderer = Renderer(scene)
     poses = random_trajectory(scene, n_steps, np.random.default_rng([seed, 97]), gt=gt)
@@ -118,7 +124,8 @@ def cached_house(seed: int, args, seg):
         g = z['geometry']
         geo = MapGeometry(int(g[0]), int(g[1]), (float(g[2]), float(g[3])), float(g[4]))
         return vox['learned'], vox['truth'], SemanticMap(z['true_map'], geo, get_category_set())
-    learned, truth, true_map = observe_house(seed, args.steps, seg, mapper_config(args))
+    learned, truth, true_map = observe_house(seed, args.steps, seg, mapper_config(args),
+                                             args.object_style)
     if path is not None:
         import io
         path.parent.mkdir(parents=True, exist_ok=True)

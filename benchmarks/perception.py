@@ -59,6 +59,15 @@ def parse_args():
     p.add_argument('--incremental', action='append', default=[], metavar='KEY=VALUE',
                    help='override an IncrementalConfig field of the learned pipeline '
                         '(repeatable), e.g. fuse_context=true')
+    p.add_argument('--map-confidences', default='',
+                   help='also tabulate the map object IoU of the UNet maps for these '
+                        'ProjectionConfig.confidence_threshold values (comma list, e.g. '
+                        '0.5,0.7,0.9), each with every --map-min-points value')
+    p.add_argument('--map-min-points', default='1',
+                   help='ProjectionConfig.min_points_per_cell values of the --map-confidences '
+                        'table (comma list)')
+    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+                   help="how the houses' objects are drawn (HouseConfig.object_style)")
     p.add_argument('--card', default=None,
                    help="replace the '## Benchmark' section of this model card with the tables")
     return p.parse_args()
@@ -72,8 +81,9 @@ def run_house(seed, args, seg):
     from goal_core.world.house import generate_house
     from goal_core.world.maps import full_semantic_map
     from goal_core.world.render import Renderer
+    from goal_core.world.config import HouseConfig
     from goal_core.world.trajectories import random_trajectory
-    scene = generate_house(seed)
+    scene = generate_house(seed, HouseConfig(object_style=getattr(args, 'object_style', 'box')))
     gt = full_semantic_map(scene)
     renderer = Renderer(scene)
     poses = random_trajectory(scene, args.steps, np.random.default_rng([seed, 99]), gt=gt)
@@ -158,6 +168,69 @@ def map_ious(built, gt, explored):
             continue
         out[name] = mask_iou((built.data[c] > 0.5) & explored, g)
     return out
+
+
+def object_mean(per_house) -> float:
+    """Mean over object channels of each channel's mean IoU over the houses holding it
+    (the 'mean over object channels' row)."""
+    names = sorted({k for d in per_house for k in d} - {'free', 'obstacle'})
+    return float(np.nanmean([np.nanmean([d[n] for d in per_house if n in d])
+                             for n in names])) if names else float('nan')
+
+
+def learned_mode_map(inc, geom, gt_mode: bool = False):
+    """The map a learned-mode agent holds: ``project_to_map`` of the incremental labels
+    (``inc``: ``VoxelLabels``) with every object cell the learned detection rule does not
+    confirm cleared (``LearnedMapper.update``). ``gt_mode``: clean labels (confidence 1)
+    and the rule without confidence or sightings (``DetectionConfig()``), a voxel-cloud
+    stand-in for the gt mode's per-frame detector."""
+    from goal_core.agent.detection import (LEARNED_DETECTION, DetectionConfig, confirm_objects,
+                                           detect_voxel_cells)
+    from goal_core.perception.projection import category_index, project_to_map
+    conf = np.ones(len(inc.labels), np.float32) if gt_mode else inc.confidence
+    sem = project_to_map(inc.points, inc.labels, conf, geom).semantic
+    det = detect_voxel_cells(inc.points, category_index(inc.labels, sem.categories),
+                             conf, inc.frames_seen, geom, len(sem.categories),
+                             DetectionConfig() if gt_mode else LEARNED_DETECTION)
+    return confirm_objects(sem, det)
+
+
+def sweep_maps(r, geom, explored, args) -> dict:
+    """{(confidence, min points, source): map IoUs} of the UNet maps of one house for
+    every ``--map-confidences`` x ``--map-min-points`` projection setting."""
+    from dataclasses import replace
+    from goal_core.perception.config import ProjectionConfig
+    from goal_core.perception.projection import project_to_map
+    confs = [float(v) for v in args.map_confidences.split(',') if v]
+    points = [int(v) for v in args.map_min_points.split(',') if v]
+    sources = {'unet': (r['pts'], r['pred'].labels, r['pred'].confidence),
+               'unet incremental': (r['inc_lab'].points, r['inc_lab'].labels,
+                                    r['inc_lab'].confidence)}
+    out = {}
+    for c in confs:
+        for k in points:
+            cfg = replace(ProjectionConfig(), confidence_threshold=c, min_points_per_cell=k)
+            for name, (pts, lab, conf) in sources.items():
+                m = project_to_map(pts, lab, conf, geom, cfg).semantic
+                out[(c, k, name)] = map_ious(m, r['gt'].semantic, explored)
+    return out
+
+
+def print_sweep(sweep: dict, per_frame: float) -> None:
+    """The --map-confidences table: map object IoU by projection setting."""
+    default = projection_default()
+    print('\n| projection confidence >= | points per cell >= | UNet | UNet incremental | '
+          'per-frame (for reference) |\n|---|---|---|---|---|')
+    for c, k in sorted({(c, k) for c, k, _ in sweep}):
+        mark = ' (default)' if (c, k) == default else ''
+        print(f'| {c:g}{mark} | {k} | {object_mean(sweep[(c, k, "unet")]):.3f} | '
+              f'{object_mean(sweep[(c, k, "unet incremental")]):.3f} | {per_frame:.3f} |')
+
+
+def projection_default():
+    from goal_core.perception.config import ProjectionConfig
+    d = ProjectionConfig()
+    return (d.confidence_threshold, d.min_points_per_cell)
 
 
 def map_picture(sem, explored):
@@ -252,6 +325,10 @@ def run(args) -> int:
     cm_inc = cm_unet.copy()
     fps, latency, inc_ms = [], [], []
     maps = {'unet': [], 'unet incremental': [], 'per-frame': [], 'oracle': []}
+    sweep = {}          # (confidence, min points, 'unet' / 'unet incremental') -> per house
+    learned_rule = []   # the learned-mode map: incremental labels through LEARNED_DETECTION
+    gt_rule = []        # the same with clean labels through the gt mode's rule
+    perframe_rule = []  # and with the per-frame baseline's labels through that rule
     for seed in split_seeds(args.split, args.houses):
         r = run_house(seed, args, seg)
         fps.append((r['fps_full'], r['fps_fast']))
@@ -270,6 +347,13 @@ def run(args) -> int:
                                           r['gt'].semantic, explored))
         maps['oracle'].append(map_ious(r['oracle'].semantic_map(geom).semantic,
                                        r['gt'].semantic, explored))
+        learned_rule.append(map_ious(learned_mode_map(inc, geom), r['gt'].semantic, explored))
+        gt_rule.append(map_ious(learned_mode_map(r['oracle'].voxel_labels(), geom, gt_mode=True),
+                                r['gt'].semantic, explored))
+        perframe_rule.append(map_ious(learned_mode_map(r['baseline'].mapper.voxel_labels(), geom,
+                                                       gt_mode=True), r['gt'].semantic, explored))
+        for key, ious in sweep_maps(r, geom, explored, args).items():
+            sweep.setdefault(key, []).append(ious)
         latency.append((r['pts'], r['cols']))
         if args.figure and len(latency) == 1:
             save_figure(args.figure, r, unet_map)
@@ -315,6 +399,14 @@ def run(args) -> int:
     objs = [n for n in names if n not in ('free', 'obstacle')]
     mo = [np.nanmean([summary[n][i] for n in objs]) for i in range(len(maps))]
     print('| **mean over object channels** | ' + ' | '.join(f'**{v:.3f}**' for v in mo) + ' |')
+    print(f'\nThe agent\'s map, object cells kept only where the detection rule confirms them '
+          f'(5 voxels of the category in the 0-0.85 m band of a cell\'s column): learned mode '
+          f'(incremental labels, `LEARNED_DETECTION`) mean over object channels '
+          f'**{object_mean(learned_rule):.3f}**; per-frame baseline labels, the gt mode\'s rule '
+          f'(no confidence or sightings) **{object_mean(perframe_rule):.3f}**; gt mode (clean '
+          f'labels, its rule) **{object_mean(gt_rule):.3f}**.')
+    if sweep:
+        print_sweep(sweep, mo[list(maps).index('per-frame')])
     print(f'\nIncremental segmentation along these {args.steps}-frame trajectories: '
           f'{np.mean(inc_ms):.1f} ms of CPU per agent step (segment every {args.segment_every} '
           'frames, 1 thread).')

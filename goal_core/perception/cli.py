@@ -29,6 +29,9 @@ def register_train(sub) -> None:
     p.add_argument('--trajectories', type=int, default=3, help='trajectories (clouds) per train house')
     p.add_argument('--image-size', default='160x120', help='rendered WxH of the training frames')
     p.add_argument('--pixel-stride', type=int, default=1, help='mapping pixel stride of the data')
+    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+                   help="how the houses' objects are drawn (HouseConfig.object_style; "
+                        "'parts': six categories in parts inside their boxes)")
     p.add_argument('--work-dir', default='runs/segmentation', help='last.pt + metrics.jsonl')
     p.add_argument('--out', default='models/segmentation_spunet16.pt', help='exported weights')
     p.add_argument('--steps', type=int, default=1500)
@@ -102,7 +105,7 @@ def run_train(args) -> int:
     data = Path(args.data_dir)
     width, height = _image_size(args.image_size)
     common = dict(steps_per_trajectory=args.steps_per_trajectory, image_width=width,
-                  image_height=height)
+                  image_height=height, object_style=args.object_style)
     splits = {'val': SegDataConfig('val', args.val_houses, **common),
               'train': SegDataConfig('train', args.train_houses, seed_offset=args.first_house,
                                      trajectories_per_house=args.trajectories, **common)}
@@ -118,7 +121,10 @@ def run_train(args) -> int:
             break
         if name == 'val' and args.first_house:
             continue                   # a later shard of a sharded build: train houses only
-        shards[name] = build_rendered_clouds(data / name, cfg, mapping, progress)
+        try:
+            shards[name] = build_rendered_clouds(data / name, cfg, mapping, progress)
+        except ValueError as exc:        # a folder of another object style
+            raise SystemExit(str(exc)) from None
     if args.build_only:
         logger.warning('built %d clouds under %s', sum(map(len, shards.values())), data)
         return 0

@@ -182,6 +182,8 @@ class SegDataConfig:
         image_width, image_height: rendered image size (same 79 deg HFOV; smaller than the
             robot's 640x480 to make rendering affordable on CPU; the 5 cm voxels stay dense).
         max_points_per_cloud: random subsample of a cloud's voxels on save (0 = all).
+        object_style: how the houses' objects are drawn (``HouseConfig.object_style``:
+            'box', or 'parts' for the six categories of ``goal_core.world.shapes``).
     """
 
     split: str = 'train'
@@ -192,6 +194,7 @@ class SegDataConfig:
     image_width: int = 320
     image_height: int = 240
     max_points_per_cloud: int = 0
+    object_style: str = 'box'
 
 
 @dataclass(frozen=True)

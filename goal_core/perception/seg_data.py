@@ -118,7 +118,8 @@ def rendered_clouds_for_seed(seed: int, cfg: SegDataConfig,
     from goal_core.world.maps import full_semantic_map
     from goal_core.world.render import RenderConfig, Renderer
     from goal_core.world.trajectories import random_trajectory
-    scene = generate_house(seed)
+    from goal_core.world.config import HouseConfig
+    scene = generate_house(seed, HouseConfig(object_style=cfg.object_style))
     gt = full_semantic_map(scene)
     camera = CameraConfig(width=cfg.image_width, height=cfg.image_height)
     renderer = Renderer(scene, camera, RenderConfig(seed=seed, n_threads=1))
@@ -140,6 +141,20 @@ def rendered_clouds_for_seed(seed: int, cfg: SegDataConfig,
     return clouds
 
 
+def _check_same_world(out_dir: Path, cfg: SegDataConfig) -> None:
+    """Refuse to add clouds to a folder whose earlier builds drew the objects otherwise (a
+    config without ``object_style`` predates the option: boxes)."""
+    import json
+    for path in sorted(Path(out_dir).glob('config*.json')):
+        try:
+            style = json.loads(path.read_text()).get('data', {}).get('object_style', 'box')
+        except (OSError, ValueError, AttributeError):
+            continue
+        if style != cfg.object_style:
+            raise ValueError(f'{out_dir} holds clouds of object style {style!r} ({path.name}); '
+                             f'this build draws {cfg.object_style!r}: use another folder')
+
+
 def build_rendered_clouds(out_dir: Path, cfg: SegDataConfig, mapping: MappingConfig,
                           progress=None) -> List[Path]:
     """Render and save the clouds of ``cfg`` into ``out_dir`` (resumable, atomic per shard).
@@ -152,6 +167,7 @@ def build_rendered_clouds(out_dir: Path, cfg: SegDataConfig, mapping: MappingCon
     out_dir = Path(out_dir)
     seeds = list(split_seeds(cfg.split, cfg.n_houses, cfg.seed_offset))
     tag = '' if cfg.seed_offset == 0 else f'_{cfg.seed_offset}-{cfg.seed_offset + cfg.n_houses}'
+    _check_same_world(out_dir, cfg)
     atomic_write_json(out_dir / f'config{tag}.json', {'data': to_dict(cfg), 'mapping': to_dict(mapping)})
     paths = []
     it = progress(seeds, desc=f'render {cfg.split} clouds') if progress else seeds

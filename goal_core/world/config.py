@@ -10,6 +10,7 @@ from typing import Tuple
 
 from goal_core.embodiment import AgentConfig, CameraConfig
 from goal_core.maps import CELL_SIZE_M
+from goal_core.world.shapes import OBJECT_STYLES
 
 _AGENT = AgentConfig()  # defaults come from the robot body, defined once
 
@@ -69,10 +70,15 @@ class HouseConfig:
     agent_radius_m: float = _AGENT.radius_m  # rooms stay navigable for this radius
     passage_margin_m: float = 0.1       # v3: doors connect, no pocket cut off, for radius + this
     max_layout_attempts: int = 60
+    object_style: str = 'box'           # 'parts': six categories drawn in parts inside their
+                                        # boxes (goal_core.world.shapes); footprints unchanged
 
     def __post_init__(self):
         if self.version not in (2, 3):
             raise ValueError(f'HouseConfig.version must be 2 or 3, got {self.version!r}')
+        if self.object_style not in OBJECT_STYLES:
+            raise ValueError(f'HouseConfig.object_style must be one of {OBJECT_STYLES}, got '
+                             f'{self.object_style!r}')
         lo, hi = self.rooms_range
         if not 1 <= lo <= hi:
             raise ValueError(f'HouseConfig.rooms_range must be 1 <= lo <= hi, got {self.rooms_range}')

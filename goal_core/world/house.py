@@ -55,8 +55,17 @@ def generate_house(seed: int, cfg: HouseConfig = None) -> Scene:
     return Scene(layout.width_m, layout.depth_m, layout.rooms, layout.doors, objects,
                  wall_height_m=cfg.wall_height_m, wall_thickness_m=cfg.wall_thickness_m,
                  seed=int(seed), category_set='mp3d21', name=f'house_{int(seed)}',
-                 metadata={'generator': 'goal_core.world.house', 'version': cfg.version,
-                           'shape': layout.shape, 'room_kinds': [r.kind for r in layout.rooms]})
+                 metadata=_metadata(cfg, layout))
+
+
+def _metadata(cfg: HouseConfig, layout) -> dict:
+    """The scene's metadata; ``object_style`` only when it is not the default box, so that
+    the scenes of every earlier world stay what they were."""
+    meta = {'generator': 'goal_core.world.house', 'version': cfg.version,
+            'shape': layout.shape, 'room_kinds': [r.kind for r in layout.rooms]}
+    if cfg.object_style != 'box':
+        meta['object_style'] = cfg.object_style
+    return meta
 
 
 def door_approach_points(room: Room, doors: List[Door],

@@ -5,7 +5,9 @@ The mesh is what the renderer ray-casts. It holds, in the world frame (metres, z
 * one floor quad per room at z = 0 (facing up), label ``FLOOR_LABEL_ID``;
 * every wall segment of ``Scene.wall_boxes()`` as a closed box, label ``WALL_LABEL_ID``;
 * every object of ``Scene.object_boxes()`` as a closed yawed box, label = its index in the
-  scene's category set (mp3d21: 0..20), instance = the object's id;
+  scene's category set (mp3d21: 0..20), instance = the object's id; or, when the scene's
+  ``metadata['object_style']`` is ``'parts'``, as the solid parts of
+  ``goal_core.world.shapes`` inside that box (same label, instance and surface);
 * optionally one ceiling quad per room at the wall height (facing down), label
   ``CEILING_LABEL_ID``, so that every view is closed.
 
@@ -33,12 +35,13 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
 from goal_core.categories import MP3D21, get_category_set
 from goal_core.world.scene import FLOOR_LABEL, WALL_LABEL, Box, Scene
+from goal_core.world.shapes import OBJECT_STYLES, part_boxes
 
 logger = logging.getLogger(__name__)
 
@@ -85,6 +88,8 @@ class SceneMesh:
             room id for floors and ceilings, wall segment index for walls).
         normals: (T, 3) float32 unit outward face normals.
         label_names: name of every label id, index = label id.
+        tint: (T,) float32 colour multiplier per triangle (1 everywhere but on the tinted
+            parts of ``goal_core.world.shapes``, e.g. a firebox), or None: all 1.
     """
 
     vertices: np.ndarray
@@ -94,6 +99,7 @@ class SceneMesh:
     surface_ids: np.ndarray
     normals: np.ndarray
     label_names: Tuple[str, ...]
+    tint: Optional[np.ndarray] = None
 
     @property
     def n_triangles(self) -> int:
@@ -125,16 +131,16 @@ class _MeshBuilder:
         self.vertices: List[np.ndarray] = []
         self.triangles: List[np.ndarray] = []
         self.surfaces: List[np.ndarray] = []
-        self.meta: List[Tuple[int, int, int]] = []  # (label, instance, n_triangles)
+        self.meta: List[Tuple[int, int, int, float]] = []  # (label, instance, n_triangles, tint)
         self.n_vertices = 0
 
     def add(self, vertices: np.ndarray, triangles: np.ndarray, label: int, instance: int,
-            surface) -> None:
+            surface, tint: float = 1.0) -> None:
         """``surface`` is one id for all of ``triangles`` or a (len(triangles),) array."""
         self.vertices.append(vertices)
         self.triangles.append(triangles + self.n_vertices)
         self.surfaces.append(np.broadcast_to(np.asarray(surface, np.int32), len(triangles)))
-        self.meta.append((label, instance, len(triangles)))
+        self.meta.append((label, instance, len(triangles), float(tint)))
         self.n_vertices += len(vertices)
 
     def build(self, label_names: Tuple[str, ...]) -> SceneMesh:
@@ -146,8 +152,11 @@ class _MeshBuilder:
         labels = np.repeat([m[0] for m in self.meta], counts).astype(np.int16)
         instances = np.repeat([m[1] for m in self.meta], counts).astype(np.int32)
         surfaces = np.concatenate(self.surfaces).astype(np.int32)
+        tints = [m[3] for m in self.meta]
+        tint = None if all(t == 1.0 for t in tints) else \
+            np.repeat(tints, counts).astype(np.float32)
         return SceneMesh(vertices, triangles, labels, instances, surfaces,
-                         face_normals(vertices, triangles), label_names)
+                         face_normals(vertices, triangles), label_names, tint)
 
 
 def face_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -177,17 +186,29 @@ def build_scene_mesh(scene: Scene, ceiling: bool = True) -> SceneMesh:
             builder.add(v, t, ceiling_id, NO_INSTANCE, room.id)
     for k, box in enumerate(scene.wall_boxes()):
         builder.add(_checked_box_vertices(box), _BOX_TRIANGLES, wall_id, NO_INSTANCE, k)
+    style = scene_object_style(scene)
     for box in scene.object_boxes():
         try:
             label = categories.index(box.label)
         except KeyError as err:
             raise MeshError(f'object {box.instance}: {err}') from None
-        builder.add(_checked_box_vertices(box), _BOX_TRIANGLES, label, box.instance,
-                    box.instance)
+        _checked_box_vertices(box)
+        for part in part_boxes(box.center, box.size, box.yaw, box.label, style):
+            solid = Box(part.center, part.size, box.yaw, box.label, box.instance)
+            builder.add(_checked_box_vertices(solid), _BOX_TRIANGLES, label, box.instance,
+                        box.instance, part.tint)
     mesh = builder.build(label_names)
     logger.debug('scene mesh: %d triangles, %d vertices', mesh.n_triangles,
                  len(mesh.vertices))
     return mesh
+
+
+def scene_object_style(scene: Scene) -> str:
+    """How the scene's objects are drawn: ``metadata['object_style']`` ('box' when absent)."""
+    style = (scene.metadata or {}).get('object_style', 'box')
+    if style not in OBJECT_STYLES:
+        raise MeshError(f'scene metadata object_style {style!r} is not one of {OBJECT_STYLES}')
+    return style
 
 
 def _checked_box_vertices(box: Box) -> np.ndarray:

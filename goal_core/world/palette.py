@@ -256,6 +256,8 @@ def build_shading_tables(mesh, scene, seed: int, ambient: float, sun: float,
     normal[n_tri] = 0.0
     base = looks.base_rgb[rows_look]
     base[n_tri] = 0.0
+    if getattr(mesh, 'tint', None) is not None:     # tinted parts (goal_core.world.shapes)
+        base[:n_tri] *= mesh.tint[:, None]
     lambert = ambient + sun * np.abs(normal @ sun_dir)
     texture = np.concatenate([looks.texture[rows_look, None].astype(np.float32),
                               looks.texture_amp[rows_look, None],

@@ -45,3 +45,23 @@ def test_a_seed_range_is_for_build_only_runs(tmp_path):
         with pytest.raises(SystemExit, match=message):
             args.func(args)
     assert not any(tmp_path.iterdir())          # refused before anything was rendered
+
+
+def test_a_folder_holds_one_object_style(tmp_path):
+    """Clouds of boxes and of objects in parts are not mixed in one folder (a folder built
+    before the option existed holds boxes), and the parts are what is rendered."""
+    import pytest
+    mapping = MappingConfig(pixel_stride=2)
+    boxes = build_rendered_clouds(tmp_path / 'a', SegDataConfig('train', 1, **TINY), mapping)
+    legacy = json.loads((tmp_path / 'a' / 'config.json').read_text())
+    del legacy['data']['object_style']
+    (tmp_path / 'a' / 'config.json').write_text(json.dumps(legacy))
+    with pytest.raises(ValueError, match="object style 'box'"):
+        build_rendered_clouds(tmp_path / 'a', SegDataConfig('train', 1, seed_offset=1,
+                                                            object_style='parts', **TINY), mapping)
+    assert [p.name for p in (tmp_path / 'a').glob('cloud_*')] == [boxes[0].name]
+    parts = build_rendered_clouds(tmp_path / 'b', SegDataConfig('train', 1, object_style='parts',
+                                                                **TINY), mapping)
+    assert json.loads((tmp_path / 'b' / 'config.json').read_text())['data']['object_style'] \
+        == 'parts'
+    assert len(load_cloud(parts[0])) > 0
