@@ -73,12 +73,26 @@ def interleave(per_policy, chunk: int):
     return out
 
 
+def styled_spec(spec: str, style: str) -> str:
+    """The scene spec of a generated house drawn in ``style`` (``goal_core.eval.world.seed_spec``);
+    scene files and the default box style are left as they are."""
+    from goal_core.eval.world import seed_spec
+    seeded = seed_spec(spec)
+    if style == 'box' or seeded is None:
+        return spec
+    return f'{seeded[0]}:{style}'
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--episodes', type=int, default=300, help='size of the episode set')
     p.add_argument('--limit', type=int, default=None,
                    help='run only the first LIMIT episodes of the set (e.g. gt mode)')
     p.add_argument('--mode', default='gt2d', choices=('gt', 'learned', 'gt2d'))
+    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+                   help="how the houses' objects are drawn (HouseConfig.object_style): the "
+                        "same episodes, rendered with the six shaped categories in parts "
+                        "(the scene spec becomes SEED:parts, so records are kept apart)")
     p.add_argument('--policies', default=DEFAULT_POLICIES)
     p.add_argument('--split', default='test', choices=('test', 'val'))
     p.add_argument('--workers', type=int, default=1)
@@ -128,8 +142,8 @@ def main(argv=None) -> int:
         jobs = episode_jobs(run_dir, q, args.episodes, split=args.split, save_maps=3,
                             set_path=set_path, map_size_m=args.map_size_m)
         jobs = jobs[:args.limit] if args.limit else jobs
-        per_policy[q] = [EpisodeJob(j.spec, j.episode, q, j.save_maps, str(run_dir / q))
-                         for j in jobs]
+        per_policy[q] = [EpisodeJob(styled_spec(j.spec, args.object_style), j.episode, q,
+                                    j.save_maps, str(run_dir / q)) for j in jobs]
     episode_ids = {j.episode.episode_id for jobs in per_policy.values() for j in jobs}
     unique = {j.episode.episode_id: j for jobs in per_policy.values() for j in jobs}
     args.episode_list = [j.episode for j in unique.values()]

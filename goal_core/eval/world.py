@@ -15,6 +15,7 @@ from goal_core.world.episodes import (Episode, EpisodeRules, TargetDistances,
                                       sample_objectnav_episodes)
 from goal_core.world.maps import GroundTruthMap, full_semantic_map
 from goal_core.world.scene import Scene
+from goal_core.world.shapes import OBJECT_STYLES
 
 
 @dataclass
@@ -65,12 +66,25 @@ def detectable_categories(world: 'EpisodeWorld') -> List[str]:
     return [name for name in obs.categories.names if obs.category(name).any()]
 
 
-def load_scene_spec(spec: str) -> Scene:
-    """A scene from an integer seed (``generate_house``) or a scene file."""
+def seed_spec(spec: str) -> Optional[tuple]:
+    """``(seed, object_style)`` of a generated-house spec, ``'SEED'`` or ``'SEED:STYLE'``
+    (``HouseConfig.object_style``, e.g. ``'2000001:parts'``); None for a scene-file path."""
     spec = str(spec)
-    if spec.lstrip('-').isdigit():
+    seed, sep, style = spec.partition(':')
+    if not seed.lstrip('-').isdigit() or (sep and style not in OBJECT_STYLES):
+        return None
+    return int(seed), (style if sep else 'box')
+
+
+def load_scene_spec(spec: str) -> Scene:
+    """A scene from an integer seed (``generate_house``; ``SEED:STYLE`` draws its objects in
+    that style) or a scene file."""
+    spec = str(spec)
+    seeded = seed_spec(spec)
+    if seeded is not None:
+        from goal_core.world.config import HouseConfig
         from goal_core.world.house import generate_house
-        return generate_house(int(spec))
+        return generate_house(seeded[0], HouseConfig(object_style=seeded[1]))
     from goal_core.world.scene_io import load_scene
     return load_scene(spec)
 
@@ -83,10 +97,10 @@ def load_world(spec: str) -> EpisodeWorld:
 
 def scene_rng_seed(spec: str) -> int:
     """Episode-sampling seed of a scene spec (the seed itself, or a hash of the file name)."""
-    spec = str(spec)
-    if spec.lstrip('-').isdigit():
-        return int(spec)
-    return zlib.crc32(Path(spec).name.encode())
+    seeded = seed_spec(spec)
+    if seeded is not None:
+        return seeded[0]
+    return zlib.crc32(Path(str(spec)).name.encode())
 
 
 def episodes_for(spec: str, n: int, rules: Optional[EpisodeRules] = None,
@@ -109,7 +123,7 @@ def episodes_for(spec: str, n: int, rules: Optional[EpisodeRules] = None,
     eps = sample_objectnav_episodes(world.scene, n, rng, rules,
                                     categories=detectable_categories(world), visible=visible,
                                     gt=world.gt)
-    if not str(spec).lstrip('-').isdigit():
+    if seed_spec(spec) is None:
         stem = Path(spec).stem
         eps = [replace(e, episode_id=f'{stem}-{k}') for k, e in enumerate(eps)]
     return eps
