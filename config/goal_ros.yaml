@@ -65,7 +65,7 @@ segmentation_node:
       obstacle_max_height_m: 0.85
       category_min_height_m: 0.0
       category_max_height_m: 2.2
-      confidence_threshold: 0.7
+      confidence_threshold: 0.3
       min_points_per_cell: 1
       count_saturation: 1.0
       floor_requires_label: false

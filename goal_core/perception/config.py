@@ -82,6 +82,11 @@ class ProjectionConfig:
             mark the category's channel (GOAL stops at 0.85 m; we keep wall-mounted objects such
             as pictures and tv monitors, which the ground-truth maps contain).
         confidence_threshold: category points below this confidence are ignored ("other").
+            0.3, chosen on 12 VAL houses for the map of the incremental (learned-mode)
+            labels, the best of 0.3-0.9 (object IoU 0.295 against 0.285 at GOAL's 0.7;
+            ``benchmarks/results/perception_map_sweep.md``). The agents and
+            segmentation_node keep only the cells the detection rule confirms (confidence
+            >= 0.8), so their maps do not depend on it.
         min_points_per_cell: a category needs at least this many points in a cell.
         count_saturation: category value = clip(count / count_saturation, 0, 1).
         floor_requires_label: False (default, SemExp): any point in the floor band marks
@@ -97,7 +102,7 @@ class ProjectionConfig:
     obstacle_max_height_m: float = 0.85
     category_min_height_m: float = 0.0
     category_max_height_m: float = 2.2
-    confidence_threshold: float = 0.7
+    confidence_threshold: float = 0.3
     min_points_per_cell: int = 1
     count_saturation: float = 1.0
     floor_requires_label: bool = False

@@ -25,7 +25,7 @@ def labelled_cloud():
             pts.append(cell_centre(r, c, 0.0)); lab.append(IGNORE_LABEL); conf.append(1.0)
     for z in (0.3, 0.5, 0.7):            # a chair column at (5, 7)
         pts.append(cell_centre(5, 7, z)); lab.append(CHAIR); conf.append(0.95)
-    pts.append(cell_centre(8, 8, 0.6)); lab.append(TABLE); conf.append(0.4)   # low confidence
+    pts.append(cell_centre(8, 8, 0.6)); lab.append(TABLE); conf.append(0.2)   # low confidence
     pts.append(cell_centre(12, 3, 1.5)); lab.append(PICTURE); conf.append(0.9)  # above the band
     pts.append(cell_centre(15, 20, 1.0)); lab.append(WALL_LABEL); conf.append(0.9)
     pts.append(cell_centre(15, 20, 0.5)); lab.append(WALL_LABEL); conf.append(0.9)

@@ -47,7 +47,7 @@ def test_every_parameter_has_a_description():
 
 def test_yaml_parameters_nest_core_configs():
     p = yaml_parameters(SegmentationNodeConfig())
-    assert p['projection']['confidence_threshold'] == 0.7
+    assert p['projection']['confidence_threshold'] == 0.3
 
 
 @pytest.mark.ros
