@@ -20,6 +20,12 @@ inside the explored cells, and the learned-mode segmentation cost per agent step
 (incremental vs whole-cloud re-segmentation) along a longer trajectory, by quarter, so
 that growth with the explored cloud shows.
 
+Also: the map object IoU of the agents' maps (object cells confirmed by the detection rule,
+learned mode against the per-frame and clean labels through the gt mode's rule), and with
+``--map-confidences`` the UNet maps for a grid of ``ProjectionConfig`` confidence thresholds
+(x ``--map-min-points``). ``--object-style parts`` renders the houses with six categories in
+parts (``goal_core.world.shapes``).
+
 Usage: ``.venv/bin/python benchmarks/perception.py --houses 2 --steps 60 [--json out.json]``
 """
 
