@@ -41,7 +41,7 @@ import numpy as np
 
 from goal_core.categories import MP3D21, get_category_set
 from goal_core.world.scene import FLOOR_LABEL, WALL_LABEL, Box, Scene
-from goal_core.world.shapes import OBJECT_STYLES, part_boxes
+from goal_core.world.shapes import OBJECT_STYLES, PART_CATEGORIES, part_boxes
 
 logger = logging.getLogger(__name__)
 
@@ -192,6 +192,10 @@ def build_scene_mesh(scene: Scene, ceiling: bool = True) -> SceneMesh:
             label = categories.index(box.label)
         except KeyError as err:
             raise MeshError(f'object {box.instance}: {err}') from None
+        if style == 'box' or box.label not in PART_CATEGORIES:     # one solid, as always
+            builder.add(_checked_box_vertices(box), _BOX_TRIANGLES, label, box.instance,
+                        box.instance)
+            continue
         _checked_box_vertices(box)
         for part in part_boxes(box.center, box.size, box.yaw, box.label, style):
             solid = Box(part.center, part.size, box.yaw, box.label, box.instance)
