@@ -184,20 +184,20 @@ def object_mean(per_house) -> float:
                              for n in names])) if names else float('nan')
 
 
-def learned_mode_map(inc, geom, gt_mode: bool = False):
-    """The map a learned-mode agent holds: ``project_to_map`` of the incremental labels
-    (``inc``: ``VoxelLabels``) with every object cell the learned detection rule does not
-    confirm cleared (``LearnedMapper.update``). ``gt_mode``: clean labels (confidence 1)
-    and the rule without confidence or sightings (``DetectionConfig()``), a voxel-cloud
-    stand-in for the gt mode's per-frame detector."""
+def rule_confirmed_map(vox, geom, gt_rule: bool = False):
+    """The map an agent holds: ``project_to_map`` of the voxel labels ``vox``
+    (``VoxelLabels``) with every object cell the detection rule does not confirm cleared
+    (``LearnedMapper.update``): the learned rule (``LEARNED_DETECTION``), or with ``gt_rule``
+    the rule without confidence or sightings (``DetectionConfig()``, labels taken as
+    certain), a voxel-cloud stand-in for the gt mode's per-frame detector."""
     from goal_core.agent.detection import (LEARNED_DETECTION, DetectionConfig, confirm_objects,
                                            detect_voxel_cells)
     from goal_core.perception.projection import category_index, project_to_map
-    conf = np.ones(len(inc.labels), np.float32) if gt_mode else inc.confidence
-    sem = project_to_map(inc.points, inc.labels, conf, geom).semantic
-    det = detect_voxel_cells(inc.points, category_index(inc.labels, sem.categories),
-                             conf, inc.frames_seen, geom, len(sem.categories),
-                             DetectionConfig() if gt_mode else LEARNED_DETECTION)
+    conf = np.ones(len(vox.labels), np.float32) if gt_rule else vox.confidence
+    sem = project_to_map(vox.points, vox.labels, conf, geom).semantic
+    det = detect_voxel_cells(vox.points, category_index(vox.labels, sem.categories),
+                             conf, vox.frames_seen, geom, len(sem.categories),
+                             DetectionConfig() if gt_rule else LEARNED_DETECTION)
     return confirm_objects(sem, det)
 
 
@@ -353,11 +353,11 @@ def run(args) -> int:
                                           r['gt'].semantic, explored))
         maps['oracle'].append(map_ious(r['oracle'].semantic_map(geom).semantic,
                                        r['gt'].semantic, explored))
-        learned_rule.append(map_ious(learned_mode_map(inc, geom), r['gt'].semantic, explored))
-        gt_rule.append(map_ious(learned_mode_map(r['oracle'].voxel_labels(), geom, gt_mode=True),
+        learned_rule.append(map_ious(rule_confirmed_map(inc, geom), r['gt'].semantic, explored))
+        gt_rule.append(map_ious(rule_confirmed_map(r['oracle'].voxel_labels(), geom, True),
                                 r['gt'].semantic, explored))
-        perframe_rule.append(map_ious(learned_mode_map(r['baseline'].mapper.voxel_labels(), geom,
-                                                       gt_mode=True), r['gt'].semantic, explored))
+        perframe_rule.append(map_ious(rule_confirmed_map(r['baseline'].mapper.voxel_labels(),
+                                                         geom, True), r['gt'].semantic, explored))
         for key, ious in sweep_maps(r, geom, explored, args).items():
             sweep.setdefault(key, []).append(ious)
         latency.append((r['pts'], r['cols']))
@@ -445,7 +445,13 @@ def run(args) -> int:
             'voxel_iou_unet': iu.as_dict(LABEL_NAMES), 'voxel_iou_perframe': ib.as_dict(LABEL_NAMES),
             'voxel_iou_incremental': ii.as_dict(LABEL_NAMES), 'voxel_miou_incremental': m_i,
             'incremental_ms_per_step': float(np.mean(inc_ms)), 'cost_by_quarter': cost,
-            'map_iou': {n: v for n, v in summary.items()}, 'map_object_mean': mo})
+            'map_iou': {n: v for n, v in summary.items()}, 'map_object_mean': mo,
+            'rule_confirmed_map_object_mean': {
+                'learned': object_mean(learned_rule), 'per-frame': object_mean(perframe_rule),
+                'clean labels': object_mean(gt_rule)},
+            'map_object_mean_by_projection': [
+                {'confidence': c, 'min_points': k, 'source': name, 'object_mean': object_mean(v)}
+                for (c, k, name), v in sorted(sweep.items())]})
     return 0
 
 
