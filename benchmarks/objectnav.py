@@ -35,6 +35,7 @@ from goal_core.eval.records import load_records  # noqa: E402
 from goal_core.eval.report import difficulty_table, headline_table, speed_table  # noqa: E402
 from goal_core.eval.runner import (EpisodeJob, config_key, episode_key,  # noqa: E402
                                   run_episodes)
+from goal_core.eval.world import styled_spec  # noqa: E402
 
 DEFAULT_POLICIES = 'random,frontier,prior_only,goal_no_llm,independent_coupling,goal,oracle'
 
@@ -71,16 +72,6 @@ def interleave(per_policy, chunk: int):
         for jobs in per_policy.values():
             out.extend(jobs[start:start + chunk])
     return out
-
-
-def styled_spec(spec: str, style: str) -> str:
-    """The scene spec of a generated house drawn in ``style`` (``goal_core.eval.world.seed_spec``);
-    scene files and the default box style are left as they are."""
-    from goal_core.eval.world import seed_spec
-    seeded = seed_spec(spec)
-    if style == 'box' or seeded is None:
-        return spec
-    return f'{seeded[0]}:{style}'
 
 
 def main(argv=None) -> int:

@@ -76,6 +76,18 @@ def seed_spec(spec: str) -> Optional[tuple]:
     return int(seed), (style if sep else 'box')
 
 
+def styled_spec(spec: str, style: str) -> str:
+    """The spec of the generated house ``spec`` drawn in ``style`` (``'SEED:STYLE'``; the
+    default box style keeps ``'SEED'``, so the records of the box world keep their keys);
+    a scene file's spec is returned as it is (its style lives in the file)."""
+    seeded = seed_spec(spec)
+    if seeded is None:
+        return str(spec)
+    if style not in OBJECT_STYLES:
+        raise ValueError(f'object style must be one of {OBJECT_STYLES}, got {style!r}')
+    return str(seeded[0]) if style == 'box' else f'{seeded[0]}:{style}'
+
+
 def load_scene_spec(spec: str) -> Scene:
     """A scene from an integer seed (``generate_house``; ``SEED:STYLE`` draws its objects in
     that style) or a scene file."""

@@ -31,3 +31,13 @@ def test_a_scene_file_is_still_a_file(tmp_path):
     assert load_scene_spec(str(path)).width_m == 4.0
     with pytest.raises(Exception):
         load_scene_spec(str(tmp_path / 'missing.json'))
+
+
+def test_styled_spec_names_the_style_of_generated_houses_only(tmp_path):
+    from goal_core.eval.world import styled_spec
+    assert styled_spec('2000001', 'parts') == '2000001:parts'
+    assert styled_spec('2000001:parts', 'box') == '2000001'      # the box world's own key
+    assert styled_spec('2000001', 'box') == '2000001'
+    assert styled_spec('houses/a.json', 'parts') == 'houses/a.json'
+    with pytest.raises(ValueError, match='object style'):
+        styled_spec('2000001', 'blobs')
