@@ -28,6 +28,8 @@ import time
 
 import numpy as np
 
+from goal_core.world.shapes import OBJECT_STYLES
+
 
 def parse_args():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -50,7 +52,7 @@ def parse_args():
                    help="SemanticMapperConfig.segmentation of the learned pipeline")
     p.add_argument('--incremental', action='append', default=[], metavar='KEY=VALUE',
                    help='override an IncrementalConfig field (repeatable), e.g. context_m=1.0')
-    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+    p.add_argument('--object-style', default='box', choices=OBJECT_STYLES,
                    help="how the houses' objects are drawn (HouseConfig.object_style)")
     return p.parse_args()
 
@@ -73,7 +75,7 @@ def cache_tag(args) -> str:
     cfg = mapper_config(args)
     parts = ([] if cfg.segmentation == 'incremental' else [cfg.segmentation])
     parts += [f'{k}{v}' for k, v in cfg.incremental.changed_settings().items()]
-    if getattr(args, 'object_style', 'box') != 'box':
+    if args.object_style != 'box':
         parts.append(f'objects{args.object_style}')
     return ''.join('-' + p for p in parts)
 

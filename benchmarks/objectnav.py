@@ -36,6 +36,7 @@ from goal_core.eval.report import difficulty_table, headline_table, speed_table 
 from goal_core.eval.runner import (EpisodeJob, config_key, episode_key,  # noqa: E402
                                   run_episodes)
 from goal_core.eval.world import styled_spec  # noqa: E402
+from goal_core.world.shapes import OBJECT_STYLES  # noqa: E402
 
 DEFAULT_POLICIES = 'random,frontier,prior_only,goal_no_llm,independent_coupling,goal,oracle'
 
@@ -80,7 +81,7 @@ def main(argv=None) -> int:
     p.add_argument('--limit', type=int, default=None,
                    help='run only the first LIMIT episodes of the set (e.g. gt mode)')
     p.add_argument('--mode', default='gt2d', choices=('gt', 'learned', 'gt2d'))
-    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+    p.add_argument('--object-style', default='box', choices=OBJECT_STYLES,
                    help="how the houses' objects are drawn (HouseConfig.object_style): the "
                         "same episodes, rendered with the six shaped categories in parts "
                         "(the scene spec becomes SEED:parts, so records are kept apart)")

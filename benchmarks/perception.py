@@ -38,6 +38,8 @@ import time
 
 import numpy as np
 
+from goal_core.world.shapes import OBJECT_STYLES
+
 
 CARD_NOTE = (
     'Voxel IoU: every voxel of the accumulated 640x480 trajectory cloud, ground truth = majority '
@@ -72,7 +74,7 @@ def parse_args():
     p.add_argument('--map-min-points', default='1',
                    help='ProjectionConfig.min_points_per_cell values of the --map-confidences '
                         'table (comma list)')
-    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+    p.add_argument('--object-style', default='box', choices=OBJECT_STYLES,
                    help="how the houses' objects are drawn (HouseConfig.object_style)")
     p.add_argument('--card', default=None,
                    help="replace the '## Benchmark' section of this model card with the tables")
@@ -89,7 +91,7 @@ def run_house(seed, args, seg):
     from goal_core.world.render import Renderer
     from goal_core.world.config import HouseConfig
     from goal_core.world.trajectories import random_trajectory
-    scene = generate_house(seed, HouseConfig(object_style=getattr(args, 'object_style', 'box')))
+    scene = generate_house(seed, HouseConfig(object_style=args.object_style))
     gt = full_semantic_map(scene)
     renderer = Renderer(scene)
     poses = random_trajectory(scene, args.steps, np.random.default_rng([seed, 99]), gt=gt)
@@ -402,8 +404,7 @@ def run(args) -> int:
         vals = [np.nanmean([d[n] for d in maps[k] if n in d] or [np.nan]) for k in maps]
         summary[n] = vals
         print(f'| {n} | ' + ' | '.join(f'{v:.3f}' for v in vals) + ' |')
-    objs = [n for n in names if n not in ('free', 'obstacle')]
-    mo = [np.nanmean([summary[n][i] for n in objs]) for i in range(len(maps))]
+    mo = [object_mean(per_house) for per_house in maps.values()]
     print('| **mean over object channels** | ' + ' | '.join(f'**{v:.3f}**' for v in mo) + ' |')
     print(f'\nThe agent\'s map, object cells kept only where the detection rule confirms them '
           f'(5 voxels of the category in the 0-0.85 m band of a cell\'s column): learned mode '

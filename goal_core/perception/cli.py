@@ -12,6 +12,8 @@ import logging
 import time
 from pathlib import Path
 
+from goal_core.world.shapes import OBJECT_STYLES
+
 logger = logging.getLogger(__name__)
 
 
@@ -29,7 +31,7 @@ def register_train(sub) -> None:
     p.add_argument('--trajectories', type=int, default=3, help='trajectories (clouds) per train house')
     p.add_argument('--image-size', default='160x120', help='rendered WxH of the training frames')
     p.add_argument('--pixel-stride', type=int, default=1, help='mapping pixel stride of the data')
-    p.add_argument('--object-style', default='box', choices=('box', 'parts'),
+    p.add_argument('--object-style', default='box', choices=OBJECT_STYLES,
                    help="how the houses' objects are drawn (HouseConfig.object_style; "
                         "'parts': six categories in parts inside their boxes)")
     p.add_argument('--work-dir', default='runs/segmentation', help='last.pt + metrics.jsonl')

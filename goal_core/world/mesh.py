@@ -196,7 +196,7 @@ def build_scene_mesh(scene: Scene, ceiling: bool = True) -> SceneMesh:
             builder.add(_checked_box_vertices(box), _BOX_TRIANGLES, label, box.instance,
                         box.instance)
             continue
-        _checked_box_vertices(box)
+        _checked_box_vertices(box)                 # the object's own extents first
         for part in part_boxes(box.center, box.size, box.yaw, box.label, style):
             solid = Box(part.center, part.size, box.yaw, box.label, box.instance)
             builder.add(_checked_box_vertices(solid), _BOX_TRIANGLES, label, box.instance,

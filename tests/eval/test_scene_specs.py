@@ -7,7 +7,7 @@ from goal_core.eval.world import load_scene_spec, scene_rng_seed, seed_spec
 from goal_core.geometry import Pose2D
 from goal_core.world.episodes import Episode
 from goal_core.world.scene import Room, Scene
-from goal_core.world.scene_io import save_scene
+from goal_core.world.scene_io import SceneFormatError, save_scene
 
 
 def test_seed_specs_carry_an_object_style():
@@ -29,7 +29,7 @@ def test_a_scene_file_is_still_a_file(tmp_path):
                       tmp_path / 'room.json')
     assert seed_spec(str(path)) is None
     assert load_scene_spec(str(path)).width_m == 4.0
-    with pytest.raises(Exception):
+    with pytest.raises(SceneFormatError, match='no such scene file'):
         load_scene_spec(str(tmp_path / 'missing.json'))
 
 

@@ -13,7 +13,7 @@ from goal_core.geometry import Pose2D
 from goal_core.world.config import HouseConfig
 from goal_core.world.house import generate_house
 from goal_core.world.maps import full_semantic_map
-from goal_core.world.mesh import MeshError, build_scene_mesh
+from goal_core.world.mesh import WALL_LABEL_ID, MeshError, build_scene_mesh
 from goal_core.world.render import RenderConfig, Renderer
 from goal_core.world.scene import ObjectInstance
 from goal_core.world.scene_io import scene_from_dict, scene_to_dict
@@ -119,13 +119,14 @@ def test_a_pedestal_sink_shows_the_wall_behind_it():
     """Seen from the front, a box sink covers its whole outline; the pedestal sink leaves
     the wall visible on both sides of its pedestal, below the bowl."""
     sink = ObjectInstance(1, 'sink', (2.0, 0.3, 0.425), (0.6, 0.5, 0.85), 0.0)
-    counts = {}
-    for style in ('box', 'parts'):
-        frame = Renderer(_parts_scene(style, sink), SMALL, RenderConfig(noise_std=0.0)) \
-            .render_base(Pose2D(2.0, 2.2, -math.pi / 2))
-        counts[style] = int((frame.instances == 1).sum())
-    assert counts['parts'] > 0
-    assert counts['parts'] < 0.75 * counts['box']
+    frames = {style: Renderer(_parts_scene(style, sink), SMALL, RenderConfig(noise_std=0.0))
+              .render_base(Pose2D(2.0, 2.2, -math.pi / 2)) for style in ('box', 'parts')}
+    outline = frames['box'].instances == 1
+    parts = frames['parts'].instances == 1
+    assert parts.any() and not (parts & ~outline).any()      # inside the box's outline
+    assert parts.sum() < 0.75 * outline.sum()
+    # where the box was solid, the wall behind the sink now shows
+    assert (outline & (frames['parts'].labels == WALL_LABEL_ID)).sum() > 0.1 * outline.sum()
 
 
 def test_the_firebox_is_darker_than_the_fireplace():
