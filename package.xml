@@ -23,6 +23,8 @@
   <exec_depend>python3-open3d-pip</exec_depend>
   <!-- spconv, scikit-fmm and rerun-sdk have no rosdep key (ros/rosdistro rosdep/python.yaml):
        install them with pip from requirements.txt (pins in constraints.txt). -->
+  <!-- threadpoolctl (goal_core/threads.py: the thread limit of numpy's OpenBLAS) comes from
+       pip too, with requirements.txt; its rosdep key was not checked here. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

@@ -245,8 +245,8 @@ def print_per_category(settings, per_category: dict, labels: dict) -> None:
 
 def main() -> int:
     args = parse_args()
-    import torch
-    torch.set_num_threads(1)
+    from goal_core.threads import limit_threads
+    limit_threads(1)
     from goal_core.perception.segmenter import Segmenter
     from goal_core.seeds import split_seeds
     seg = Segmenter.from_checkpoint(args.checkpoint)

@@ -40,7 +40,8 @@ def main(argv=None) -> int:
                     help='only the AUROC breakdown (window pixels / house in window / house)')
     args = ap.parse_args(argv)
     import torch
-    torch.set_num_threads(args.threads)
+    from goal_core.threads import limit_threads
+    limit_threads(args.threads)
     from goal_core.config import from_dict
     from goal_core.imagination.checkpoint import extract_state_dict, read_checkpoint
     from goal_core.imagination.config import ImaginationTrainConfig

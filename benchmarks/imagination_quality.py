@@ -311,8 +311,8 @@ def main(argv=None) -> int:
             raise SystemExit(f'--cfg wants NAME:FIELD=VALUE, not {item!r}')
         overrides[name][field] = value
     args.overrides = overrides
-    import torch
-    torch.set_num_threads(args.threads)
+    from goal_core.threads import limit_threads
+    limit_threads(args.threads)
     if Path(args.data, 'manifest.json').exists():
         from goal_core.world.dataset import open_dataset
         ds = open_dataset(args.data)

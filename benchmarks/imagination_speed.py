@@ -69,7 +69,8 @@ def main(argv=None) -> int:
     from goal_core.imagination.config import ImaginationConfig
     from goal_core.imagination.dit import MODEL_CONFIGS, DiT, count_parameters
     from goal_core.imagination.imagine import Imaginer
-    torch.set_num_threads(args.threads)
+    from goal_core.threads import limit_threads
+    limit_threads(args.threads)
     dev = torch.device(args.device)
     configs = []
     if 'paper' in args.models:

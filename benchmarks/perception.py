@@ -34,6 +34,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
+import sys
 import time
 
 import numpy as np
@@ -312,16 +314,16 @@ def main() -> int:
     text = buf.getvalue()
     print(text)
     if args.card:
-        update_card(args.card, f'Command: `.venv/bin/python benchmarks/perception.py --split '
-                               f'{args.split} --houses {args.houses} --steps {args.steps}`\n\n'
+        command = ' '.join(shlex.quote(a) for a in sys.argv[1:])   # exactly what ran
+        update_card(args.card, f'Command: `.venv/bin/python benchmarks/perception.py {command}`\n\n'
                     + CARD_NOTE + '\n\n'
                     + text.replace('## Perception benchmark', 'Held-out houses:'))
     return rc
 
 
 def run(args) -> int:
-    import torch
-    torch.set_num_threads(args.threads)
+    from goal_core.threads import limit_threads
+    limit_threads(args.threads)
     from goal_core.perception.labels import LABEL_NAMES, NUM_CATEGORIES, NUM_CLASSES
     from goal_core.perception.metrics import confusion_matrix, iou_from_confusion
     from goal_core.perception.projection import project_to_map

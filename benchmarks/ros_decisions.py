@@ -54,7 +54,8 @@ def main(argv=None) -> int:
     from goal_ros.nodes.mapping_node import MappingNode
     from goal_ros.nodes.planner_node import PlannerNode
     from goal_ros.nodes.segmentation_node import SegmentationNode
-    torch.set_num_threads(1)
+    from goal_core.threads import limit_threads
+    limit_threads(1)
     rclpy.init(args=['--ros-args', '--params-file', params_file(),
                      '-p', 'planner_node:lockstep:=false',
                      '-p', 'planner_node:control_period_s:=0.1',

@@ -42,7 +42,8 @@ def main(argv=None) -> int:
     from goal_ros.convert.pointcloud import arrays_to_cloud
     from goal_ros.nodes.segmentation_node import SegmentationNode
 
-    torch.set_num_threads(args.threads)
+    from goal_core.threads import limit_threads
+    limit_threads(args.threads)
     rclpy.init()
     node = SegmentationNode(parameter_overrides=[Parameter('segment_async', value=False),
                                                  Parameter('torch_threads', value=args.threads)])

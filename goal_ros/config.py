@@ -101,7 +101,8 @@ class SegmentationNodeConfig:
             queued cloud. 0 = one map per cloud (the default: at 1.0 the 10 Hz pipeline's
             p50 frame -> action fell from 1.20 to 0.74 s but p90 rose from 1.72 to 3.21 s,
             benchmarks/results/ros_pipeline.md).
-        torch_threads: CPU threads for the network (0 = torch's default).
+        torch_threads: CPU threads for the network and numpy's BLAS (``limit_threads``;
+            0 = torch's default, BLAS at the node's 1).
         semantic_encoding: '8UC' (the default: one byte per channel, value = byte / 255, a
             quarter of the float map's size; readers pay per byte received) or '32FC'
             (float32); the encoding is ``<kind><channels>``, e.g. ``8UC23``.
@@ -163,8 +164,8 @@ class ImaginationNodeConfig:
             OccupancyGrid) or before the goal category waits up to this long for them (the
             caller may have discovered segmentation_node, or heard the goal, sooner than
             this node did).
-        torch_threads: CPU threads for the flow model (0 = torch's default: every core,
-            which busy-waits beside the other nodes).
+        torch_threads: CPU threads for the flow model and numpy's BLAS (``limit_threads``;
+            0 = torch's default: every core, which busy-waits beside the other nodes).
     """
 
     fixed_frame: str = ''

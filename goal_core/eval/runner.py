@@ -178,11 +178,8 @@ _WORKER: Dict[str, object] = {}
 def _init_worker(cfg: EvalConfig, agent_cfg: ObjectNavConfig, checkpoints: Dict[str, str],
                  threads: int = 1) -> None:
     os.environ.setdefault('OMP_NUM_THREADS', str(threads))
-    try:
-        import torch
-        torch.set_num_threads(threads)
-    except ImportError:  # pragma: no cover - torch is a hard requirement of the project
-        pass
+    from goal_core.threads import limit_threads
+    limit_threads(threads)   # torch, and numpy's OpenBLAS, whose idle threads spin otherwise
     _WORKER.clear()
     _WORKER.update(cfg=cfg, agent_cfg=agent_cfg, checkpoints=checkpoints, imaginers={},
                    world=None, mapper=None)

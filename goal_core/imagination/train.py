@@ -74,7 +74,8 @@ class Trainer:
                 self.device = torch.device('cuda', local)
                 torch.cuda.set_device(self.device)
         if tr.num_threads > 0:
-            torch.set_num_threads(tr.num_threads)
+            from goal_core.threads import limit_threads
+            limit_threads(tr.num_threads)
         self.out_dir = Path(out_dir or tr.out_dir)
         self.dit_cfg = cfg.model.dit_config(cfg.coupling.kind)
         torch.manual_seed(tr.seed)

@@ -95,15 +95,14 @@ def _image_size(text: str):
 
 
 def run_train(args) -> int:
-    import torch
-
     from goal_core.cli.common import progress
     from goal_core.perception.config import MappingConfig, SegDataConfig, SegTrainConfig, UNetConfig
     from goal_core.perception.model_card import write_model_card
     from goal_core.perception.seg_data import build_rendered_clouds, load_cloud
     from goal_core.perception.seg_train import SegTrainer
+    from goal_core.threads import limit_threads
 
-    torch.set_num_threads(args.threads)
+    limit_threads(args.threads)
     data = Path(args.data_dir)
     width, height = _image_size(args.image_size)
     common = dict(steps_per_trajectory=args.steps_per_trajectory, image_width=width,

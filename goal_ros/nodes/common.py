@@ -17,6 +17,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
                        qos_profile_sensor_data)
 
 from goal_core.categories import UnknownCategoryError
+from goal_core.threads import limit_blas_threads
 from goal_ros.convert import ConversionError, stamp_to_ns
 
 SENSOR_QOS = qos_profile_sensor_data
@@ -373,6 +374,9 @@ def spin_node(make_node: Callable, args=None, threads: int = 0,
     name = getattr(make_node, '__name__', 'node')
     use_shipped_dds_profile()
     tune_allocator()
+    # numpy's OpenBLAS would start a spinning thread per core for a node's small matrix
+    # products; a node that runs a network raises it with its torch_threads parameter
+    limit_blas_threads(1)
     # `kill -USR1 <pid>` (and Launcher.stop before a SIGKILL): every thread's stack to stderr
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args if args is not None else sys.argv,

@@ -72,8 +72,8 @@ class ImaginationNode(Node):
             raise SystemExit(str(exc)) from None
         self.goal = cfg.goal_category
         if cfg.torch_threads > 0:
-            import torch
-            torch.set_num_threads(cfg.torch_threads)
+            from goal_core.threads import limit_threads
+            limit_threads(cfg.torch_threads)
         loaded = core.load_imaginer(cfg.model_path, cfg.prior_only)
         (self.get_logger().warning if loaded.fallback else self.get_logger().info)(
             f'imaginer: {loaded.description}')

@@ -93,8 +93,8 @@ class SegmentationNode(Node):
                 (self.get_logger().warning if loaded.fallback else self.get_logger().info)(
                     loaded.description)
         if cfg.torch_threads > 0 and self.segmenter is not None and not self.use_cloud_labels:
-            import torch
-            torch.set_num_threads(cfg.torch_threads)
+            from goal_core.threads import limit_threads
+            limit_threads(cfg.torch_threads)
         self.incremental = None
         self.geometry = None
         self.clouds = 0

@@ -29,6 +29,8 @@ PYTHON_DEPS = {
     'PIL': ('python3-pil', 'pillow'),
     'h5py': ('python3-h5py', 'h5py'),
     'jsonschema': ('python3-jsonschema', 'jsonschema'),
+    # its rosdep key was not checked (no access to rosdistro here): pip, requirements.txt
+    'threadpoolctl': (None, 'threadpoolctl'),
 }
 OWN = {'goal_core', 'goal_ros'}
 ROS_RUNTIME = {'rclpy', 'rosgraph_msgs', 'rcl_interfaces', 'builtin_interfaces'}
