@@ -105,6 +105,10 @@ class TrainSection:
     init_from: str = ''            # weights file (shipped model or checkpoint; its EMA weights
                                    # if it has them) that a fresh run starts from, model and
                                    # EMA alike ('' = random init); a resume ignores it
+    init_grow: bool = False        # init_from may hold fewer DiT blocks than this run builds
+                                   # (the rest of the architecture equal): its blocks fill the
+                                   # first ones, the others keep their adaLN-Zero init (zero
+                                   # gates: identity), so the run starts from the file's function
 
     def __post_init__(self):
         if self.loss_region not in ('all', 'moving'):

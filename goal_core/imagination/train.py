@@ -14,8 +14,9 @@ import json
 import logging
 import os
 import random
+import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -104,11 +105,13 @@ class Trainer:
     def init_from(self, path) -> dict:
         """Start from the weights of ``path`` (``ema_model`` preferred): model and EMA get
         them, optimiser and schedule stay fresh. The file's architecture (its stored model
-        config, when it has one) must equal this run's; returns the file's ``meta``."""
+        config, when it has one) must equal this run's, or with ``train.init_grow`` differ
+        only by fewer blocks (``grown_state_dict``); returns the file's ``meta``."""
         from goal_core.config import ConfigError, from_dict
         from goal_core.imagination.config import ModelSection
         from goal_core.imagination.checkpoint import check_compatible, extract_state_dict
         path = Path(path)
+        grow = self.cfg.train.init_grow
         w = extract_state_dict(read_checkpoint(path), path)
         if w.config is not None and isinstance(w.config.get('model'), dict):
             try:
@@ -117,11 +120,16 @@ class Trainer:
                 raise CheckpointError(f'{path}: unreadable model config ({exc})') from None
             kind = (w.config.get('coupling') or {}).get('kind', 'dependent')
             other = theirs.dit_config(kind)
-            if other != self.dit_cfg:
-                raise CheckpointError(f'{path}: made for {other}, this run builds {self.dit_cfg}')
-        check_compatible(self.model, w.state_dict, path)
+            fits = other == self.dit_cfg or (
+                grow and other.depth <= self.dit_cfg.depth
+                and replace(other, depth=self.dit_cfg.depth) == self.dit_cfg)
+            if not fits:
+                raise CheckpointError(f'{path}: made for {other}, this run builds {self.dit_cfg}'
+                                      + ('' if grow else ' (train.init_grow adds blocks)'))
         ref = self.model.state_dict()
-        sd = {k: v.to(ref[k].dtype) for k, v in w.state_dict.items()}
+        weights = grown_state_dict(ref, w.state_dict, path) if grow else w.state_dict
+        check_compatible(self.model, weights, path)
+        sd = {k: v.to(ref[k].dtype) for k, v in weights.items()}
         self.model.load_state_dict(sd)
         self.ema.model.load_state_dict(sd)
         logger.info('initialised from %s (%s; its step %s)', path, w.source_key or 'flat',
@@ -264,6 +272,31 @@ class Trainer:
         if bar is not None:
             bar.close()
         return history
+
+
+def grown_state_dict(model_sd: dict, file_sd: dict, path='checkpoint') -> dict:
+    """``file_sd`` (a DiT of n blocks) completed to ``model_sd`` (the same DiT with m >= n
+    blocks): the file's tensors, and for blocks n..m-1 the model's own (freshly initialised)
+    ones, whose adaLN-Zero gates are zero, so the grown DiT computes what the file's did.
+    ``CheckpointError`` if anything but whole blocks is missing, or a new block's gates are
+    not zero."""
+    block = re.compile(r'^blocks\.(\d+)\.')
+    missing = [k for k in model_sd if k not in file_sd]
+    depth = 1 + max((int(m.group(1)) for m in map(block.match, file_sd) if m), default=-1)
+    bad = [k for k in missing if not (block.match(k) and int(block.match(k).group(1)) >= depth)]
+    if bad:
+        raise CheckpointError(f'{path}: cannot grow into this model; missing outside new '
+                              f'blocks: {", ".join(bad[:8])}')
+    for k in missing:
+        if k.endswith('adaLN_modulation.1.weight') or k.endswith('adaLN_modulation.1.bias'):
+            if torch.count_nonzero(model_sd[k]):
+                raise CheckpointError(f'{path}: new block gate {k} is not zero-initialised')
+    out = dict(file_sd)
+    out.update({k: model_sd[k] for k in missing})
+    if missing:
+        logger.info('grew %s: %d blocks from the file, %d new (identity at start)', path,
+                    depth, 1 + max(int(block.match(k).group(1)) for k in missing) - depth)
+    return out
 
 
 def weighted_loss(pred: torch.Tensor, target: torch.Tensor, move: torch.Tensor,

@@ -112,3 +112,40 @@ def test_init_from_starts_model_and_ema_from_the_file_and_refuses_another_archit
         Trainer(_cfg(tmp_path / 'c', init_from=str(tmp_path / 'other.pt')), ds)
     with pytest.raises(CheckpointError, match='no such checkpoint'):
         Trainer(_cfg(tmp_path / 'd', init_from=str(tmp_path / 'missing.pt')), ds)
+
+
+def _deeper(tmp_path, depth, **train):
+    cfg = _cfg(tmp_path, **train)
+    cfg.model.depth = depth
+    return cfg
+
+
+def test_init_grow_adds_identity_blocks_so_the_grown_model_starts_as_the_file(tmp_path):
+    from goal_core.config import to_dict
+    from goal_core.imagination.checkpoint import CheckpointError, save_weights
+    ds = SyntheticDataset(4, 32)
+    src = Trainer(_cfg(tmp_path / 'src', steps=3), ds)       # DiT-tiny: 2 blocks
+    src.run()
+    pt = tmp_path / 'init.pt'
+    save_weights(pt, src.ema.model.state_dict(), to_dict(src.cfg), {'step': 3}, half=False)
+    grown = Trainer(_deeper(tmp_path / 'g', 4, init_from=str(pt), init_grow=True), ds)
+    assert len(grown.model.blocks) == 4
+    x, t = torch.randn(3, 23, 32, 32), torch.tensor([0.0, 0.3, 0.9])
+    src.ema.model.eval()
+    grown.model.eval()
+    with torch.no_grad():
+        want = src.ema.model(x, t)
+        assert torch.allclose(grown.model(x, t), want, atol=1e-6)
+        assert torch.allclose(grown.ema.model(x, t), want, atol=1e-6)
+    kept = src.ema.model.state_dict()
+    assert all(torch.equal(grown.model.state_dict()[k], v) for k, v in kept.items())
+    hist = grown.run()                    # the new blocks learn: their gates leave zero
+    assert len(hist) == 6
+    assert torch.count_nonzero(grown.model.blocks[3].adaLN_modulation[-1].weight) > 0
+    # without init_grow the deeper run refuses the file; a shallower run refuses it always
+    with pytest.raises(CheckpointError, match='init_grow'):
+        Trainer(_deeper(tmp_path / 'n', 4, init_from=str(pt)), ds)
+    deep = tmp_path / 'deep.pt'
+    save_weights(deep, grown.ema.model.state_dict(), to_dict(grown.cfg), {}, half=False)
+    with pytest.raises(CheckpointError, match='made for'):
+        Trainer(_cfg(tmp_path / 's', init_from=str(deep), init_grow=True), ds)
