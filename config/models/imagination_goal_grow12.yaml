@@ -3,7 +3,9 @@
 # zero gates, so step 0 computes exactly the shipped function) and trained on with the
 # settings of the second continuation (imagination_goal_v3long2.yaml: fresh masks over the
 # same 2,400 v3 train houses, peak lr 1e-4, cosine to 1e-6 over 4,500 steps, batch 16). That
-# run is the control: the same schedule without the new blocks. ~1.8 s per step on one core.
+# run is the control: the same schedule without the new blocks. The new blocks learn at 5 x
+# the lr (train.grow_lr_mult): at 1 their gates had barely opened after 750 steps (the loss
+# equal to the control's to 3 digits). ~1.3 s per step on one core.
 #   goal train imagination --config config/models/imagination_goal_grow12.yaml   # resumable
 model:
   name: DiT-XS/8-64
@@ -26,6 +28,7 @@ train:
   out_dir: runs/imagination_goal_grow12
   init_from: models/imagination_goal.pt
   init_grow: true
+  grow_lr_mult: 5.0
   steps: 4500
   batch_size: 16
   lr: 1.0e-4

@@ -24,9 +24,16 @@ def lr_factor(step: int, total: int, warmup_frac: float, plateau_frac: float,
     return final_ratio + (1.0 - final_ratio) * 0.5 * (1.0 + math.cos(math.pi * s / cos_len))
 
 
-def make_optimizer(model: nn.Module, lr: float, weight_decay: float):
-    params = [p for p in model.parameters() if p.requires_grad]
-    return torch.optim.AdamW(params, lr=lr, weight_decay=weight_decay)
+def make_optimizer(model: nn.Module, lr: float, weight_decay: float, fast=(),
+                   fast_mult: float = 1.0):
+    """AdamW over the trainable parameters; those in ``fast`` (names, e.g. blocks a grown
+    model added) in a second group at ``fast_mult`` x ``lr`` (the schedule scales both)."""
+    fast = set(fast)
+    named = [(n, p) for n, p in model.named_parameters() if p.requires_grad]
+    slow = [p for n, p in named if n not in fast]
+    quick = [p for n, p in named if n in fast]
+    groups = [{'params': slow}] + ([{'params': quick, 'lr': lr * fast_mult}] if quick else [])
+    return torch.optim.AdamW(groups, lr=lr, weight_decay=weight_decay)
 
 
 def make_scheduler(opt, total: int, warmup_frac: float, plateau_frac: float, final_ratio: float):

@@ -98,7 +98,13 @@ class Trainer:
             self.prior = load_prior(cfg.coupling.prior_file, cfg.coupling.category_set)
         self.step = 0
         self.elapsed_s = 0.0
+        self.new_blocks = []
         self.init_meta = self.init_from(tr.init_from) if tr.init_from else None
+        if self.new_blocks and tr.grow_lr_mult != 1.0:    # still step 0: rebuild both
+            self.opt = make_optimizer(self.model, tr.lr, tr.weight_decay, self.new_blocks,
+                                      tr.grow_lr_mult)
+            self.sched = make_scheduler(self.opt, tr.steps, tr.warmup_frac, tr.plateau_frac,
+                                        tr.final_lr / tr.lr)
         logger.info('model %s: %d parameters on %s', self.dit_cfg, count_parameters(self.model),
                     self.device)
 
@@ -128,6 +134,7 @@ class Trainer:
                                       + ('' if grow else ' (train.init_grow adds blocks)'))
         ref = self.model.state_dict()
         weights = grown_state_dict(ref, w.state_dict, path) if grow else w.state_dict
+        self.new_blocks = [k for k in ref if k not in w.state_dict]
         check_compatible(self.model, weights, path)
         sd = {k: v.to(ref[k].dtype) for k, v in weights.items()}
         self.model.load_state_dict(sd)

@@ -11,6 +11,7 @@ import argparse
 import logging
 import time
 from pathlib import Path
+from typing import Optional
 
 from goal_core.world.shapes import OBJECT_STYLES
 
@@ -40,6 +41,10 @@ def register_train(sub) -> None:
     p.add_argument('--batch-size', type=int, default=2)
     p.add_argument('--crop-points', type=int, default=30_000)
     p.add_argument('--base-channels', type=int, default=16)
+    p.add_argument('--blocks-per-level', default=None,
+                   help='residual blocks per encoder level, e.g. 1,1,4,4 (default: '
+                        'UNetConfig.blocks_per_level); with '
+                        '--init, more than the file has grows it (new blocks start as identities)')
     p.add_argument('--features', default='xyz,rgb',
                    help='per-voxel inputs, comma separated (xyz, rgb, normal, height)')
     p.add_argument('--object-crop-fraction', type=float, default=0.5,
@@ -63,6 +68,17 @@ def register_train(sub) -> None:
     p.add_argument('--force', action='store_true',
                    help='resume even though last.pt was made with another config')
     p.set_defaults(func=run_train)
+
+
+def _blocks(text: Optional[str]) -> dict:
+    """{'blocks_per_level': (ints)} from '1,1,4,4'; {} (the UNetConfig default) for None."""
+    if text is None:
+        return {}
+    try:
+        return {'blocks_per_level': tuple(int(x) for x in text.split(','))}
+    except ValueError:
+        raise SystemExit(f'goal train segmentation: --blocks-per-level {text!r}: comma-separated '
+                         'integers, e.g. 1,1,2,2') from None
 
 
 def _saved_miou(path: Path) -> float:
@@ -140,7 +156,8 @@ def run_train(args) -> int:
                          crop_class_power=args.crop_class_power,
                          class_weight_power=args.class_weight_power,
                          model=UNetConfig.for_features(tuple(args.features.split(',')),
-                                                       base_channels=args.base_channels))
+                                                       base_channels=args.base_channels,
+                                                       **_blocks(args.blocks_per_level)))
     trainer = SegTrainer(cfg, train, val, Path(args.work_dir))
     try:
         resumed = trainer.resume(force=args.force)

@@ -155,6 +155,24 @@ class TrainResult:
     checkpoint: Path
 
 
+def grow_encoder(model: SparseUNet, weights: dict, old_blocks: Sequence[int]) -> dict:
+    """``weights`` of a UNet with ``old_blocks`` residual blocks per encoder level, completed
+    for ``model`` (the same UNet with at least as many per level): each new block keeps the
+    model's fresh weights but its last BatchNorm's scale and shift are zeroed, so the block
+    returns ``relu(x) = x`` (its input is a ReLU output) and the grown UNet computes what the
+    file's did ("zero-init residual"); training moves the scale off zero."""
+    out = dict(weights)
+    fresh = model.state_dict()
+    for level, n_old in enumerate(old_blocks):
+        for j in range(n_old, len(model.encoders[level])):
+            prefix = f'encoders.{level}.{j}.'
+            for k, v in fresh.items():
+                if k.startswith(prefix):
+                    out[k] = (torch.zeros_like(v) if k in (prefix + 'bn2.weight', prefix + 'bn2.bias')
+                              else v.clone())
+    return out
+
+
 class SegTrainer:
     """Owns the model, optimiser and run directory of one training run."""
 
@@ -205,16 +223,24 @@ class SegTrainer:
         """Warm start from a checkpoint of the same UNet layout.
 
         The input features may differ: stem input channels of features both models share
-        are copied (``height`` takes the old ``xyz`` z column), new ones start at zero."""
+        are copied (``height`` takes the old ``xyz`` z column), new ones start at zero.
+        ``blocks_per_level`` may be larger than the file's (``grow_encoder``): the file's
+        blocks come first, the new ones start as identities."""
         state = load_checkpoint(path)
         old = from_dict(UNetConfig, state['unet'])
-        same = lambda c: {k: v for k, v in to_dict(c).items() if k not in ('in_channels', 'features')}
-        if same(old) != same(self.cfg.model):
+        skip = ('in_channels', 'features', 'blocks_per_level')
+        same = lambda c: {k: v for k, v in to_dict(c).items() if k not in skip}
+        more = [a - b for a, b in zip(self.cfg.model.blocks_per_level, old.blocks_per_level)]
+        if same(old) != same(self.cfg.model) or min(more, default=0) < 0:
             raise ValueError(f'{path} has UNet {state["unet"]}, this run {to_dict(self.cfg.model)}')
         weights = dict(state['state_dict'])
         if old.features != self.cfg.model.features:
             weights[_STEM_WEIGHT] = _remap_stem(weights[_STEM_WEIGHT], old.features,
                                                 self.cfg.model.features)
+        if any(more):
+            weights = grow_encoder(self.model, weights, old.blocks_per_level)
+            logger.info('grew the encoder from %s to %s blocks per level (new blocks: identity)',
+                        old.blocks_per_level, self.cfg.model.blocks_per_level)
         self.model.load_state_dict({k: v.float() for k, v in weights.items()})
         self.init_meta = {'path': str(path), **state['meta']}
         logger.info('initialised from %s (step %s)', path, state['meta'].get('step'))

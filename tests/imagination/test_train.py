@@ -142,6 +142,14 @@ def test_init_grow_adds_identity_blocks_so_the_grown_model_starts_as_the_file(tm
     hist = grown.run()                    # the new blocks learn: their gates leave zero
     assert len(hist) == 6
     assert torch.count_nonzero(grown.model.blocks[3].adaLN_modulation[-1].weight) > 0
+    assert len(grown.opt.param_groups) == 1              # grow_lr_mult 1: one group
+    quick = Trainer(_deeper(tmp_path / 'q', 4, init_from=str(pt), init_grow=True,
+                            grow_lr_mult=5.0), ds)
+    slow_group, new_group = quick.opt.param_groups
+    new_names = {n for n, p in quick.model.named_parameters()
+                 if any(p is q for q in new_group['params'])}
+    assert new_names and all(n.startswith(('blocks.2.', 'blocks.3.')) for n in new_names)
+    assert new_group['lr'] == pytest.approx(5.0 * slow_group['lr'])
     # without init_grow the deeper run refuses the file; a shallower run refuses it always
     with pytest.raises(CheckpointError, match='init_grow'):
         Trainer(_deeper(tmp_path / 'n', 4, init_from=str(pt)), ds)

@@ -201,3 +201,25 @@ def test_class_balanced_crops_draw_rare_categories_as_often_as_common_ones():
     assert 0.4 < rare_share(1.0) < 0.6       # uniform over the two categories present
     with pytest.raises(ValueError, match='crop_class_power'):
         SegTrainConfig(crop_class_power=1.5)
+
+
+def test_init_from_grows_the_encoder_with_identity_blocks(tmp_path):
+    src = SparseUNet(TINY)
+    for p in src.parameters():
+        torch.nn.init.normal_(p, std=0.2)
+    src.eval()
+    save_checkpoint(tmp_path / 'src.pt', src)
+    deeper = UNetConfig(base_channels=8, channel_mults=(1, 2, 2), blocks_per_level=(1, 3, 2))
+    room = synthetic_room(np.random.default_rng(6), size_m=2.0, n_objects=2)
+    trainer = SegTrainer(tiny_cfg(model=deeper, steps=3), [room], [], tmp_path / 'run')
+    trainer.init_from(tmp_path / 'src.pt')
+    assert [len(e) for e in trainer.model.encoders] == [1, 3, 2]
+    want = Segmenter(src).probabilities(room.points, room.colors)
+    got = Segmenter(trainer.model).probabilities(room.points, room.colors)
+    np.testing.assert_allclose(got, want, atol=1e-5)        # the grown UNet starts as the file
+    trainer.model.train()
+    trainer.run()                                            # the new blocks leave identity
+    assert torch.count_nonzero(trainer.model.encoders[1][2].bn2.weight) > 0
+    fewer = UNetConfig(base_channels=8, channel_mults=(1, 2, 2), blocks_per_level=(1, 1, 0))
+    with pytest.raises(ValueError, match='has UNet'):
+        SegTrainer(tiny_cfg(model=fewer), [room], [], tmp_path / 'x').init_from(tmp_path / 'src.pt')
