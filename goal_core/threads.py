@@ -1,13 +1,13 @@
 """How many CPU threads the maths libraries of one process may use, set in one call.
 
 ``torch.set_num_threads`` bounds torch's own kernels only. numpy and scipy bring their own
-OpenBLAS, which starts one thread per core and, after each multi-threaded call, keeps those
+OpenBLAS, which starts one thread per core and, after a multi-threaded call, keeps those
 threads spinning for a while: on the 2-core reference machine the segmentation passes of
-one agent step cost ~18 ms of wall time but ~35 ms of CPU, the second core busy-waiting in
-numpy's OpenBLAS after the point cloud's small matrix products (measured on VAL houses
-1000000 and 1000002, 60 steps each; ``OPENBLAS_NUM_THREADS=1`` gives the same wall time and
-~18 ms of CPU). ``limit_threads`` bounds torch, every BLAS and every OpenMP runtime loaded
-in the process (spconv ships its own libgomp) through ``threadpoolctl``.
+one agent step cost ~18 ms of wall time but ~35 ms of CPU, the second core busy in numpy's
+OpenBLAS (VAL houses 1000000 and 1000002, 60 steps each; ``OPENBLAS_NUM_THREADS=1`` gave the
+same wall time and ~18 ms of CPU; point-cloud integration likewise used twice its wall time).
+``limit_threads`` bounds torch and, through ``threadpoolctl``, every BLAS and OpenMP runtime
+loaded in the process at the time of the call.
 
 Entry points call these (the ``goal`` commands that run networks, the eval workers, every
 node at start-up and its ``torch_threads`` parameter, the benchmarks); library code never
