@@ -223,3 +223,11 @@ def test_init_from_grows_the_encoder_with_identity_blocks(tmp_path):
     fewer = UNetConfig(base_channels=8, channel_mults=(1, 2, 2), blocks_per_level=(1, 1, 0))
     with pytest.raises(ValueError, match='has UNet'):
         SegTrainer(tiny_cfg(model=fewer), [room], [], tmp_path / 'x').init_from(tmp_path / 'src.pt')
+
+
+def test_blocks_per_level_option_parses_or_names_the_mistake():
+    from goal_core.perception.cli import _blocks
+    assert _blocks(None) == {}                       # the UNetConfig default stays the default
+    assert _blocks('1,1,4,4') == {'blocks_per_level': (1, 1, 4, 4)}
+    with pytest.raises(SystemExit, match='--blocks-per-level'):
+        _blocks('1,one,2')
