@@ -109,9 +109,9 @@ class TrainSection:
                                    # (the rest of the architecture equal): its blocks fill the
                                    # first ones, the others keep their adaLN-Zero init (zero
                                    # gates: identity), so the run starts from the file's function
-    grow_lr_mult: float = 1.0      # init_grow: the new blocks learn at this x lr (their zero
-                                   # gates otherwise open slowly: at 1 a 750-step screen's loss
-                                   # equalled the ungrown control's to 3 digits)
+    grow_lr_mult: float = 1.0      # init_grow: the new blocks learn at this x lr (at 1 their
+                                   # zero gates had barely opened after 750 steps of the
+                                   # session-27 screen; docs/imagination.md)
 
     def __post_init__(self):
         if self.loss_region not in ('all', 'moving'):
