@@ -28,7 +28,7 @@ def make_optimizer(model: nn.Module, lr: float, weight_decay: float, fast=(),
                    fast_mult: float = 1.0):
     """AdamW over the trainable parameters; those in ``fast`` (names, e.g. blocks a grown
     model added) in a second group at ``fast_mult`` x ``lr`` (the schedule scales both)."""
-    fast = set(fast)
+    fast = set(fast) if fast_mult != 1.0 else set()     # at 1 x: one group, as before
     named = [(n, p) for n, p in model.named_parameters() if p.requires_grad]
     slow = [p for n, p in named if n not in fast]
     quick = [p for n, p in named if n in fast]

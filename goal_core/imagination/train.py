@@ -87,9 +87,6 @@ class Trainer:
             from torch.nn.parallel import DistributedDataParallel
             ids = [self.device.index] if self.device.type == 'cuda' else None
             self.net = DistributedDataParallel(self.model, device_ids=ids)
-        self.opt = make_optimizer(self.model, tr.lr, tr.weight_decay)
-        self.sched = make_scheduler(self.opt, tr.steps, tr.warmup_frac, tr.plateau_frac,
-                                    tr.final_lr / tr.lr)
         self.dataset = dataset
         self.stream = BatchStream(dataset, tr.batch_size, tr.seed, self.rank, self.world)
         self.prior = None
@@ -98,13 +95,12 @@ class Trainer:
             self.prior = load_prior(cfg.coupling.prior_file, cfg.coupling.category_set)
         self.step = 0
         self.elapsed_s = 0.0
-        self.new_blocks = []
+        self.new_blocks = []          # parameter names init_grow added (init_from fills it)
         self.init_meta = self.init_from(tr.init_from) if tr.init_from else None
-        if self.new_blocks and tr.grow_lr_mult != 1.0:    # still step 0: rebuild both
-            self.opt = make_optimizer(self.model, tr.lr, tr.weight_decay, self.new_blocks,
-                                      tr.grow_lr_mult)
-            self.sched = make_scheduler(self.opt, tr.steps, tr.warmup_frac, tr.plateau_frac,
-                                        tr.final_lr / tr.lr)
+        self.opt = make_optimizer(self.model, tr.lr, tr.weight_decay, self.new_blocks,
+                                  tr.grow_lr_mult)
+        self.sched = make_scheduler(self.opt, tr.steps, tr.warmup_frac, tr.plateau_frac,
+                                    tr.final_lr / tr.lr)
         logger.info('model %s: %d parameters on %s', self.dit_cfg, count_parameters(self.model),
                     self.device)
 
@@ -281,16 +277,22 @@ class Trainer:
         return history
 
 
+_BLOCK_KEY = re.compile(r'^blocks\.(\d+)\.')
+
+
 def grown_state_dict(model_sd: dict, file_sd: dict, path='checkpoint') -> dict:
     """``file_sd`` (a DiT of n blocks) completed to ``model_sd`` (the same DiT with m >= n
     blocks): the file's tensors, and for blocks n..m-1 the model's own (freshly initialised)
     ones, whose adaLN-Zero gates are zero, so the grown DiT computes what the file's did.
     ``CheckpointError`` if anything but whole blocks is missing, or a new block's gates are
     not zero."""
-    block = re.compile(r'^blocks\.(\d+)\.')
+    def block_of(key: str) -> int:     # the block index of a key, -1 outside the blocks
+        m = _BLOCK_KEY.match(key)
+        return int(m.group(1)) if m else -1
+
     missing = [k for k in model_sd if k not in file_sd]
-    depth = 1 + max((int(m.group(1)) for m in map(block.match, file_sd) if m), default=-1)
-    bad = [k for k in missing if not (block.match(k) and int(block.match(k).group(1)) >= depth)]
+    depth = 1 + max(map(block_of, file_sd), default=-1)
+    bad = [k for k in missing if block_of(k) < depth]
     if bad:
         raise CheckpointError(f'{path}: cannot grow into this model; missing outside new '
                               f'blocks: {", ".join(bad[:8])}')
@@ -302,7 +304,7 @@ def grown_state_dict(model_sd: dict, file_sd: dict, path='checkpoint') -> dict:
     out.update({k: model_sd[k] for k in missing})
     if missing:
         logger.info('grew %s: %d blocks from the file, %d new (identity at start)', path,
-                    depth, 1 + max(int(block.match(k).group(1)) for k in missing) - depth)
+                    depth, 1 + max(map(block_of, missing)) - depth)
     return out
 
 
