@@ -109,6 +109,13 @@ def main(argv=None) -> int:
                    help="goal policies: argmax of the imagined target after a Gaussian of this "
                         "sigma in metres (default: the imaginer's own, 0 = plain argmax); tune "
                         "on --split val")
+    p.add_argument('--frontier-prob-weight', type=float, default=None,
+                   help='goal_frontier: frontier utility per unit of imagined target '
+                        'probability beyond a segment (default: PolicyConfig\'s; tune on '
+                        '--split val)')
+    p.add_argument('--frontier-prob-reach-m', type=float, default=None,
+                   help='goal_frontier: how far beyond a segment the imagined probability is '
+                        'read (default: PolicyConfig\'s; tune on --split val)')
     p.add_argument('--cost-per-m', type=float, default=None,
                    help='frontier utility: cost per metre of distance (tune on --split val)')
     p.add_argument('--pocket-max-m2', type=float, default=None,
@@ -146,10 +153,13 @@ def main(argv=None) -> int:
         explore = replace(explore, cost_per_m=args.cost_per_m)
     if args.pocket_max_m2 is not None:
         explore = replace(explore, pocket_max_m2=args.pocket_max_m2)
-    agent_cfg = ObjectNavConfig(policy=PolicyConfig(
-        n_steps=args.n_steps, confidence_threshold=args.confidence_threshold,
-        waypoint_smoothing_m=args.waypoint_smoothing_m),
-        exploration=explore)
+    policy_cfg = PolicyConfig(n_steps=args.n_steps,
+                              confidence_threshold=args.confidence_threshold,
+                              waypoint_smoothing_m=args.waypoint_smoothing_m)
+    for name in ('frontier_prob_weight', 'frontier_prob_reach_m'):
+        if getattr(args, name) is not None:
+            policy_cfg = replace(policy_cfg, **{name: getattr(args, name)})
+    agent_cfg = ObjectNavConfig(policy=policy_cfg, exploration=explore)
     # records made under other settings are not tabulated (the key depends on the policy:
     # a setting of the imagination policies leaves random's and frontier's records valid)
     args.config_keys = {q: config_key(cfg, agent_cfg, q) for q in policies}
@@ -209,6 +219,9 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     if args.waypoint_smoothing_m is not None:
         head += (f'\nImagined waypoint: argmax after a Gaussian of sigma '
                  f'{args.waypoint_smoothing_m:g} m (confidence on the unsmoothed cell).\n')
+    for name in ('frontier_prob_weight', 'frontier_prob_reach_m'):
+        if getattr(args, name) is not None:
+            head += f'\ngoal_frontier: {name} = {getattr(args, name):g} (PolicyConfig).\n'
     if args.explore_changes:
         head += ('\nExploration settings other than the mode\'s defaults '
                  '(goal_core.eval.config.exploration_for): ' + ', '.join(

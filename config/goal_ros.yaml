@@ -157,6 +157,8 @@ planner_node:
       frontier_min_distance_m: 1.5
       frontier_min_cluster_cells: 10
       target_threshold: 0.5
+      frontier_prob_weight: 30.0
+      frontier_prob_reach_m: 2.0
 sim_node:
   ros__parameters:
     house: '2000000'

@@ -58,6 +58,12 @@ class PolicyConfig:
         frontier_min_distance_m: ignore frontiers closer than this (the camera's blind zone).
         frontier_min_cluster_cells: drop frontier pieces smaller than this.
         target_threshold: a target channel value above this counts as the target seen.
+        frontier_prob_weight: goal_frontier only (an extension, not the paper's rule):
+            frontier utility per unit of imagined target probability within
+            ``frontier_prob_reach_m`` beyond a segment (the frontier cost is 3 per metre, so
+            30 makes a segment with p = 0.3 within reach worth 3 m of detour).
+        frontier_prob_reach_m: goal_frontier only: how far beyond a frontier segment
+            (metres, Chebyshev) the imagined target probability is read.
     """
 
     n_steps: Optional[int] = None
@@ -68,6 +74,13 @@ class PolicyConfig:
     frontier_min_distance_m: float = 1.5
     frontier_min_cluster_cells: int = 10
     target_threshold: float = 0.5
+    frontier_prob_weight: float = 30.0
+    frontier_prob_reach_m: float = 2.0
+
+    def __post_init__(self):
+        if self.frontier_prob_weight < 0 or self.frontier_prob_reach_m < 0:
+            raise ValueError('frontier_prob_weight and frontier_prob_reach_m must be >= 0, got '
+                             f'{self.frontier_prob_weight}, {self.frontier_prob_reach_m}')
 
 
 @dataclass(frozen=True)

@@ -249,12 +249,17 @@ _GT_KEY_LEARNED_DETECTION = {'max_object_height_m': 0.85, 'min_confidence': 0.7,
 #: behaviour exactly: at that value a setting is left out of the key, so the records made
 #: before it existed stay valid; any other value reruns them.
 _KEY_NEUTRAL = {'exploration': {'pocket_max_m2': 0.0},
-                'policy': {'waypoint_smoothing_m': None}}
+                'policy': {'waypoint_smoothing_m': None, 'frontier_prob_weight': 30.0,
+                           'frontier_prob_reach_m': 2.0}}
 
 #: Policy settings only the argmax-of-imagination policies read (``factory.ARGMAX_POLICIES``):
 #: for any other policy they count as neutral, so a change of them reruns those policies'
 #: records and no others.
 _ARGMAX_ONLY = {'policy': {'waypoint_smoothing_m'}}
+
+#: Policy settings only the named policies read: for any other policy they count as neutral.
+_POLICY_ONLY = {'policy': {'frontier_prob_weight': {'goal_frontier'},
+                           'frontier_prob_reach_m': {'goal_frontier'}}}
 
 
 #: Detection-rule settings added after records existed, at the value that reproduces the
@@ -308,6 +313,9 @@ def config_key(cfg: EvalConfig, agent_cfg: ObjectNavConfig,
     for part, settings in _KEY_NEUTRAL.items():
         for name, neutral in settings.items():
             unused = not argmax and name in _ARGMAX_ONLY.get(part, set())
+            readers = _POLICY_ONLY.get(part, {}).get(name)
+            unused = unused or (policy is not None and readers is not None
+                                and policy not in readers)
             if unused or agent[part].get(name) == neutral:
                 del agent[part][name]
     doc = {'eval': asdict(cfg), 'agent': agent, 'agent_revision': AGENT_REVISION,

@@ -243,6 +243,27 @@ def test_waypoint_smoothing_enters_the_key_only_when_it_is_used(monkeypatch):
         assert config_key(gt2d, base, policy) == 'af239f14'
 
 
+def test_goal_frontier_weight_reruns_goal_frontier_records_only():
+    """``PolicyConfig.frontier_prob_weight`` / ``frontier_prob_reach_m`` are read by goal_frontier
+    alone: another value reruns its records, no other policy's; at the values the policy had
+    as constants (30, 2 m) the committed gt2d key af239f14 is kept."""
+    from dataclasses import replace
+    from goal_core.agent.config import PolicyConfig
+    from goal_core.eval.config import agent_config_for
+    from goal_core.eval.runner import config_key
+    base = agent_config_for('gt2d')
+    gt2d = EvalConfig(mode='gt2d')
+    assert config_key(gt2d, base, 'goal_frontier') == 'af239f14'
+    for change in ({'frontier_prob_weight': 100.0}, {'frontier_prob_reach_m': 3.0}):
+        other = replace(base, policy=replace(base.policy, **change))
+        assert config_key(gt2d, other, 'goal_frontier') != 'af239f14'
+        for policy in ('random', 'frontier'):
+            assert config_key(gt2d, other, policy) == 'af239f14'
+        assert config_key(gt2d, other, 'goal') == config_key(gt2d, base, 'goal')
+    with pytest.raises(ValueError, match='frontier_prob_weight'):
+        PolicyConfig(frontier_prob_weight=-1.0)
+
+
 def test_a_new_agent_revision_reruns_old_records(monkeypatch):
     from goal_core.agent import config as agent_config
     from goal_core.agent.config import ObjectNavConfig

@@ -165,6 +165,14 @@ def test_imagined_frontier_policy_goes_to_the_segment_with_the_imagined_target(p
     far = ImaginedFrontierPolicy(Peak((50, peak_col)), reach_m=0.5).propose(_band_ctx())
     blank = ImaginedFrontierPolicy(Peak(None)).propose(_band_ctx())
     assert far.cell == blank.cell          # out of reach: nothing to add, frontier's choice
+    # The weight and reach come from PolicyConfig when the constructor names none.
+    from goal_core.agent.config import PolicyConfig
+    policy = ImaginedFrontierPolicy(Peak(None), cfg=PolicyConfig(frontier_prob_weight=5.0,
+                                                               frontier_prob_reach_m=1.0))
+    assert (policy.weight, policy.reach_m) == (5.0, 1.0)
+    weightless = ImaginedFrontierPolicy(Peak((50, peak_col)),
+                                        cfg=PolicyConfig(frontier_prob_weight=0.0))
+    assert weightless.propose(_band_ctx()).cell == blank.cell
 
 
 class SpikeAndBlob(FakeImaginer):

@@ -162,25 +162,20 @@ class ImaginationPolicy:
         return False
 
 
-# ImaginedFrontierPolicy: utility per unit of imagined target probability beyond a segment
-# (cost_per_m is 3 per metre: a segment with p = 0.3 within reach is worth 3 m of detour),
-# and how far beyond the segment the probability is read.
-IMAGINED_UTILITY_PER_PROB = 30.0
-IMAGINED_REACH_M = 2.0
-
-
 class ImaginedFrontierPolicy:
     """An extension, not the paper's rule: explore_lite's frontier utility (``FrontierPolicy``)
     plus ``weight`` x the highest imagined target probability among the unobserved cells
-    within ``reach_m`` of each segment. The imagination ranks frontiers instead of naming a
-    cell to drive to; with nothing imagined it is the frontier policy."""
+    within ``reach_m`` of each segment (None: ``PolicyConfig.frontier_prob_weight`` and
+    ``frontier_prob_reach_m``). The imagination ranks frontiers instead of naming a cell to
+    drive to; with nothing imagined it is the frontier policy."""
 
     def __init__(self, imaginer, name: str = 'goal_frontier', cfg: PolicyConfig = PolicyConfig(),
                  explore: ExplorationConfig = ExplorationConfig(),
-                 weight: float = IMAGINED_UTILITY_PER_PROB, reach_m: float = IMAGINED_REACH_M):
+                 weight: Optional[float] = None, reach_m: Optional[float] = None):
         self.name = name
         self.explore = explore
-        self.weight, self.reach_m = float(weight), float(reach_m)
+        self.weight = float(cfg.frontier_prob_weight if weight is None else weight)
+        self.reach_m = float(cfg.frontier_prob_reach_m if reach_m is None else reach_m)
         self.frontier = FrontierPolicy(cfg, explore)
         self.imagination = ImaginationPolicy(imaginer, name, cfg, explore)  # memo, steps, seed
         self.window_margin_m = IMAGINATION_MARGIN_M
