@@ -22,6 +22,30 @@ logger = logging.getLogger(__name__)
 
 PIPELINE = ('mapping_node', 'segmentation_node', 'imagination_node', 'planner_node')
 
+# ``GOAL_ROS_NATIVE_STACKS=1``: a node that outlives ``Launcher.stop`` also gets its native
+# (C/C++) thread stacks written to its log by gdb before the SIGKILL, where gdb is installed.
+# A hang inside rclpy/rmw (destroy_node) shows no Python frame below the call.
+NATIVE_STACKS_ENV = 'GOAL_ROS_NATIVE_STACKS'
+NATIVE_STACKS_TIMEOUT_S = 60.0
+
+
+def native_stacks(pid: int, log_path: Path, timeout_s: float = NATIVE_STACKS_TIMEOUT_S) -> bool:
+    """Append every native thread's backtrace of process ``pid`` (gdb, batch mode) to
+    ``log_path``; False where gdb is missing, cannot attach or runs out of time."""
+    gdb = shutil.which('gdb')
+    if gdb is None:
+        return False
+    try:
+        with open(log_path, 'ab') as fh:
+            fh.write(f'\n--- native stacks of pid {pid} (gdb) ---\n'.encode())
+            fh.flush()
+            done = subprocess.run([gdb, '-p', str(pid), '-batch', '-nx',
+                                   '-ex', 'thread apply all bt'],
+                                  stdout=fh, stderr=subprocess.STDOUT, timeout=timeout_s)
+        return done.returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
 
 def ros_env(domain_id: Optional[int] = None) -> Dict[str, str]:
     """Environment for node processes: localhost discovery, one domain, line-buffered logs."""
@@ -86,7 +110,11 @@ class Launcher:
     """Runs node executables with ``--ros-args`` and collects their logs in ``log_dir``."""
 
     def __init__(self, log_dir, domain_id: Optional[int] = None, params: Optional[str] = None,
-                 extra_params: Sequence[str] = ()):
+                 extra_params: Sequence[str] = (), native_stacks: Optional[bool] = None):
+        """``native_stacks``: gdb's stacks of a node that will not stop (see ``stop``);
+        None reads ``GOAL_ROS_NATIVE_STACKS``."""
+        self.native_stacks = (os.environ.get(NATIVE_STACKS_ENV, '') == '1'
+                              if native_stacks is None else native_stacks)
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = ros_env(domain_id)
@@ -124,7 +152,8 @@ class Launcher:
     def stop(self, sig: int = signal.SIGINT, timeout_s: float = 15.0) -> Dict[str, int]:
         """Signal every process, wait, escalate to SIGKILL; returns exit codes. A process
         still running at the deadline is first sent SIGUSR1, so the node (``spin_node``
-        registers faulthandler on it) writes every thread's stack to its log."""
+        registers faulthandler on it) writes every thread's Python stack to its log, and with
+        ``native_stacks`` gdb adds the native ones."""
         for p in self.procs:
             if p.popen.poll() is None:
                 p.popen.send_signal(sig)
@@ -140,6 +169,9 @@ class Launcher:
                 try:
                     codes[p.name] = p.popen.wait(timeout=1.0)
                 except subprocess.TimeoutExpired:
+                    if self.native_stacks and not native_stacks(p.popen.pid, p.log_path):
+                        logger.warning('%s: no native stacks (gdb missing or not allowed '
+                                       'to attach)', p.name)
                     p.popen.kill()
                     codes[p.name] = p.popen.wait()
         return codes

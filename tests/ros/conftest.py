@@ -130,6 +130,6 @@ def ros(domain_id):
 @pytest.fixture
 def launcher(domain_id, tmp_path):
     from goal_ros.launcher import Launcher
-    lx = Launcher(tmp_path / 'logs', domain_id)
+    lx = Launcher(tmp_path / 'logs', domain_id, native_stacks=True)   # a hang's C++ stacks too
     yield lx
     lx.stop(timeout_s=10)

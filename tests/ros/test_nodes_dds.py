@@ -33,7 +33,8 @@ def test_episode_reaches_stop(ros, launcher):
     results, actions = [], []
     ros.node.create_subscription(String, 'episode/result', lambda m: results.append(
         json.loads(m.data)), RESULTS_QOS)
-    sub = ros.node.create_subscription(String, 'action', lambda m: actions.append(m.data), 10)
+    # deeper than the episode (max_steps 60): a spinner behind under load loses no action
+    sub = ros.node.create_subscription(String, 'action', lambda m: actions.append(m.data), 100)
     _start_pipeline(launcher, sim=False)
     # The sim starts only once this probe is matched to the planner's action publisher:
     # a volatile subscription misses whatever is published before the match.
@@ -42,7 +43,12 @@ def test_episode_reaches_stop(ros, launcher):
     launcher.start('sim_node', TINY_SIM)
     assert wait_for(lambda: results, 200), {p.name: p.log()[-2000:] for p in launcher.procs}
     assert results[0]['stopped'], results
-    assert actions[-1] == 'stop' and len(actions) == results[0]['steps']
+    # The result (sim_node) and the 'stop' that ended the episode (planner_node) come from two
+    # processes on two topics: the result can be taken first (seen at load ~4). Wait for the
+    # planner's last action, then compare the two streams.
+    steps = results[0]['steps']
+    assert wait_for(lambda: len(actions) >= steps, 30), (steps, len(actions), actions[-3:])
+    assert actions[-1] == 'stop' and len(actions) == steps, (steps, len(actions), actions[-3:])
     assert all(launcher.alive().values())
     codes = launcher.stop(signal.SIGTERM)
     assert set(codes.values()) == {0}, {p.name: p.log()[-1500:] for p in launcher.procs}

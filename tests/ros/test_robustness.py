@@ -1,6 +1,8 @@
 """A typo does not kill a node: bad start-up parameters exit 2 with the reason; runtime changes
 are validated before they apply; absurd inputs are capped; QoS and interfaces interoperate."""
 
+import os
+import shutil
 import subprocess
 
 import numpy as np
@@ -153,3 +155,29 @@ def test_a_node_that_does_not_stop_leaves_its_stacks_in_its_log(launcher):
     assert codes == {'imagination_node': -9}
     log = proc.log()
     assert 'most recent call first' in log and 'spin_node' in log, log[-3000:]
+
+
+@pytest.mark.skipif(shutil.which('gdb') is None, reason='gdb is not installed')
+def test_native_stacks_of_a_node_that_does_not_stop(domain_id, tmp_path):
+    """With native_stacks, gdb's backtraces of every thread follow the Python ones (a hang
+    in rclpy's C++ shows no Python frame below the call)."""
+    from goal_ros.launcher import Launcher
+    lx = Launcher(tmp_path / 'logs', domain_id, native_stacks=True)
+    proc = lx.start('imagination_node', ['prior_only:=true'])
+    try:
+        assert wait_for(lambda: 'imaginer:' in proc.log(), 60), proc.log()[-2000:]
+        codes = lx.stop(sig=0, timeout_s=1.0)
+    finally:
+        lx.stop(timeout_s=1.0)
+    assert codes == {'imagination_node': -9}
+    log = proc.log()
+    native = log[log.find('--- native stacks of pid'):]
+    assert log.find('most recent call first') < log.find('--- native stacks'), log[-3000:]
+    assert 'Thread 1' in native and '#0 ' in native, native[:3000]
+
+
+def test_native_stacks_without_gdb_says_so(tmp_path, monkeypatch):
+    from goal_ros import launcher as lm
+    monkeypatch.setattr(lm.shutil, 'which', lambda name: None)
+    assert lm.native_stacks(os.getpid(), tmp_path / 'x.log') is False
+    assert not (tmp_path / 'x.log').exists()
