@@ -171,8 +171,9 @@ def test_native_stacks_of_a_node_that_does_not_stop(domain_id, tmp_path):
         lx.stop(timeout_s=1.0)
     assert codes == {'imagination_node': -9}
     log = proc.log()
-    native = log[log.find('--- native stacks of pid'):]
-    assert log.find('most recent call first') < log.find('--- native stacks'), log[-3000:]
+    python_at, native_at = log.find('most recent call first'), log.find('--- native stacks')
+    assert 0 <= python_at < native_at, log[-3000:]
+    native = log[native_at:]
     assert 'Thread 1' in native and '#0 ' in native, native[:3000]
 
 
