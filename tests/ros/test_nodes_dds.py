@@ -245,8 +245,18 @@ def test_bad_input_logged_once_per_cause_nodes_keep_serving(ros, launcher):
     assert wait_for(lambda: grids, 120), procs['segmentation_node'].log()[-1500:]
     client = ros.node.create_client(GetMap, 'goal/imagine')
     assert client.wait_for_service(timeout_sec=20)
-    answer = _call(ros, client)
-    assert answer.header.frame_id == 'odom', procs['imagination_node'].log()[-1500:]
+    # That first map can still miss imagination_node: its latched readers keep one sample,
+    # and the bad object cells published for planner_node's case on the same topic can
+    # replace it before the node takes it (seen at load ~4: "no semantic_map received yet").
+    # Until the node holds a map of the live pipeline it refuses (an empty map, logged); ask
+    # until it answers in one.
+    answers = []
+
+    def served():
+        answers.append(_call(ros, client))
+        return answers[-1].info.width > 0
+    assert wait_for(served, 120, period_s=1.0), procs['imagination_node'].log()[-1500:]
+    assert answers[-1].header.frame_id == 'odom', procs['imagination_node'].log()[-1500:]
     # clean shutdown: SIGINT for two, SIGTERM for two
     for i, p in enumerate(launcher.procs):
         p.popen.send_signal(signal.SIGINT if i % 2 else signal.SIGTERM)
