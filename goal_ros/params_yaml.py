@@ -28,9 +28,15 @@ def render() -> str:
 
 
 def main(argv=None) -> int:
+    import argparse
     from goal_core.atomic import atomic_write_text
     from goal_core.assets import REPO_ROOT
-    target = (argv or sys.argv[1:] or [str(REPO_ROOT / 'config' / 'goal_ros.yaml')])[0]
+    p = argparse.ArgumentParser(prog='python -m goal_ros.params_yaml',
+                                description='Write the nodes\' parameter YAML from the config '
+                                            'dataclasses.')
+    p.add_argument('target', nargs='?', default=str(REPO_ROOT / 'config' / 'goal_ros.yaml'),
+                   help='file to write (default: config/goal_ros.yaml)')
+    target = p.parse_args(sys.argv[1:] if argv is None else argv).target
     atomic_write_text(target, render())
     print(target)
     return 0

@@ -8,7 +8,7 @@ import yaml
 from goal_core.assets import find_asset
 from goal_ros.config import NODE_CONFIGS, ImaginationNodeConfig, SegmentationNodeConfig
 from goal_ros.params import field_descriptions, flatten, yaml_parameters
-from goal_ros.params_yaml import render
+from goal_ros.params_yaml import main as params_yaml_main, render
 
 ROS_KEYS = {'use_sim_time'}
 
@@ -37,6 +37,18 @@ def test_yaml_keys_match_dataclasses_both_ways():
 def test_shipped_yaml_is_up_to_date():
     assert yaml.safe_load(find_asset('config/goal_ros.yaml').read_text()) == \
         yaml.safe_load(render())
+
+
+def test_generator_writes_the_target_and_takes_help_as_an_option(tmp_path, monkeypatch, capsys):
+    """`--help` prints usage and writes nothing (it once wrote the YAML to a file named
+    '--help'); a path argument gets the rendered YAML."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        params_yaml_main(['--help'])
+    assert exc.value.code == 0 and 'usage' in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []
+    assert params_yaml_main([str(tmp_path / 'p.yaml')]) == 0
+    assert (tmp_path / 'p.yaml').read_text() == render()
 
 
 def test_every_parameter_has_a_description():
