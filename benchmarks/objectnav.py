@@ -155,10 +155,8 @@ def main(argv=None) -> int:
         explore = replace(explore, pocket_max_m2=args.pocket_max_m2)
     policy_cfg = PolicyConfig(n_steps=args.n_steps,
                               confidence_threshold=args.confidence_threshold,
-                              waypoint_smoothing_m=args.waypoint_smoothing_m)
-    for name in ('frontier_prob_weight', 'frontier_prob_reach_m'):
-        if getattr(args, name) is not None:
-            policy_cfg = replace(policy_cfg, **{name: getattr(args, name)})
+                              waypoint_smoothing_m=args.waypoint_smoothing_m,
+                              **_goal_frontier_settings(args))
     agent_cfg = ObjectNavConfig(policy=policy_cfg, exploration=explore)
     # records made under other settings are not tabulated (the key depends on the policy:
     # a setting of the imagination policies leaves random's and frontier's records valid)
@@ -196,6 +194,12 @@ def completion(run_dir: Path, policies, episode_ids) -> str:
     return ', '.join(f'{q} {counts[q]}' for q in policies) + rate
 
 
+def _goal_frontier_settings(args) -> dict:
+    """The PolicyConfig fields of goal_frontier given on the command line (others: defaults)."""
+    names = ('frontier_prob_weight', 'frontier_prob_reach_m')
+    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+
+
 def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     from goal_core.eval.report import episode_table, paired_table, subset_table
     keys = {e.episode_id: k for e, k in zip(args.episode_list, args.episode_keys)}
@@ -219,9 +223,8 @@ def report(run_dir: Path, policies, args, skipped, episode_ids) -> str:
     if args.waypoint_smoothing_m is not None:
         head += (f'\nImagined waypoint: argmax after a Gaussian of sigma '
                  f'{args.waypoint_smoothing_m:g} m (confidence on the unsmoothed cell).\n')
-    for name in ('frontier_prob_weight', 'frontier_prob_reach_m'):
-        if getattr(args, name) is not None:
-            head += f'\ngoal_frontier: {name} = {getattr(args, name):g} (PolicyConfig).\n'
+    for name, value in _goal_frontier_settings(args).items():
+        head += f'\ngoal_frontier: {name} = {value:g} (PolicyConfig).\n'
     if args.explore_changes:
         head += ('\nExploration settings other than the mode\'s defaults '
                  '(goal_core.eval.config.exploration_for): ' + ', '.join(

@@ -29,7 +29,8 @@ NATIVE_STACKS_ENV = 'GOAL_ROS_NATIVE_STACKS'
 NATIVE_STACKS_TIMEOUT_S = 60.0
 
 
-def native_stacks(pid: int, log_path: Path, timeout_s: float = NATIVE_STACKS_TIMEOUT_S) -> bool:
+def write_native_stacks(pid: int, log_path: Path,
+                        timeout_s: float = NATIVE_STACKS_TIMEOUT_S) -> bool:
     """Append every native thread's backtrace of process ``pid`` (gdb, batch mode) to
     ``log_path``; False where gdb is missing, cannot attach or runs out of time."""
     gdb = shutil.which('gdb')
@@ -169,7 +170,7 @@ class Launcher:
                 try:
                     codes[p.name] = p.popen.wait(timeout=1.0)
                 except subprocess.TimeoutExpired:
-                    if self.native_stacks and not native_stacks(p.popen.pid, p.log_path):
+                    if self.native_stacks and not write_native_stacks(p.popen.pid, p.log_path):
                         logger.warning('%s: no native stacks (gdb missing or not allowed '
                                        'to attach)', p.name)
                     p.popen.kill()

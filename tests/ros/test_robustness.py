@@ -180,5 +180,5 @@ def test_native_stacks_of_a_node_that_does_not_stop(domain_id, tmp_path):
 def test_native_stacks_without_gdb_says_so(tmp_path, monkeypatch):
     from goal_ros import launcher as lm
     monkeypatch.setattr(lm.shutil, 'which', lambda name: None)
-    assert lm.native_stacks(os.getpid(), tmp_path / 'x.log') is False
+    assert lm.write_native_stacks(os.getpid(), tmp_path / 'x.log') is False
     assert not (tmp_path / 'x.log').exists()
