@@ -47,21 +47,38 @@ def available(policy: str) -> bool:
     return (ROOT / POLICY_MODELS[policy]).exists()
 
 
-def pin_weights(run_dir: Path, policies) -> dict:
-    """Copy the shipped imagination weights into the run folder once and use those copies, so
-    a model re-exported during a long (resumed) run never mixes into it."""
+def pin_weights(run_dir: Path, policies, overrides=None) -> dict:
+    """Copy the shipped imagination weights (or ``overrides[policy]``, a weights file) into the
+    run folder once and use those copies, so a model re-exported during a long (resumed) run
+    never mixes into it. ``weights/pins.json`` names each policy's copy; a resumed run keeps
+    its records, so a policy pinned to other weights is refused."""
+    import filecmp
+    import json
     import shutil
+    overrides = overrides or {}
+    manifest = run_dir / 'weights' / 'pins.json'
+    pins = json.loads(manifest.read_text()) if manifest.exists() else {}
     pinned = {}
     for q in policies:
         if q not in POLICY_MODELS:
             continue
-        src = ROOT / POLICY_MODELS[q]
-        dst = run_dir / 'weights' / src.name
+        src = Path(overrides[q]) if q in overrides else ROOT / POLICY_MODELS[q]
+        dst = run_dir / 'weights' / (f'{q}_{src.name}' if q in overrides else src.name)
+        before = pins.get(q)
+        if before is None and any((run_dir / q / 'episodes').glob('*.json')):
+            before = Path(POLICY_MODELS[q]).name      # records from before pins.json: shipped
+        if (before is not None and before != dst.name) or (
+                q in overrides and dst.exists() and not filecmp.cmp(src, dst, shallow=False)):
+            raise SystemExit(f'{run_dir}: {q} was run with other weights ({before}); '
+                             f'use another --out')
         if not dst.exists():
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst.with_suffix('.tmp'))
             dst.with_suffix('.tmp').replace(dst)
+        pins[q] = dst.name
         pinned[q] = str(dst)
+    if pinned:
+        atomic_write_text(manifest, json.dumps(pins, indent=1, sort_keys=True) + '\n')
     return pinned
 
 
@@ -121,6 +138,9 @@ def main(argv=None) -> int:
     p.add_argument('--pocket-max-m2', type=float, default=None,
                    help='frontiers: enclosed unknown pockets smaller than this are not explored '
                         '(tune on --split val)')
+    p.add_argument('--weights', action='append', default=[], metavar='POLICY=PT',
+                   help='score POLICY with this imagination weights file instead of the shipped '
+                        'one (a screen; give it its own --out)')
     p.add_argument('--figures', type=int, default=2,
                    help='trajectory figures per policy (plus per-category SR) in the run folder')
     p.add_argument('--report-only', action='store_true', help='only tabulate finished episodes')
@@ -130,6 +150,13 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.WARNING, format='%(levelname)s %(name)s: %(message)s')
 
     run_dir = args.out / f'{args.split}_{args.mode}'
+    overrides = {}
+    for item in args.weights:
+        name, sep, path = item.partition('=')
+        if not sep or name not in POLICY_MODELS or not Path(path).is_file():
+            p.error(f'--weights {item!r}: expected POLICY=PT with POLICY one of '
+                    f'{", ".join(POLICY_MODELS)} and PT an existing file')
+        overrides[name] = path
     policies = [q for q in args.policies.split(',') if q]
     skipped = [q for q in policies if not available(q)]
     policies = [q for q in policies if q not in skipped]
@@ -167,8 +194,9 @@ def main(argv=None) -> int:
         deadline = time.time() + 60 * args.budget_min if args.budget_min else None
         all_jobs = interleave(per_policy, args.chunk)
         t0 = time.time()
+        pinned = pin_weights(run_dir, policies, overrides)
         done = run_episodes(all_jobs, run_dir, cfg, agent_cfg, workers=args.workers,
-                            deadline=deadline, checkpoints=pin_weights(run_dir, policies),
+                            deadline=deadline, checkpoints=pinned,
                             on_record=lambda r: print(
                                 f'[{time.time() - t0:7.0f}s] {r.policy:>20} {r.episode_id:>12} '
                                 f'{r.target:>16} success={int(r.success)} steps={r.steps}',
