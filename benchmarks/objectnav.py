@@ -67,9 +67,14 @@ def pin_weights(run_dir: Path, policies, overrides=None) -> dict:
         before = pins.get(q)
         if before is None and any((run_dir / q / 'episodes').glob('*.json')):
             before = Path(POLICY_MODELS[q]).name      # records from before pins.json: shipped
-        if (before is not None and before != dst.name) or (
-                q in overrides and dst.exists() and not filecmp.cmp(src, dst, shallow=False)):
-            raise SystemExit(f'{run_dir}: {q} was run with other weights ({before}); '
+        if before is not None and before != dst.name:
+            other = before
+        elif q in overrides and dst.exists() and not filecmp.cmp(src, dst, shallow=False):
+            other = f'{dst.name}, other content'
+        else:
+            other = None
+        if other:
+            raise SystemExit(f'{run_dir}: {q} was run with other weights ({other}); '
                              f'use another --out')
         if not dst.exists():
             dst.parent.mkdir(parents=True, exist_ok=True)

@@ -23,6 +23,10 @@ def test_shipped_weights_are_pinned_once(objectnav, tmp_path):
     copy = Path(pinned['goal'])
     assert copy.parent == tmp_path / 'weights'
     assert copy.read_bytes() == (ROOT / 'models' / 'imagination_goal.pt').read_bytes()
+    before = copy.stat().st_mtime_ns
+    assert objectnav.pin_weights(tmp_path, ['goal']) == pinned     # resumed: the same copy
+    assert copy.stat().st_mtime_ns == before
+    assert (tmp_path / 'weights' / 'pins.json').read_text().strip().startswith('{')
 
 
 def test_override_is_pinned_under_the_policy_name(objectnav, tmp_path):
@@ -42,7 +46,8 @@ def test_a_run_pinned_to_other_weights_is_refused(objectnav, tmp_path):
     screen.write_bytes(b'first')
     objectnav.pin_weights(tmp_path / 'run', ['goal'], {'goal': screen})
     screen.write_bytes(b'second')
-    with pytest.raises(SystemExit, match='goal was run with other weights'):
+    with pytest.raises(SystemExit, match='goal was run with other weights '
+                                         r'\(goal_screen.pt, other content\)'):
         objectnav.pin_weights(tmp_path / 'run', ['goal'], {'goal': screen})
 
 
